@@ -1,0 +1,173 @@
+//! A program compiled for execution: every operand resolved to a slot of the
+//! context's register file, constants and immediates pre-splatted into slots,
+//! modifiers on uniform values folded, jump targets precomputed.
+
+use crate::batch::Batch;
+use shadercore_isa::{
+    validate, Opcode, Operand, OperandKind, Program, RegFile, Src, SrcBase, ValidationError,
+};
+
+/// Source modifier bits.
+pub const NEG: u8 = 1;
+pub const ABS: u8 = 2;
+
+/// A source: a slot of the register file and its modifiers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SrcRef {
+    pub slot: u16,
+    pub mods: u8,
+}
+
+/// One instruction, ready to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MicroOp {
+    pub opcode: Opcode,
+    pub dst: u16,
+    pub src: [SrcRef; 3],
+    pub tex: u8,
+    pub sampler: u8,
+    /// See [`shadercore_isa::Flow::target`].
+    pub target: u32,
+    /// See [`shadercore_isa::Flow::skip`].
+    pub skip: u32,
+}
+
+/// The register file's layout: `v0..v15`, then the temporaries the program
+/// uses, then `o0..o7`, then the uniform slots.
+#[derive(Clone, Debug)]
+pub struct Kernel {
+    pub ops: Vec<MicroOp>,
+    pub temp_registers: u8,
+    /// Inputs the program reads (the only ones loaded per group).
+    pub inputs: Vec<u8>,
+    /// Outputs the program writes (the only ones stored per group).
+    pub outputs: Vec<u8>,
+    /// The values of the uniform slots, which start at [`Kernel::uniform_base`].
+    pub uniforms: Vec<f32>,
+    pub max_depth: usize,
+    /// `(texture, sampler)` pairs the program samples.
+    pub texture_uses: Vec<(u8, u8)>,
+}
+
+pub const INPUT_BASE: u16 = 0;
+pub const TEMP_BASE: u16 = 16;
+
+impl Kernel {
+    pub fn output_base(&self) -> u16 {
+        TEMP_BASE + self.temp_registers as u16
+    }
+
+    pub fn uniform_base(&self) -> u16 {
+        self.output_base() + 8
+    }
+
+    /// Slots per context.
+    pub fn slots(&self) -> usize {
+        self.uniform_base() as usize + self.uniforms.len()
+    }
+
+    /// Compiles `program` with the batch's constant buffer.
+    pub fn compile(program: &Program, batch: &Batch) -> Result<Kernel, Vec<ValidationError>> {
+        let flow = validate(program)?;
+        let temp_registers = program.temp_registers();
+        let output_base = TEMP_BASE + temp_registers as u16;
+        let uniform_base = output_base + 8;
+        let mut uniforms: Vec<f32> = Vec::new();
+        let mut uniform_slot = |values: &[f32]| -> u16 {
+            // Dedupe single values; runs of three stay together for dp3.
+            if values.len() == 1 {
+                if let Some(i) = uniforms
+                    .iter()
+                    .position(|u| u.to_bits() == values[0].to_bits())
+                {
+                    return uniform_base + i as u16;
+                }
+            }
+            let slot = uniform_base + uniforms.len() as u16;
+            uniforms.extend_from_slice(values);
+            slot
+        };
+        let reg_slot = |file: RegFile, index: u8| -> u16 {
+            match file {
+                RegFile::Input => INPUT_BASE + index as u16,
+                RegFile::Temp => TEMP_BASE + index as u16,
+                RegFile::Output => output_base + index as u16,
+            }
+        };
+        let mut ops = Vec::with_capacity(program.instructions.len());
+        for (pc, instr) in program.instructions.iter().enumerate() {
+            let mut op = MicroOp {
+                opcode: instr.opcode,
+                dst: 0,
+                src: [SrcRef::default(); 3],
+                tex: 0,
+                sampler: 0,
+                target: flow.target[pc],
+                skip: flow.skip[pc],
+            };
+            let mut next_src = 0;
+            for (kind, operand) in instr.opcode.operands().iter().zip(&instr.operands) {
+                match operand {
+                    Operand::Dst(r) => op.dst = reg_slot(r.file, r.index),
+                    Operand::Tex(t) => op.tex = *t,
+                    Operand::Sampler(s) => op.sampler = *s,
+                    Operand::Src(s) => {
+                        let width = if *kind == OperandKind::Src3 { 3 } else { 1 };
+                        op.src[next_src] = resolve(s, width, batch, &reg_slot, &mut uniform_slot);
+                        next_src += 1;
+                    }
+                }
+            }
+            ops.push(op);
+        }
+        Ok(Kernel {
+            ops,
+            temp_registers,
+            inputs: program.read_inputs(),
+            outputs: program.written_outputs(),
+            uniforms,
+            max_depth: flow.max_depth,
+            texture_uses: program.texture_uses(),
+        })
+    }
+}
+
+fn apply_mods(x: f32, s: &Src) -> f32 {
+    let x = if s.abs { x.abs() } else { x };
+    if s.negate {
+        -x
+    } else {
+        x
+    }
+}
+
+fn resolve(
+    s: &Src,
+    width: usize,
+    batch: &Batch,
+    reg_slot: &impl Fn(RegFile, u8) -> u16,
+    uniform_slot: &mut impl FnMut(&[f32]) -> u16,
+) -> SrcRef {
+    match s.base {
+        SrcBase::Reg(r) => SrcRef {
+            slot: reg_slot(r.file, r.index),
+            mods: if s.negate { NEG } else { 0 } | if s.abs { ABS } else { 0 },
+        },
+        SrcBase::Const(c) => {
+            let values: Vec<f32> = (0..width)
+                .map(|k| apply_mods(batch.constant(c as usize + k), s))
+                .collect();
+            SrcRef {
+                slot: uniform_slot(&values),
+                mods: 0,
+            }
+        }
+        SrcBase::Imm(v) => {
+            let values = vec![apply_mods(v, s); width];
+            SrcRef {
+                slot: uniform_slot(&values),
+                mods: 0,
+            }
+        }
+    }
+}

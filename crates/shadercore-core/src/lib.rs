@@ -1,0 +1,21 @@
+//! The simulated shader core.
+//!
+//! A program ([`shadercore_isa::Program`]) is compiled into a [`Kernel`] whose
+//! operands are slots of a structure-of-arrays register file; a [`Context`]
+//! holds one group of W fragments and steps through the kernel under lane
+//! masks, each instruction running across all lanes as `wide` vectors.
+//! [`run_functional`] runs every group to completion and reports exact counts.
+//! The core knows nothing of files or the command line.
+
+pub mod batch;
+pub mod exec;
+pub mod kernel;
+pub mod math;
+pub mod run;
+pub mod stats;
+
+pub use batch::Batch;
+pub use exec::{Context, Env, ExecError, Issue};
+pub use kernel::Kernel;
+pub use run::{run_functional, run_kernel, Outputs, RunConfig, RunError, RunResult, LANES};
+pub use stats::{Counts, Stats};

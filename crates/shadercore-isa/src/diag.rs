@@ -1,0 +1,138 @@
+//! Diagnostics in the `FILE:LINE:COL: error: MESSAGE` form that editors and
+//! people read, each with its source line and a caret under the span.
+//!
+//! The format is a contract (tests and editors parse it), which is why it is
+//! rendered here rather than in one of codespan-reporting's box styles.
+
+use std::fmt;
+use std::ops::Range;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Severity {
+    Error,
+    Note,
+}
+
+/// One message about a span of the source (byte offsets).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Diagnostic {
+    pub severity: Severity,
+    pub span: Range<usize>,
+    pub message: String,
+    /// Printed after the carets.
+    pub label: Option<String>,
+    /// Follow-up messages, each at its own span (a note "the 'if' opened here").
+    pub notes: Vec<Diagnostic>,
+}
+
+impl Diagnostic {
+    pub fn error(span: Range<usize>, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Error,
+            span,
+            message: message.into(),
+            label: None,
+            notes: Vec::new(),
+        }
+    }
+
+    pub fn with_label(mut self, label: impl Into<String>) -> Diagnostic {
+        self.label = Some(label.into());
+        self
+    }
+
+    pub fn with_note(mut self, span: Range<usize>, message: impl Into<String>) -> Diagnostic {
+        self.notes.push(Diagnostic {
+            severity: Severity::Note,
+            span,
+            message: message.into(),
+            label: None,
+            notes: Vec::new(),
+        });
+        self
+    }
+}
+
+/// Every diagnostic of one source file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Diagnostics {
+    pub file: String,
+    pub source: String,
+    pub list: Vec<Diagnostic>,
+}
+
+impl Diagnostics {
+    pub fn error_count(&self) -> usize {
+        self.list
+            .iter()
+            .filter(|d| d.severity == Severity::Error)
+            .count()
+    }
+
+    /// 1-based line and column (in characters) of a byte offset.
+    pub fn line_col(&self, offset: usize) -> (usize, usize) {
+        let offset = floor_char_boundary(&self.source, offset.min(self.source.len()));
+        let before = &self.source[..offset];
+        let line = before.matches('\n').count() + 1;
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        let col = self.source[line_start..offset].chars().count() + 1;
+        (line, col)
+    }
+
+    fn render_one(&self, d: &Diagnostic, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (line, col) = self.line_col(d.span.start);
+        let severity = match d.severity {
+            Severity::Error => "error",
+            Severity::Note => "note",
+        };
+        writeln!(f, "{}:{line}:{col}: {severity}: {}", self.file, d.message)?;
+        let start = floor_char_boundary(&self.source, d.span.start.min(self.source.len()));
+        let line_start = self.source[..start].rfind('\n').map_or(0, |i| i + 1);
+        let line_end = self.source[start..]
+            .find('\n')
+            .map_or(self.source.len(), |i| start + i);
+        let text = self.source[line_start..line_end].trim_end_matches('\r');
+        let gutter = line.to_string().len();
+        writeln!(f, " {line} | {text}")?;
+        // Pad with the line's own tabs so the caret lines up in any terminal.
+        let pad: String = self.source[line_start..start]
+            .chars()
+            .map(|c| if c == '\t' { '\t' } else { ' ' })
+            .collect();
+        let end = floor_char_boundary(&self.source, d.span.end.clamp(start, line_end));
+        let width = self.source[start..end].chars().count().max(1);
+        write!(f, " {:gutter$} | {pad}{}", "", "^".repeat(width))?;
+        if let Some(label) = &d.label {
+            write!(f, " {label}")?;
+        }
+        writeln!(f)?;
+        for note in &d.notes {
+            self.render_one(note, f)?;
+        }
+        Ok(())
+    }
+}
+
+fn floor_char_boundary(s: &str, mut i: usize) -> usize {
+    while i > 0 && !s.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+impl fmt::Display for Diagnostics {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for d in &self.list {
+            self.render_one(d, f)?;
+        }
+        let n = self.error_count();
+        write!(
+            f,
+            "{n} error{} in {}",
+            if n == 1 { "" } else { "s" },
+            self.file
+        )
+    }
+}
+
+impl std::error::Error for Diagnostics {}

@@ -1,0 +1,58 @@
+#!/usr/bin/env python3
+"""Regenerates diffuse.batch.json and textures/bricks.png (shipped; needs only Python 3).
+
+A 64x64 image of a unit sphere seen head-on: v0..v2 the normal, v4..v5 a
+longitude/latitude uv; outside the sphere the normal faces away (black).
+"""
+import json, math, struct, zlib, pathlib
+
+here = pathlib.Path(__file__).parent
+W = H = 64
+
+def png(path, w, h, rgba):
+    raw = b"".join(b"\x00" + bytes(rgba[y * w * 4:(y + 1) * w * 4]) for y in range(h))
+    def chunk(t, d):
+        c = struct.pack(">I", len(d)) + t + d
+        return c + struct.pack(">I", zlib.crc32(t + d) & 0xFFFFFFFF)
+    data = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0))
+    data += chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b"")
+    path.write_bytes(data)
+
+# A 16x16 brick texture: mortar lines in grey, bricks in two reds.
+tw = th = 16
+tex = []
+for y in range(th):
+    for x in range(tw):
+        row = y // 4
+        xo = (x + (2 if row % 2 else 0)) % 8
+        mortar = y % 4 == 3 or xo == 7
+        c = (200, 200, 190) if mortar else ((178, 60, 40) if (x // 8 + row) % 2 else (150, 45, 30))
+        tex += [*c, 255]
+png(here / "textures" / "bricks.png", tw, th, tex)
+
+inputs = {f"v{k}": [] for k in (0, 1, 2, 4, 5)}
+for y in range(H):
+    for x in range(W):
+        sx = (x + 0.5) / (W / 2) - 1.0
+        sy = 1.0 - (y + 0.5) / (H / 2)
+        r2 = sx * sx + sy * sy
+        if r2 < 1.0:
+            n = (sx, sy, math.sqrt(1.0 - r2))
+            u = 0.5 + math.atan2(n[0], n[2]) / (2 * math.pi)
+            v = 0.5 - math.asin(n[1]) / math.pi
+        else:
+            n, u, v = (0.0, 0.0, -1.0), 0.0, 0.0
+        for k, val in zip((0, 1, 2, 4, 5), (*n, 2 * u, v)):
+            inputs[f"v{k}"].append(round(val, 6))
+
+l = (-0.4, 0.5, 0.77)
+norm = math.sqrt(sum(c * c for c in l))
+batch = {
+    "width": W,
+    "height": H,
+    "inputs": inputs,
+    "constants": {"cb0": [round(c / norm, 6) for c in l]},
+    "textures": {"t0": {"file": "textures/bricks.png"}},
+    "samplers": {"s0": {"filter": "bilinear", "wrap": "repeat"}},
+}
+(here / "diffuse.batch.json").write_text(json.dumps(batch, separators=(",", ":")) + "\n")
