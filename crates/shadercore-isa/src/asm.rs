@@ -162,10 +162,10 @@ impl Assembler {
         if let Some(rest) = text.strip_prefix('<') {
             match rest.strip_suffix(">:") {
                 Some(name) if !name.trim().is_empty() && !name.contains(['<', '>']) => {
-                    if self.program.name.is_some() || !self.program.instructions.is_empty() {
+                    if self.program.name.is_some() || !self.program.instructions.is_empty() || !self.program.bindings.is_empty() {
                         self.err(
                             span,
-                            "a program name header '<name>:' must come first, and only once",
+                            "a program name header '<name>:' must come first, before any directive or instruction, and only once",
                         );
                     } else {
                         self.program.name = Some(name.trim().to_string());

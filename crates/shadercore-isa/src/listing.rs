@@ -2,7 +2,7 @@
 //! its index and source line, its nesting, and what its operands are bound to.
 
 use crate::asm::Assembled;
-use crate::op::{OpClass, Opcode};
+use crate::op::{OpClass, OperandKind, Opcode};
 use crate::program::*;
 use std::fmt::Write;
 
@@ -20,8 +20,8 @@ fn bound_name(program: &Program, kind: BindingKind, index: u16) -> Option<String
     })
 }
 
-fn operand_note(program: &Program, operand: &Operand) -> Option<String> {
-    let (kind, index) = match operand {
+fn operand_note(program: &Program, kind: OperandKind, operand: &Operand) -> Option<String> {
+    let (bkind, index) = match operand {
         Operand::Dst(r)
         | Operand::Src(Src {
             base: SrcBase::Reg(r),
@@ -39,7 +39,41 @@ fn operand_note(program: &Program, operand: &Operand) -> Option<String> {
         Operand::Tex(t) => (BindingKind::Tex, *t as u16),
         Operand::Sampler(s) => (BindingKind::Sampler, *s as u16),
     };
-    Some(format!("{operand}={}", bound_name(program, kind, index)?))
+    let width = match kind {
+        OperandKind::Dst4 => 4,
+        OperandKind::Src3 => 3,
+        OperandKind::Coord2 => 2,
+        _ => 1,
+    };
+    // A multi-register operand covered by one binding is shown as the whole range.
+    if width > 1 {
+        if let Some(b) = program.binding_for(bkind, index) {
+            if b.contains(bkind, index + width - 1) {
+                let last = match operand {
+                    Operand::Src(Src { base: SrcBase::Const(c), .. }) => format!("cb0[{}]", *c as u16 + width - 1),
+                    Operand::Dst(r) | Operand::Src(Src { base: SrcBase::Reg(r), .. }) => {
+                        format!("{}{}", r.file.prefix(), r.index as u16 + width - 1)
+                    }
+                    _ => return None,
+                };
+                let name = if b.first == index && b.count == width {
+                    b.name.clone()
+                } else {
+                    format!("{}[{}..{}]", b.name, index - b.first, index - b.first + width - 1)
+                };
+                return Some(format!("{}..{last}={name}", operand_base(operand)));
+            }
+        }
+    }
+    Some(format!("{operand}={}", bound_name(program, bkind, index)?))
+}
+
+/// The operand without modifiers.
+fn operand_base(operand: &Operand) -> String {
+    match operand {
+        Operand::Src(s) => Src { base: s.base, negate: false, abs: false }.to_string(),
+        other => other.to_string(),
+    }
 }
 
 /// Renders the listing of an assembled program.
@@ -101,9 +135,11 @@ pub fn listing(assembled: &Assembled) -> String {
         }
         let text = format!("{:w$}{instr}", "", w = depth * 2);
         let notes: Vec<String> = instr
-            .operands
+            .opcode
+            .operands()
             .iter()
-            .filter_map(|o| operand_note(program, o))
+            .zip(&instr.operands)
+            .filter_map(|(k, o)| operand_note(program, *k, o))
             .collect();
         let line = assembled.source_map.lines.get(pc).copied().unwrap_or(0);
         if notes.is_empty() {

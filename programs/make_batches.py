@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Regenerates diffuse.batch.json and textures/bricks.png (shipped; needs only Python 3).
+"""Regenerates diffuse.batch.json, blinn_phong_point.batch.json and textures/bricks.png
+(shipped; needs only Python 3).
 
 A 64x64 image of a unit sphere seen head-on: v0..v2 the normal, v4..v5 a
 longitude/latitude uv; outside the sphere the normal faces away (black).
@@ -56,3 +57,15 @@ batch = {
     "samplers": {"s0": {"filter": "bilinear", "wrap": "repeat"}},
 }
 (here / "diffuse.batch.json").write_text(json.dumps(batch, separators=(",", ":")) + "\n")
+
+# Blinn-Phong: the same sphere, world position = normal * 2 (radius 2 at the origin).
+bp_inputs = {f"v{k}": [] for k in range(6)}
+for i in range(W * H):
+    n = [inputs[f"v{k}"][i] for k in (0, 1, 2)]
+    for k in range(3):
+        bp_inputs[f"v{k}"].append(n[k])
+        bp_inputs[f"v{k + 3}"].append(round(2.0 * n[k], 6))
+cb0 = [3.0, 4.0, 5.0,  0.0, 0.0, 6.0,  0.8, 0.3, 0.2,  1.0, 1.0, 1.0,  32.0,
+       0.1, 0.1, 0.1,  0.9, 0.9, 0.9,  0.8, 0.8, 0.8]
+bp = {"width": W, "height": H, "inputs": bp_inputs, "constants": {"cb0": cb0}}
+(here / "blinn_phong_point.batch.json").write_text(json.dumps(bp, separators=(",", ":")) + "\n")
