@@ -24,10 +24,7 @@ pub struct Batch {
 impl Batch {
     /// An empty batch of `fragments` fragments.
     pub fn new(fragments: usize) -> Batch {
-        Batch {
-            fragments,
-            ..Batch::default()
-        }
+        Batch { fragments, ..Batch::default() }
     }
 
     /// Constant `i` (0 past the end of the buffer).
@@ -42,27 +39,17 @@ impl Batch {
     /// Checks internal consistency: every column has one value per fragment.
     pub fn check(&self) -> Result<(), String> {
         if self.fragments > MAX_FRAGMENTS {
-            return Err(format!(
-                "{} fragments, more than the limit of {MAX_FRAGMENTS}",
-                self.fragments
-            ));
+            return Err(format!("{} fragments, more than the limit of {MAX_FRAGMENTS}", self.fragments));
         }
         for (k, column) in self.inputs.iter().enumerate() {
             if let Some(c) = column {
                 if c.len() != self.fragments {
-                    return Err(format!(
-                        "input v{k} has {} values, expected {}",
-                        c.len(),
-                        self.fragments
-                    ));
+                    return Err(format!("input v{k} has {} values, expected {}", c.len(), self.fragments));
                 }
             }
         }
         if self.constants.len() > CONSTANTS as usize {
-            return Err(format!(
-                "{} constants, but cb0 holds {CONSTANTS}",
-                self.constants.len()
-            ));
+            return Err(format!("{} constants, but cb0 holds {CONSTANTS}", self.constants.len()));
         }
         Ok(())
     }

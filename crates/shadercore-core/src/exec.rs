@@ -61,12 +61,7 @@ pub struct Issue {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum ExecError {
     /// The group issued more instructions than the budget allows (a runaway loop?).
-    Budget {
-        group: usize,
-        first_fragment: usize,
-        pc: usize,
-        budget: u64,
-    },
+    Budget { group: usize, first_fragment: usize, pc: usize, budget: u64 },
 }
 
 impl std::fmt::Display for ExecError {
@@ -157,25 +152,14 @@ impl Context {
     }
 
     /// Loads group `group`: fragments `first..first+count` (count ≤ lanes).
-    pub fn load(
-        &mut self,
-        kernel: &Kernel,
-        batch: &Batch,
-        group: usize,
-        first: usize,
-        count: usize,
-    ) {
+    pub fn load(&mut self, kernel: &Kernel, batch: &Batch, group: usize, first: usize, count: usize) {
         debug_assert!(count >= 1 && count <= self.lanes);
         self.group = group;
         self.first = first;
         self.count = count;
         self.pc = 0;
         self.issued_in_group = 0;
-        self.group_mask = if count == 64 {
-            u64::MAX
-        } else {
-            (1u64 << count) - 1
-        };
+        self.group_mask = if count == 64 { u64::MAX } else { (1u64 << count) - 1 };
         self.cond = u64::MAX;
         self.loop_mask = u64::MAX;
         self.alive = self.group_mask;
@@ -240,10 +224,7 @@ impl Context {
 
     #[inline(always)]
     fn component(s: SrcRef, k: u16) -> SrcRef {
-        SrcRef {
-            slot: s.slot + k,
-            mods: s.mods,
-        }
+        SrcRef { slot: s.slot + k, mods: s.mods }
     }
 
     /// Computes `f` for every chunk and writes it to `dst` on the active lanes.
@@ -325,28 +306,14 @@ impl Context {
 
     /// Issues the instruction at the program counter.
     #[inline]
-    pub fn step(
-        &mut self,
-        kernel: &Kernel,
-        env: &Env,
-        counts: &mut Counts,
-    ) -> Result<Issue, ExecError> {
+    pub fn step(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
         let pc = self.pc;
         let op = kernel.ops[pc];
         self.issued_in_group += 1;
         if self.issued_in_group > self.budget {
-            return Err(ExecError::Budget {
-                group: self.group,
-                first_fragment: self.first,
-                pc,
-                budget: self.budget,
-            });
+            return Err(ExecError::Budget { group: self.group, first_fragment: self.first, pc, budget: self.budget });
         }
-        let mut issue = Issue {
-            pc: pc as u32,
-            mask: self.exec,
-            texels: 0,
-        };
+        let mut issue = Issue { pc: pc as u32, mask: self.exec, texels: 0 };
         let mut next = pc + 1;
         match op.opcode {
             Opcode::Mov => self.unary(&op, |a| a),
@@ -355,17 +322,13 @@ impl Context {
             Opcode::Mul => self.binary(&op, |a, b| a * b),
             Opcode::Madd => {
                 let [a, b, c3] = op.src;
-                self.alu(op.dst, |s, c| {
-                    s.fetch(a, c) * s.fetch(b, c) + s.fetch(c3, c)
-                });
+                self.alu(op.dst, |s, c| s.fetch(a, c) * s.fetch(b, c) + s.fetch(c3, c));
             }
             Opcode::Min => self.binary(&op, m::min),
             Opcode::Max => self.binary(&op, m::max),
             Opcode::Clmp => {
                 let [a, lo, hi] = op.src;
-                self.alu(op.dst, |s, c| {
-                    m::min(m::max(s.fetch(a, c), s.fetch(lo, c)), s.fetch(hi, c))
-                });
+                self.alu(op.dst, |s, c| m::min(m::max(s.fetch(a, c), s.fetch(lo, c)), s.fetch(hi, c)));
             }
             Opcode::Rcp => self.unary(&op, |a| f32x8::splat(1.0) / a),
             Opcode::Rsq => self.unary(&op, m::rsq),
@@ -402,10 +365,7 @@ impl Context {
                 }
             }
             Opcode::Else => {
-                let outer = *self
-                    .cond_stack
-                    .last()
-                    .expect("validated: else is inside an if");
+                let outer = *self.cond_stack.last().expect("validated: else is inside an if");
                 issue.mask = outer & self.loop_mask & self.alive;
                 self.cond = outer & !self.cond;
                 self.update_exec();
@@ -414,10 +374,7 @@ impl Context {
                 }
             }
             Opcode::Endif => {
-                self.cond = self
-                    .cond_stack
-                    .pop()
-                    .expect("validated: endif closes an if");
+                self.cond = self.cond_stack.pop().expect("validated: endif closes an if");
                 self.update_exec();
                 issue.mask = self.exec;
                 if self.exec == 0 {
@@ -443,10 +400,7 @@ impl Context {
                 }
             }
             Opcode::Endloop => {
-                let (outer, entered) = *self
-                    .loop_stack
-                    .last()
-                    .expect("validated: endloop closes a loop");
+                let (outer, entered) = *self.loop_stack.last().expect("validated: endloop closes a loop");
                 issue.mask = entered & self.alive;
                 if self.exec != 0 {
                     next = op.target as usize + 1;

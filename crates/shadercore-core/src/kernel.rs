@@ -3,9 +3,7 @@
 //! modifiers on uniform values folded, jump targets precomputed.
 
 use crate::batch::Batch;
-use shadercore_isa::{
-    validate, Opcode, Operand, OperandKind, Program, RegFile, Src, SrcBase, ValidationError,
-};
+use shadercore_isa::{validate, Opcode, Operand, OperandKind, Program, RegFile, Src, SrcBase, ValidationError};
 
 /// Source modifier bits.
 pub const NEG: u8 = 1;
@@ -32,6 +30,20 @@ pub struct MicroOp {
     pub skip: u32,
 }
 
+/// The writable registers (temporaries and outputs) an instruction reads or
+/// writes: what a scoreboard must find ready before the instruction issues.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Deps {
+    pub slots: [u16; 13],
+    pub len: u8,
+}
+
+impl Deps {
+    pub fn as_slice(&self) -> &[u16] {
+        &self.slots[..self.len as usize]
+    }
+}
+
 /// The register file's layout: `v0..v15`, then the temporaries the program
 /// uses, then `o0..o7`, then the uniform slots.
 #[derive(Clone, Debug)]
@@ -47,6 +59,8 @@ pub struct Kernel {
     pub max_depth: usize,
     /// `(texture, sampler)` pairs the program samples.
     pub texture_uses: Vec<(u8, u8)>,
+    /// Per instruction, the registers a scoreboard checks.
+    pub deps: Vec<Deps>,
 }
 
 pub const INPUT_BASE: u16 = 0;
@@ -76,10 +90,7 @@ impl Kernel {
         let mut uniform_slot = |values: &[f32]| -> u16 {
             // Dedupe single values; runs of three stay together for dp3.
             if values.len() == 1 {
-                if let Some(i) = uniforms
-                    .iter()
-                    .position(|u| u.to_bits() == values[0].to_bits())
-                {
+                if let Some(i) = uniforms.iter().position(|u| u.to_bits() == values[0].to_bits()) {
                     return uniform_base + i as u16;
                 }
             }
@@ -95,7 +106,17 @@ impl Kernel {
             }
         };
         let mut ops = Vec::with_capacity(program.instructions.len());
+        let mut deps = Vec::with_capacity(program.instructions.len());
         for (pc, instr) in program.instructions.iter().enumerate() {
+            let mut d = Deps::default();
+            for r in instr.read_registers().into_iter().chain(instr.written_registers()) {
+                let slot = reg_slot(r.file, r.index);
+                if r.file != RegFile::Input && !d.as_slice().contains(&slot) {
+                    d.slots[d.len as usize] = slot;
+                    d.len += 1;
+                }
+            }
+            deps.push(d);
             let mut op = MicroOp {
                 opcode: instr.opcode,
                 dst: 0,
@@ -128,6 +149,7 @@ impl Kernel {
             uniforms,
             max_depth: flow.max_depth,
             texture_uses: program.texture_uses(),
+            deps,
         })
     }
 }
@@ -154,20 +176,12 @@ fn resolve(
             mods: if s.negate { NEG } else { 0 } | if s.abs { ABS } else { 0 },
         },
         SrcBase::Const(c) => {
-            let values: Vec<f32> = (0..width)
-                .map(|k| apply_mods(batch.constant(c as usize + k), s))
-                .collect();
-            SrcRef {
-                slot: uniform_slot(&values),
-                mods: 0,
-            }
+            let values: Vec<f32> = (0..width).map(|k| apply_mods(batch.constant(c as usize + k), s)).collect();
+            SrcRef { slot: uniform_slot(&values), mods: 0 }
         }
         SrcBase::Imm(v) => {
             let values = vec![apply_mods(v, s); width];
-            SrcRef {
-                slot: uniform_slot(&values),
-                mods: 0,
-            }
+            SrcRef { slot: uniform_slot(&values), mods: 0 }
         }
     }
 }

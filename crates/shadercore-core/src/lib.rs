@@ -8,6 +8,7 @@
 //! The core knows nothing of files or the command line.
 
 pub mod batch;
+pub mod cycle;
 pub mod exec;
 pub mod kernel;
 pub mod math;
@@ -15,6 +16,9 @@ pub mod run;
 pub mod stats;
 
 pub use batch::Batch;
+pub use cycle::{
+    run_cycle, run_cycle_program, CycleConfig, CycleResult, CycleStats, Scheduler, StallReason, TexturePolicy,
+};
 pub use exec::{Context, Env, ExecError, Issue};
 pub use kernel::Kernel;
 pub use run::{run_functional, run_kernel, Outputs, RunConfig, RunError, RunResult, LANES};

@@ -8,14 +8,7 @@
 
 use wide::{f32x8, i32x8, u32x8};
 
-const EXP2_P: [f32; 6] = [
-    1.535_336_2e-4,
-    1.339_887_4e-3,
-    9.618_437e-3,
-    5.550_332_5e-2,
-    2.402_264_8e-1,
-    6.931_472e-1,
-];
+const EXP2_P: [f32; 6] = [1.535_336_2e-4, 1.339_887_4e-3, 9.618_437e-3, 5.550_332_5e-2, 2.402_264_8e-1, 6.931_472e-1];
 const LOG2_P: [f32; 9] = [
     7.037_683_6e-2,
     -1.151_461_1e-1,
@@ -73,11 +66,7 @@ pub mod scalar {
         if x == f32::INFINITY {
             return x;
         }
-        let (x, adj) = if x < f32::MIN_POSITIVE {
-            (x * 8_388_608.0, -23)
-        } else {
-            (x, 0)
-        };
+        let (x, adj) = if x < f32::MIN_POSITIVE { (x * 8_388_608.0, -23) } else { (x, 0) };
         let bits = x.to_bits();
         let mut e = ((bits >> 23) & 0xff) as i32 - 126 + adj;
         let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f00_0000);
@@ -238,8 +227,7 @@ pub mod vector {
         let e = e_bits - i32x8::splat(126) + adj;
         let m: f32x8 = bytemuck_cast((b & u32x8::splat(0x007f_ffff)) | u32x8::splat(0x3f00_0000));
         let low = m.simd_lt(splat(SQRT_HALF));
-        let e =
-            e - bytemuck_cast::<f32x8, i32x8>(low & bytemuck_cast::<i32x8, f32x8>(i32x8::splat(1)));
+        let e = e - bytemuck_cast::<f32x8, i32x8>(low & bytemuck_cast::<i32x8, f32x8>(i32x8::splat(1)));
         let m = low.select(m + m - splat(1.0), m - splat(1.0));
         let z = m * m;
         let mut p = splat(LOG2_P[0]);

@@ -26,10 +26,7 @@ impl RunConfig {
         if !LANES.contains(&lanes) {
             return Err(RunError::Lanes(lanes));
         }
-        Ok(RunConfig {
-            lanes,
-            max_issues: DEFAULT_MAX_ISSUES,
-        })
+        Ok(RunConfig { lanes, max_issues: DEFAULT_MAX_ISSUES })
     }
 }
 
@@ -47,10 +44,7 @@ pub struct Outputs {
 impl Outputs {
     /// The values of output register `o`, if the program writes it.
     pub fn register(&self, o: u8) -> Option<&[f32]> {
-        self.registers
-            .iter()
-            .position(|&r| r == o)
-            .map(|k| self.values[k].as_slice())
+        self.registers.iter().position(|&r| r == o).map(|k| self.values[k].as_slice())
     }
 }
 
@@ -66,6 +60,8 @@ pub enum RunError {
     Lanes(usize),
     Program(Vec<ValidationError>),
     Batch(String),
+    /// A timing-model parameter is out of range, or the program does not fit.
+    Config(String),
     /// The program samples texture `t` with sampler `s`, and the batch lacks one of them.
     MissingTexture {
         texture: u8,
@@ -86,19 +82,11 @@ impl std::fmt::Display for RunError {
                 }
                 Ok(())
             }
-            RunError::Batch(msg) => f.write_str(msg),
-            RunError::MissingTexture {
-                texture,
-                sampler,
-                missing_sampler: false,
-            } => {
+            RunError::Batch(msg) | RunError::Config(msg) => f.write_str(msg),
+            RunError::MissingTexture { texture, sampler, missing_sampler: false } => {
                 write!(f, "the program samples t{texture} (with s{sampler}), but the batch has no texture t{texture}")
             }
-            RunError::MissingTexture {
-                texture,
-                sampler,
-                missing_sampler: true,
-            } => {
+            RunError::MissingTexture { texture, sampler, missing_sampler: true } => {
                 write!(f, "the program samples t{texture} with s{sampler}, but the batch has no sampler s{sampler}")
             }
             RunError::Exec(e) => write!(f, "{e}"),
@@ -112,24 +100,13 @@ impl std::error::Error for RunError {}
 pub fn bind<'a>(kernel: &Kernel, batch: &'a Batch) -> Result<Env<'a>, RunError> {
     for &(t, s) in &kernel.texture_uses {
         if batch.textures[t as usize].is_none() {
-            return Err(RunError::MissingTexture {
-                texture: t,
-                sampler: s,
-                missing_sampler: false,
-            });
+            return Err(RunError::MissingTexture { texture: t, sampler: s, missing_sampler: false });
         }
         if batch.samplers[s as usize].is_none() {
-            return Err(RunError::MissingTexture {
-                texture: t,
-                sampler: s,
-                missing_sampler: true,
-            });
+            return Err(RunError::MissingTexture { texture: t, sampler: s, missing_sampler: true });
         }
     }
-    let mut env = Env {
-        textures: [None; 8],
-        samplers: [Sampler::default(); 8],
-    };
+    let mut env = Env { textures: [None; 8], samplers: [Sampler::default(); 8] };
     for i in 0..8 {
         env.textures[i] = batch.textures[i].as_ref();
         env.samplers[i] = batch.samplers[i].unwrap_or_default();
@@ -138,11 +115,7 @@ pub fn bind<'a>(kernel: &Kernel, batch: &'a Batch) -> Result<Env<'a>, RunError> 
 }
 
 /// Runs `program` over every fragment of `batch`, W lanes at a time.
-pub fn run_functional(
-    program: &Program,
-    batch: &Batch,
-    config: &RunConfig,
-) -> Result<RunResult, RunError> {
+pub fn run_functional(program: &Program, batch: &Batch, config: &RunConfig) -> Result<RunResult, RunError> {
     if !LANES.contains(&config.lanes) {
         return Err(RunError::Lanes(config.lanes));
     }
@@ -152,11 +125,7 @@ pub fn run_functional(
 }
 
 /// Runs an already compiled kernel.
-pub fn run_kernel(
-    kernel: &Kernel,
-    batch: &Batch,
-    config: &RunConfig,
-) -> Result<RunResult, RunError> {
+pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<RunResult, RunError> {
     let env = bind(kernel, batch)?;
     let lanes = config.lanes;
     let n = batch.fragments;
@@ -173,8 +142,7 @@ pub fn run_kernel(
         let count = lanes.min(n - first);
         ctx.load(kernel, batch, g, first, count);
         while !ctx.finished() {
-            ctx.step(kernel, &env, &mut counts)
-                .map_err(RunError::Exec)?;
+            ctx.step(kernel, &env, &mut counts).map_err(RunError::Exec)?;
         }
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }

@@ -53,11 +53,7 @@ impl Counts {
     pub fn add(&mut self, other: &Counts) {
         self.issued += other.issued;
         self.lane_ops += other.lane_ops;
-        for (a, b) in self
-            .active_lanes_histogram
-            .iter_mut()
-            .zip(&other.active_lanes_histogram)
-        {
+        for (a, b) in self.active_lanes_histogram.iter_mut().zip(&other.active_lanes_histogram) {
             *a += b;
         }
         for (a, b) in self.opcodes.iter_mut().zip(&other.opcodes) {
@@ -98,11 +94,8 @@ pub struct Branches {
 
 impl Stats {
     pub fn from_counts(counts: &Counts, fragments: usize, lanes: usize, groups: usize) -> Stats {
-        let simd_efficiency = if counts.issued == 0 {
-            0.0
-        } else {
-            counts.lane_ops as f64 / (counts.issued as f64 * lanes as f64)
-        };
+        let simd_efficiency =
+            if counts.issued == 0 { 0.0 } else { counts.lane_ops as f64 / (counts.issued as f64 * lanes as f64) };
         Stats {
             fragments,
             lanes,
@@ -117,10 +110,7 @@ impl Stats {
                 .filter(|(_, &n)| n > 0)
                 .map(|(op, &n)| (op.mnemonic().to_string(), n))
                 .collect(),
-            branches: Branches {
-                uniform: counts.branches_uniform,
-                divergent: counts.branches_divergent,
-            },
+            branches: Branches { uniform: counts.branches_uniform, divergent: counts.branches_divergent },
             texels: counts.texels,
             texture_requests: counts.texture_requests,
             killed: counts.killed,

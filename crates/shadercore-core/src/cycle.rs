@@ -1,0 +1,536 @@
+//! The cycle-level core: one fetcher issues at most one instruction per cycle,
+//! from one of several resident contexts, chosen by a scheduler; `sample`
+//! results arrive after the texture latency, through a texture unit of finite
+//! throughput; a context whose next instruction needs a pending result waits.
+//!
+//! The model decides only *when* each instruction issues. What it computes is
+//! [`Context::step`], exactly as in functional mode, so outputs are identical.
+//! Simulation cost follows issues, not cycles: stretches in which no context
+//! can issue are skipped in one step, split at every event that changes why.
+
+use crate::batch::Batch;
+use crate::exec::{Context, ExecError, Issue};
+use crate::kernel::Kernel;
+use crate::run::{bind, Outputs, RunConfig, RunError};
+use crate::stats::{Counts, Stats};
+use serde::Serialize;
+
+/// How the fetcher picks the context that issues.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scheduler {
+    /// Loose round robin (GPGPU-Sim's `lrr`): priority starts at the slot after
+    /// the one that issued last and passes to the next until one is ready.
+    Lrr,
+    /// Greedy then oldest: keep issuing from the same context while it is
+    /// ready, otherwise the ready context holding the oldest group.
+    Gto,
+}
+
+/// When a context waits for a texture result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TexturePolicy {
+    /// Right after the `sample`, until its result arrives.
+    StallOnIssue,
+    /// Only when an instruction reads (or overwrites) a register still pending.
+    Scoreboard,
+}
+
+/// The parameters of the timing model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct CycleConfig {
+    /// Context slots the core has (resident contexts may be fewer: see `register_file`).
+    pub contexts: usize,
+    /// Scalar registers per lane shared by all resident contexts.
+    pub register_file: u32,
+    /// Cycles from a `sample`'s issue to the earliest issue of an instruction reading its result, minus one.
+    pub tex_latency: u64,
+    /// Texels the texture unit reads per cycle; `None` is unbounded.
+    pub tex_rate: Option<u64>,
+    pub policy: TexturePolicy,
+    pub scheduler: Scheduler,
+    /// Cycles without issue when the fetcher switches to another context.
+    pub switch_cost: u64,
+    /// Cycles to load a new group into a free context slot.
+    pub launch_cost: u64,
+    /// Cycles from an ALU instruction's issue to the earliest issue of one that reads its result.
+    pub alu_latency: u64,
+}
+
+impl Default for CycleConfig {
+    fn default() -> CycleConfig {
+        CycleConfig {
+            contexts: 4,
+            register_file: 256,
+            tex_latency: 200,
+            tex_rate: None,
+            policy: TexturePolicy::Scoreboard,
+            scheduler: Scheduler::Gto,
+            switch_cost: 0,
+            launch_cost: 0,
+            alu_latency: 1,
+        }
+    }
+}
+
+/// The accepted range of each parameter, for validation and help text.
+pub mod limits {
+    use std::ops::RangeInclusive;
+    pub const CONTEXTS: RangeInclusive<u64> = 1..=64;
+    pub const REGISTER_FILE: RangeInclusive<u64> = 1..=65_536;
+    pub const TEX_LATENCY: RangeInclusive<u64> = 1..=100_000;
+    pub const TEX_RATE: RangeInclusive<u64> = 1..=65_536;
+    pub const SWITCH_COST: RangeInclusive<u64> = 0..=10_000;
+    pub const LAUNCH_COST: RangeInclusive<u64> = 0..=100_000;
+    pub const ALU_LATENCY: RangeInclusive<u64> = 1..=1_000;
+}
+
+impl CycleConfig {
+    /// Checks every parameter against its range; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let check = |name: &str, v: u64, r: std::ops::RangeInclusive<u64>| {
+            if r.contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{name} must be {}..={}, found {v}", r.start(), r.end()))
+            }
+        };
+        check("contexts", self.contexts as u64, limits::CONTEXTS)?;
+        check("register_file", self.register_file as u64, limits::REGISTER_FILE)?;
+        check("tex_latency", self.tex_latency, limits::TEX_LATENCY)?;
+        if let Some(r) = self.tex_rate {
+            check("tex_rate", r, limits::TEX_RATE)?;
+        }
+        check("switch_cost", self.switch_cost, limits::SWITCH_COST)?;
+        check("launch_cost", self.launch_cost, limits::LAUNCH_COST)?;
+        check("alu_latency", self.alu_latency, limits::ALU_LATENCY)
+    }
+
+    /// Registers one context of `kernel` needs: its temporaries (at least one).
+    pub fn registers_per_context(kernel: &Kernel) -> u32 {
+        (kernel.temp_registers as u32).max(1)
+    }
+
+    /// Resident contexts: min(contexts, floor(register_file / registers per context)).
+    pub fn resident_contexts(&self, kernel: &Kernel) -> usize {
+        let fit = (self.register_file / Self::registers_per_context(kernel)) as usize;
+        self.contexts.min(fit)
+    }
+}
+
+/// Why a cycle issued nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StallReason {
+    /// Every resident context waits on a texture result that is still in flight.
+    TextureWait,
+    /// ...and the result is late because the texture unit was busy with earlier requests.
+    TextureQueue,
+    /// Every resident context waits on an ALU result (only with alu_latency > 1).
+    AluWait,
+    /// The tail: fewer groups left than context slots, and the busy ones wait.
+    Drain,
+    /// A context slot is loading its next group.
+    Launch,
+    /// The fetcher is switching to another context.
+    Switch,
+}
+
+pub const STALL_REASONS: [StallReason; 6] = [
+    StallReason::TextureWait,
+    StallReason::TextureQueue,
+    StallReason::AluWait,
+    StallReason::Drain,
+    StallReason::Launch,
+    StallReason::Switch,
+];
+
+/// Cycles without an issue, split by reason; they sum to cycles − issued.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct StallCycles {
+    pub texture_wait: u64,
+    pub texture_queue: u64,
+    pub alu_wait: u64,
+    pub drain: u64,
+    pub launch: u64,
+    pub switch: u64,
+}
+
+impl StallCycles {
+    pub fn add(&mut self, reason: StallReason, cycles: u64) {
+        match reason {
+            StallReason::TextureWait => self.texture_wait += cycles,
+            StallReason::TextureQueue => self.texture_queue += cycles,
+            StallReason::AluWait => self.alu_wait += cycles,
+            StallReason::Drain => self.drain += cycles,
+            StallReason::Launch => self.launch += cycles,
+            StallReason::Switch => self.switch += cycles,
+        }
+    }
+
+    pub fn total(&self) -> u64 {
+        self.texture_wait + self.texture_queue + self.alu_wait + self.drain + self.launch + self.switch
+    }
+}
+
+/// What cycle mode adds to the statistics.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CycleStats {
+    pub cycles: u64,
+    /// Resident contexts.
+    pub contexts: usize,
+    pub registers_per_context: u32,
+    /// issued / cycles.
+    pub issue_utilization: f64,
+    /// lane_ops / (cycles × lanes).
+    pub alu_utilization: f64,
+    pub stall_cycles: StallCycles,
+    /// Issues per context slot.
+    pub context_issued: Vec<u64>,
+    pub config: CycleConfig,
+}
+
+/// Watches a cycle-level run (for traces); every method has an empty default.
+pub trait Observer {
+    /// `slot` issued at `cycle` an instruction of group `group`.
+    fn issue(&mut self, _cycle: u64, _slot: usize, _group: usize, _issue: &Issue) {}
+    /// No issue in `from..to`, for `reason`.
+    fn stall(&mut self, _from: u64, _to: u64, _reason: StallReason) {}
+    /// A `sample` from `slot` at `issued` enters the texture unit at `start`; its result is ready at `ready`.
+    fn texture(&mut self, _slot: usize, _issued: u64, _start: u64, _ready: u64) {}
+    /// `slot` starts loading `group` at `at`; it can issue from `ready`.
+    fn launch(&mut self, _slot: usize, _group: usize, _at: u64, _ready: u64) {}
+    /// `slot` finished `group`: its last instruction issued, all its results land at `at`.
+    fn finish(&mut self, _slot: usize, _group: usize, _at: u64) {}
+}
+
+/// An observer that watches nothing.
+pub struct NoObserver;
+impl Observer for NoObserver {}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum SlotState {
+    /// Running a group.
+    Running,
+    /// Finished a group; free at `free_at` (when its pending results have landed).
+    Draining { free_at: u64 },
+    /// No group left for it.
+    Empty,
+}
+
+struct Slot {
+    ctx: Context,
+    state: SlotState,
+    /// When each register's pending value lands.
+    reg_ready: Vec<u64>,
+    /// When it would land with an idle texture unit (for the queue/wait split).
+    reg_unqueued: Vec<u64>,
+    /// Whether the pending value comes from the texture unit (else from an ALU).
+    reg_texture: Vec<bool>,
+    /// The group's launch cost ends here.
+    launch_until: u64,
+    /// Set by stall-on-issue: no issue before this cycle.
+    block_until: u64,
+    block_unqueued: u64,
+    /// Earliest issue of the next instruction (valid while running).
+    ready_at: u64,
+    ready_unqueued: u64,
+    /// The next instruction waits on a texture (true) or an ALU result (false).
+    waits_on_texture: bool,
+    /// Load order of the group it holds, for greedy-then-oldest.
+    age: u64,
+    issued: u64,
+}
+
+impl Slot {
+    fn pending_until(&self) -> u64 {
+        self.reg_ready.iter().copied().max().unwrap_or(0).max(self.block_until)
+    }
+}
+
+/// The texture unit's queue: texels stream through at `rate` per cycle.
+struct TextureUnit {
+    rate: Option<u64>,
+    latency: u64,
+    /// When the unit is free, in texel-times (cycles × rate).
+    free_tx: u128,
+}
+
+impl TextureUnit {
+    /// A request of `texels` issued at `t`: (start cycle, ready cycle, ready cycle with an idle unit).
+    fn request(&mut self, t: u64, texels: u64) -> (u64, u64, u64) {
+        let earliest = t + 1 + self.latency;
+        let Some(rate) = self.rate else { return (t, earliest, earliest) };
+        let r = rate as u128;
+        let arrive = t as u128 * r;
+        let start = self.free_tx.max(arrive);
+        let end = start + texels as u128;
+        self.free_tx = end;
+        let ceil = |x: u128| x.div_ceil(r) as u64;
+        let unqueued = earliest.max(ceil(arrive + texels as u128) + self.latency);
+        let ready = earliest.max(ceil(end) + self.latency);
+        (ceil(start), ready, unqueued)
+    }
+}
+
+/// The result of a cycle-level run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CycleResult {
+    pub outputs: Outputs,
+    pub stats: Stats,
+    pub cycle: CycleStats,
+}
+
+/// Runs `kernel` over `batch` on the cycle-level core.
+pub fn run_cycle(
+    kernel: &Kernel,
+    batch: &Batch,
+    run: &RunConfig,
+    config: &CycleConfig,
+    observer: &mut impl Observer,
+) -> Result<CycleResult, RunError> {
+    config.validate().map_err(RunError::Config)?;
+    let env = bind(kernel, batch)?;
+    let lanes = run.lanes;
+    let n = batch.fragments;
+    let groups = n.div_ceil(lanes);
+    let resident = config.resident_contexts(kernel);
+    if resident == 0 {
+        return Err(RunError::Config(format!(
+            "the program needs {} registers per context, more than the register file's {}",
+            CycleConfig::registers_per_context(kernel),
+            config.register_file
+        )));
+    }
+    let mut outputs = Outputs {
+        registers: kernel.outputs.clone(),
+        values: vec![vec![0.0; n]; kernel.outputs.len()],
+        killed: vec![false; n],
+    };
+    let mut counts = Counts::new(lanes);
+    let mut stalls = StallCycles::default();
+    let mut unit = TextureUnit { rate: config.tex_rate, latency: config.tex_latency, free_tx: 0 };
+    let nslots = kernel.slots();
+    let mut slots: Vec<Slot> = (0..resident)
+        .map(|_| Slot {
+            ctx: Context::new(kernel, lanes, run.max_issues),
+            state: SlotState::Empty,
+            reg_ready: vec![0; nslots],
+            reg_unqueued: vec![0; nslots],
+            reg_texture: vec![false; nslots],
+            launch_until: 0,
+            block_until: 0,
+            block_unqueued: 0,
+            ready_at: 0,
+            ready_unqueued: 0,
+            waits_on_texture: false,
+            age: 0,
+            issued: 0,
+        })
+        .collect();
+
+    let mut next_group = 0usize;
+    let load = |slot: &mut Slot,
+                slot_index: usize,
+                group: usize,
+                at: u64,
+                observer: &mut dyn FnMut(usize, usize, u64, u64)| {
+        let first = group * lanes;
+        slot.ctx.load(kernel, batch, group, first, lanes.min(n - first));
+        slot.state = SlotState::Running;
+        slot.reg_ready.fill(0);
+        slot.reg_unqueued.fill(0);
+        slot.reg_texture.fill(false);
+        slot.launch_until = at + config.launch_cost;
+        slot.block_until = 0;
+        slot.block_unqueued = 0;
+        slot.ready_at = at + config.launch_cost;
+        slot.ready_unqueued = slot.ready_at;
+        slot.waits_on_texture = false;
+        slot.age = group as u64;
+        observer(slot_index, group, at, slot.ready_at);
+    };
+    for (i, slot) in slots.iter_mut().enumerate() {
+        if next_group < groups {
+            load(slot, i, next_group, 0, &mut |s, g, a, r| observer.launch(s, g, a, r));
+            next_group += 1;
+        }
+    }
+
+    let mut now: u64 = 0;
+    let mut last: Option<usize> = None;
+    loop {
+        // Free the slots whose group has finished, and load the next groups.
+        for i in 0..slots.len() {
+            if let SlotState::Draining { free_at } = slots[i].state {
+                if free_at <= now {
+                    if next_group < groups {
+                        load(&mut slots[i], i, next_group, free_at, &mut |s, g, a, r| observer.launch(s, g, a, r));
+                        next_group += 1;
+                    } else {
+                        slots[i].state = SlotState::Empty;
+                    }
+                }
+            }
+        }
+        let rr_start = last.map_or(0, |l| (l + 1) % slots.len());
+        let chosen = pick(&slots, now, config.scheduler, last, rr_start);
+        let Some(i) = chosen else {
+            // Nobody can issue: skip to the next event.
+            let mut next = u64::MAX;
+            for s in &slots {
+                match s.state {
+                    SlotState::Running => next = next.min(s.ready_at),
+                    SlotState::Draining { free_at } => next = next.min(free_at),
+                    SlotState::Empty => {}
+                }
+            }
+            if next == u64::MAX {
+                break;
+            }
+            attribute(&slots, now, next, &mut stalls, observer);
+            now = next;
+            continue;
+        };
+        if config.switch_cost > 0 && last.is_some_and(|l| l != i) {
+            observer.stall(now, now + config.switch_cost, StallReason::Switch);
+            stalls.switch += config.switch_cost;
+            now += config.switch_cost;
+        }
+        let slot = &mut slots[i];
+        let pc = slot.ctx.pc();
+        let group = slot.ctx.group();
+        let issue = slot.ctx.step(kernel, &env, &mut counts).map_err(RunError::Exec)?;
+        slot.issued += 1;
+        observer.issue(now, i, group, &issue);
+        let op = &kernel.ops[pc];
+        if op.opcode == shadercore_isa::Opcode::Sample {
+            let (start, ready, unqueued) = unit.request(now, issue.texels);
+            observer.texture(i, now, start, ready);
+            for k in 0..4u16 {
+                let r = (op.dst + k) as usize;
+                slot.reg_ready[r] = ready;
+                slot.reg_unqueued[r] = unqueued;
+                slot.reg_texture[r] = true;
+            }
+            if config.policy == TexturePolicy::StallOnIssue {
+                slot.block_until = ready;
+                slot.block_unqueued = unqueued;
+            }
+        } else if op.opcode.has_destination() && config.alu_latency > 1 {
+            slot.reg_ready[op.dst as usize] = now + config.alu_latency;
+            slot.reg_unqueued[op.dst as usize] = now + config.alu_latency;
+            slot.reg_texture[op.dst as usize] = false;
+        }
+        last = Some(i);
+        if slot.ctx.finished() {
+            slot.ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
+            let free_at = (now + 1).max(slot.pending_until());
+            observer.finish(i, group, free_at);
+            slot.state = SlotState::Draining { free_at };
+        } else {
+            update_ready(slot, kernel, now + 1);
+        }
+        now += 1;
+    }
+    // The run ends when the last result has landed.
+    let cycles = now;
+    let stats = Stats::from_counts(&counts, n, lanes, groups);
+    let cycle = CycleStats {
+        cycles,
+        contexts: resident,
+        registers_per_context: CycleConfig::registers_per_context(kernel),
+        issue_utilization: if cycles == 0 { 0.0 } else { counts.issued as f64 / cycles as f64 },
+        alu_utilization: if cycles == 0 { 0.0 } else { counts.lane_ops as f64 / (cycles as f64 * lanes as f64) },
+        stall_cycles: stalls,
+        context_issued: slots.iter().map(|s| s.issued).collect(),
+        config: *config,
+    };
+    debug_assert_eq!(cycles, counts.issued + stalls.total());
+    Ok(CycleResult { outputs, stats, cycle })
+}
+
+/// Recomputes when a running slot's next instruction can issue (not before `not_before`).
+fn update_ready(slot: &mut Slot, kernel: &Kernel, not_before: u64) {
+    let pc = slot.ctx.pc();
+    let mut ready = not_before.max(slot.block_until);
+    let mut unqueued = not_before.max(slot.block_unqueued);
+    let mut on_texture = slot.block_until > not_before;
+    for &r in kernel.deps[pc].as_slice() {
+        let t = slot.reg_ready[r as usize];
+        if t > ready {
+            ready = t;
+            on_texture = slot.reg_texture[r as usize];
+        }
+        unqueued = unqueued.max(slot.reg_unqueued[r as usize]);
+    }
+    slot.ready_at = ready;
+    slot.ready_unqueued = unqueued.min(ready);
+    slot.waits_on_texture = on_texture;
+}
+
+/// Picks the context that issues at `now`, if any is ready.
+fn pick(slots: &[Slot], now: u64, scheduler: Scheduler, last: Option<usize>, rr_start: usize) -> Option<usize> {
+    let ready = |s: &Slot| s.state == SlotState::Running && s.ready_at <= now;
+    match scheduler {
+        Scheduler::Lrr => (0..slots.len()).map(|k| (rr_start + k) % slots.len()).find(|&i| ready(&slots[i])),
+        Scheduler::Gto => {
+            if let Some(l) = last {
+                if ready(&slots[l]) {
+                    return Some(l);
+                }
+            }
+            (0..slots.len()).filter(|&i| ready(&slots[i])).min_by_key(|&i| slots[i].age)
+        }
+    }
+}
+
+/// Splits the issue-free stretch `now..next` into stall reasons.
+fn attribute(slots: &[Slot], now: u64, next: u64, stalls: &mut StallCycles, observer: &mut impl Observer) {
+    let empty = slots.iter().any(|s| s.state == SlotState::Empty);
+    let launching = slots.iter().any(|s| s.state == SlotState::Running && s.launch_until > now);
+    let mut add = |from: u64, to: u64, reason: StallReason| {
+        if to > from {
+            stalls.add(reason, to - from);
+            observer.stall(from, to, reason);
+        }
+    };
+    if empty {
+        return add(now, next, StallReason::Drain);
+    }
+    if launching {
+        return add(now, next, StallReason::Launch);
+    }
+    // The context that becomes ready first ends the stretch; was it waiting on a texture or an ALU?
+    let first =
+        slots.iter().filter(|s| s.state == SlotState::Running && s.ready_at == next).min_by_key(|s| s.ready_unqueued);
+    match first {
+        Some(s) if s.waits_on_texture => {
+            let split = s.ready_unqueued.clamp(now, next);
+            add(now, split, StallReason::TextureWait);
+            add(split, next, StallReason::TextureQueue);
+        }
+        Some(_) => add(now, next, StallReason::AluWait),
+        // Only draining slots: their last texture results are in flight.
+        None => add(now, next, StallReason::TextureWait),
+    }
+}
+
+/// Runs a whole program in cycle mode (compile, bind, run) with no observer.
+pub fn run_cycle_program(
+    program: &shadercore_isa::Program,
+    batch: &Batch,
+    run: &RunConfig,
+    config: &CycleConfig,
+) -> Result<CycleResult, RunError> {
+    batch.check().map_err(RunError::Batch)?;
+    let kernel = Kernel::compile(program, batch).map_err(RunError::Program)?;
+    run_cycle(&kernel, batch, run, config, &mut NoObserver)
+}
+
+impl From<ExecError> for RunError {
+    fn from(e: ExecError) -> RunError {
+        RunError::Exec(e)
+    }
+}

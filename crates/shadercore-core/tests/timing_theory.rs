@@ -1,0 +1,202 @@
+//! The cycle-level model checked against closed-form theory: latency hiding
+//! (Little's law), the texture unit's throughput bound, divergence and
+//! occupancy. These are what make the model usable for experiments.
+
+use shadercore_core::cycle::{run_cycle, CycleConfig, CycleResult, NoObserver, Scheduler, StallReason, TexturePolicy};
+use shadercore_core::{run_kernel, Batch, Kernel, RunConfig};
+use shadercore_isa::assemble;
+use shadercore_texture::{Filter, Sampler, Texture, Wrap};
+
+/// `blocks` repetitions of: one `sample`, then `c` ALU instructions that read
+/// its result (the last of them writes the output, so nothing else issues).
+fn latency_program(c: usize, blocks: usize) -> String {
+    let mut s = String::new();
+    for _ in 0..blocks {
+        s.push_str("sample r0, v0, t0, s0\n");
+        for k in 0..c {
+            let dst = if k + 1 == c { "o0".to_string() } else { format!("r{}", 4 + k % 8) };
+            s.push_str(&format!("add {dst}, r0, r{}\n", 4 + (k + 1) % 8));
+        }
+    }
+    s
+}
+
+fn texture_batch(fragments: usize) -> Batch {
+    let mut b = Batch::new(fragments);
+    b.set_input(0, (0..fragments).map(|i| (i % 7) as f32 / 7.0).collect());
+    b.textures[0] = Some(Texture::new(1, 1, vec![[0.5, 0.25, 1.0, 1.0]]).unwrap());
+    b.samplers[0] = Some(Sampler { filter: Filter::Nearest, wrap: Wrap::Repeat });
+    b
+}
+
+fn run(src: &str, batch: &Batch, lanes: usize, config: &CycleConfig) -> CycleResult {
+    let program = assemble("t.sasm", src).unwrap().program;
+    let kernel = Kernel::compile(&program, batch).unwrap();
+    let result = run_cycle(&kernel, batch, &RunConfig::new(lanes).unwrap(), config, &mut NoObserver).unwrap();
+    // Every cycle either issues or has a named reason.
+    assert_eq!(result.cycle.cycles, result.stats.issued + result.cycle.stall_cycles.total());
+    // Timing never changes results.
+    let functional = run_kernel(&kernel, batch, &RunConfig::new(lanes).unwrap()).unwrap();
+    assert_eq!(functional.outputs, result.outputs);
+    assert_eq!(functional.stats, result.stats);
+    result
+}
+
+/// Measured issue utilization in the steady state: the ramp-up before every
+/// context has issued, and the drain at the end, are excluded by running long
+/// enough that they are under a tenth of a percent.
+/// The ideal: min(1, N·(C+1)/(C+1+L)). Greedy-then-oldest reaches it.
+fn ideal(n: usize, l: u64, c: usize) -> f64 {
+    let period = (c + 1) as f64;
+    (n as f64 * period / (period + l as f64)).min(1.0)
+}
+
+/// Loose round robin keeps identical contexts in lockstep: all of them reach
+/// their `sample` within N cycles, so the fetcher idles max(0, L + 1 − N)
+/// cycles per round of N·(C+1) issues (the effect Narasiman et al. 2011 call
+/// "all warps arrive at the long-latency operation at the same time").
+fn lockstep(n: usize, l: u64, c: usize) -> f64 {
+    let work = (n * (c + 1)) as f64;
+    work / (work + (l as f64 + 1.0 - n as f64).max(0.0))
+}
+
+fn steady_utilization(n: usize, l: u64, c: usize, scheduler: Scheduler, rate: Option<u64>) -> (f64, f64) {
+    let lanes = 8;
+    let period = (c + 1) as f64;
+    // A request of 8 texels at R per cycle takes ceil(8/R) cycles in the unit,
+    // so even unqueued its result comes ceil(8/R) - 1 cycles later than L + 1.
+    let l_eff = l + rate.map_or(0, |r| (lanes as u64).div_ceil(r).max(1) - 1);
+    // Round robin's lockstep holds only while the texture unit does not
+    // serialize the requests; a binding rate staggers the contexts.
+    let bound_latency = match (scheduler, rate) {
+        (Scheduler::Lrr, None) => lockstep(n, l_eff, c),
+        _ => ideal(n, l_eff, c),
+    };
+    let bound = match rate {
+        Some(r) => bound_latency.min(period * r as f64 / lanes as f64),
+        None => bound_latency,
+    };
+    let blocks = 8;
+    let transient = (l as f64 + n as f64 * period) * 2.0;
+    // Enough groups that the transient is at most 0.1% of the run.
+    let cycles_per_group = blocks as f64 * period / bound;
+    let groups = ((transient * 1000.0 / cycles_per_group).ceil() as usize).max(4 * n);
+    let batch = texture_batch(groups * lanes);
+    let config = CycleConfig {
+        contexts: n,
+        register_file: 4096,
+        tex_latency: l,
+        tex_rate: rate,
+        policy: TexturePolicy::Scoreboard,
+        scheduler,
+        ..CycleConfig::default()
+    };
+    let r = run(&latency_program(c, blocks), &batch, lanes, &config);
+    assert_eq!(r.cycle.contexts, n);
+    (r.cycle.issue_utilization, bound)
+}
+
+/// Both schedulers, the sweep N = 1..32, L = 20..1000, C = 1..64: greedy-then-
+/// oldest follows min(1, N·(C+1)/(C+1+L)); loose round robin its lockstep form.
+#[test]
+fn latency_hiding_follows_littles_law() {
+    for scheduler in [Scheduler::Gto, Scheduler::Lrr] {
+        for &n in &[1, 2, 3, 5, 8, 13, 16, 32] {
+            for &l in &[20, 100, 333, 1000] {
+                for &c in &[1, 3, 7, 20, 64] {
+                    let (measured, predicted) = steady_utilization(n, l, c, scheduler, None);
+                    let error = (measured - predicted).abs() / predicted;
+                    assert!(
+                        error <= 0.01,
+                        "{scheduler:?} N={n} L={l} C={c}: utilization {measured:.5}, theory {predicted:.5} ({:.2}% off)",
+                        error * 100.0
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn lockstep_round_robin_never_beats_the_ideal() {
+    for &n in &[1, 2, 4, 8, 16, 32, 64] {
+        for &l in &[1, 20, 100, 1000] {
+            for &c in &[1, 7, 64] {
+                assert!(lockstep(n, l, c) <= ideal(n, l, c) + 1e-12, "N={n} L={l} C={c}");
+            }
+        }
+    }
+}
+
+#[test]
+fn texture_rate_bounds_the_issue_rate() {
+    // A request of 8 lanes × 1 texel at R texels per cycle: at most R/8 requests,
+    // so at most (C+1)·R/8 issues, per cycle. In these cases that bound binds.
+    for scheduler in [Scheduler::Gto, Scheduler::Lrr] {
+        for &(n, l, c, r) in &[(16, 100, 3, 1), (32, 50, 1, 2), (8, 20, 15, 1), (32, 400, 7, 1), (64, 100, 1, 4)] {
+            let (measured, predicted) = steady_utilization(n, l, c, scheduler, Some(r));
+            let error = (measured - predicted).abs() / predicted;
+            assert!(
+                error <= 0.01,
+                "{scheduler:?} N={n} L={l} C={c} R={r}: utilization {measured:.5}, theory {predicted:.5}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_result_is_usable_exactly_latency_plus_one_cycles_after_issue() {
+    struct Issues(Vec<(u64, u32)>);
+    impl shadercore_core::cycle::Observer for Issues {
+        fn issue(&mut self, cycle: u64, _: usize, _: usize, issue: &shadercore_core::Issue) {
+            self.0.push((cycle, issue.pc));
+        }
+    }
+    let batch = texture_batch(8);
+    let program = assemble("t.sasm", "sample r0, v0, t0, s0\nmov r5, l(1)\nadd o0, r0, r5\n").unwrap().program;
+    let kernel = Kernel::compile(&program, &batch).unwrap();
+    for l in [1, 2, 200, 100_000] {
+        for policy in [TexturePolicy::Scoreboard, TexturePolicy::StallOnIssue] {
+            let config = CycleConfig { contexts: 1, tex_latency: l, policy, ..CycleConfig::default() };
+            let mut seen = Issues(Vec::new());
+            run_cycle(&kernel, &batch, &RunConfig::new(8).unwrap(), &config, &mut seen).unwrap();
+            // Scoreboard: the independent mov issues right after; stall-on-issue waits.
+            let mov_at = if policy == TexturePolicy::Scoreboard { 1 } else { 1 + l };
+            assert_eq!(seen.0, vec![(0, 0), (mov_at, 1), ((1 + l).max(mov_at + 1), 2)], "L={l} {policy:?}");
+        }
+    }
+}
+
+#[test]
+fn stall_reasons_name_every_idle_cycle() {
+    let batch = texture_batch(8 * 3);
+    let src = latency_program(2, 2);
+    // One context: every idle cycle waits on a texture; three groups, no tail.
+    let r = run(&src, &batch, 8, &CycleConfig { contexts: 1, tex_latency: 50, ..CycleConfig::default() });
+    let s = r.cycle.stall_cycles;
+    assert_eq!(s.texture_wait, 3 * 2 * 50);
+    assert_eq!(s.drain + s.launch + s.switch + s.texture_queue + s.alu_wait, 0);
+    // Four slots for three groups: one is empty from the start, so idle cycles are the drain.
+    let r = run(&src, &batch, 8, &CycleConfig { contexts: 4, tex_latency: 50, ..CycleConfig::default() });
+    assert!(r.cycle.stall_cycles.drain > 0 && r.cycle.stall_cycles.texture_wait == 0);
+    // Launch cost: each of three groups pays it in one slot.
+    let r =
+        run(&src, &batch, 8, &CycleConfig { contexts: 1, tex_latency: 50, launch_cost: 7, ..CycleConfig::default() });
+    assert_eq!(r.cycle.stall_cycles.launch, 3 * 7);
+    // Switch cost under round robin with two contexts that alternate.
+    let r = run(
+        &src,
+        &texture_batch(16),
+        8,
+        &CycleConfig {
+            contexts: 2,
+            tex_latency: 1,
+            switch_cost: 3,
+            scheduler: Scheduler::Lrr,
+            ..CycleConfig::default()
+        },
+    );
+    assert!(r.cycle.stall_cycles.switch > 0);
+    assert_eq!(r.cycle.stall_cycles.switch % 3, 0);
+    let _ = StallReason::Drain;
+}
