@@ -34,8 +34,8 @@ fn program(name: &str) -> shadercore_isa::Program {
 /// Unit normals facing the viewer, uvs over a few repeats, positions on a sphere of radius 2.
 fn batch(rng: &mut Lcg) -> Batch {
     let mut b = Batch::new(FRAGMENTS);
-    let mut cols: Vec<Vec<f32>> = vec![Vec::with_capacity(FRAGMENTS); 6];
-    let mut uv: Vec<Vec<f32>> = vec![Vec::with_capacity(FRAGMENTS); 2];
+    let mut cols: Vec<Vec<f32>> = (0..6).map(|_| Vec::with_capacity(FRAGMENTS)).collect();
+    let mut uv: Vec<Vec<f32>> = (0..2).map(|_| Vec::with_capacity(FRAGMENTS)).collect();
     for _ in 0..FRAGMENTS {
         let (x, y) = (rng.next() * 1.4 - 0.7, rng.next() * 1.4 - 0.7);
         let z = (1.0 - x * x - y * y).sqrt();
@@ -120,9 +120,9 @@ fn native_blinn(b: &Batch, out: &mut [Vec<f32>; 4]) {
         let (hx, hy, hz) = (hx * inv, hy * inv, hz * inv);
         let diff = (nx * lx + ny * ly + nz * lz).max(zero).min(one);
         let spec = vm::pow((nx * hx + ny * hy + nz * hz).max(zero).min(one), c(12));
-        for ch in 0..3 {
+        for (ch, column) in out.iter_mut().enumerate().take(3) {
             let rgb = (c(16 + ch) * diff + c(13 + ch)) * c(6 + ch) + c(19 + ch) * spec * c(9 + ch);
-            out[ch][i..i + 8].copy_from_slice(&rgb.to_array());
+            column[i..i + 8].copy_from_slice(&rgb.to_array());
         }
         out[3][i..i + 8].copy_from_slice(&one.to_array());
     }

@@ -69,3 +69,16 @@ cb0 = [3.0, 4.0, 5.0,  0.0, 0.0, 6.0,  0.8, 0.3, 0.2,  1.0, 1.0, 1.0,  32.0,
        0.1, 0.1, 0.1,  0.9, 0.9, 0.9,  0.8, 0.8, 0.8]
 bp = {"width": W, "height": H, "inputs": bp_inputs, "constants": {"cb0": cb0}}
 (here / "blinn_phong_point.batch.json").write_text(json.dumps(bp, separators=(",", ":")) + "\n")
+
+# The lecture's branch: x = a ripple whose sign changes every few pixels, so
+# most 8-lane groups (8 consecutive pixels of a row) diverge.
+xs = []
+for y in range(H):
+    for x in range(W):
+        xs.append(round(math.sin(x * 0.45 + y * 0.3) * math.cos(y * 0.21), 6))
+branchy = {"width": W, "height": H, "inputs": {"v0": xs}, "constants": {"cb0": [4.0, 0.8, 0.15]}}
+(here / "branchy.batch.json").write_text(json.dumps(branchy, separators=(",", ":")) + "\n")
+
+# Eight paths: fragment i takes path i mod 8.
+eight = {"fragments": 256, "inputs": {"v0": [float(i % 8) for i in range(256)]}}
+(here / "divergent8.batch.json").write_text(json.dumps(eight, separators=(",", ":")) + "\n")

@@ -2,8 +2,11 @@
 //! on the simulated core. Everything that touches files lives here and in the
 //! batch crate; the core itself knows nothing of them.
 
+mod trace;
+
 use clap::{Parser, Subcommand};
-use shadercore_core::{run_functional, RunConfig, RunResult, Stats};
+use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, NoObserver, Observer, Scheduler, TexturePolicy};
+use shadercore_core::{run_kernel, Batch, Kernel, Outputs, RunConfig, Stats};
 use shadercore_isa::{assemble, Program};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -39,7 +42,7 @@ enum Command {
     },
     /// Run a program over a batch of fragments and print what the core did.
     #[command(
-        after_help = "Example:\n  shadercore run programs/diffuse.sasm --batch programs/diffuse.batch.json --lanes 8 --image diffuse.png"
+        after_help = "Examples:\n  shadercore run programs/diffuse.sasm --batch programs/diffuse.batch.json --lanes 8 --image diffuse.png\n  shadercore run programs/latency.sasm --batch programs/latency.batch.json --contexts 1\n  shadercore run programs/latency.sasm --batch programs/latency.batch.json --contexts 8 --tex-latency 400\n  shadercore run programs/diffuse.sasm --batch programs/diffuse.batch.json --mode functional --out result.json"
     )]
     Run {
         /// The program: assembly text (.sasm) or the assembled JSON form.
@@ -47,19 +50,126 @@ enum Command {
         /// The fragment batch (JSON; see README.md for the format).
         #[arg(long, value_name = "FILE")]
         batch: PathBuf,
-        /// ALU lanes sharing one instruction fetcher: 8..=64.
-        #[arg(long, default_value_t = 8, value_name = "W")]
-        lanes: usize,
+        #[command(flatten)]
+        core: CoreArgs,
         /// Write the outputs and statistics as JSON.
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
         /// Write o0..o3 as an RGBA8 PNG (the batch needs width and height).
         #[arg(long, value_name = "FILE.png")]
         image: Option<PathBuf>,
-        /// Instructions one group may issue before it is stopped as a runaway.
-        #[arg(long, default_value_t = shadercore_core::run::DEFAULT_MAX_ISSUES, value_name = "N")]
-        max_issues: u64,
+        /// Write a Chrome trace (Perfetto, chrome://tracing) of the cycle-level run; 1 cycle = 1 µs.
+        #[arg(long, value_name = "FILE.json")]
+        trace: Option<PathBuf>,
     },
+    /// Watch the core: one group's issues with their lane masks, and a timeline of the contexts.
+    #[command(
+        after_help = "Examples:\n  shadercore trace programs/branchy.sasm --batch programs/branchy.batch.json --lanes 8\n  shadercore trace programs/latency.sasm --batch programs/latency.batch.json --contexts 4 --tex-latency 20 --cycles 0..120\n\nIn the timeline each column is a cycle: I issues, T waits on a texture result,\nQ waits behind the texture unit's queue, A waits on an ALU result, . is ready\nbut another context issues, L launches a group, S the fetcher switches, blank: no group."
+    )]
+    Trace {
+        /// The program: assembly text (.sasm) or the assembled JSON form.
+        program: PathBuf,
+        /// The fragment batch (JSON).
+        #[arg(long, value_name = "FILE")]
+        batch: PathBuf,
+        #[command(flatten)]
+        core: CoreArgs,
+        /// The group whose issues are listed with their lane masks.
+        #[arg(long, default_value_t = 0, value_name = "G")]
+        group: usize,
+        /// The window of cycles the timeline shows, A..B (at most 400 cycles).
+        #[arg(long, default_value = "0..100", value_name = "A..B")]
+        cycles: String,
+        /// Also write a Chrome trace of the whole run (Perfetto, chrome://tracing); 1 cycle = 1 µs.
+        #[arg(long, value_name = "FILE.json")]
+        trace: Option<PathBuf>,
+    },
+}
+
+/// The core's parameters, shared by `run` and `trace`. A value given here
+/// overrides the same field of `--config`.
+#[derive(clap::Args, Clone, Debug, Default)]
+struct CoreArgs {
+    /// `cycle` (default): the cycle-level core, with cycles and stall reasons;
+    /// `functional`: results and exact counts only, faster.
+    #[arg(long, value_enum, value_name = "MODE")]
+    mode: Option<Mode>,
+    /// A JSON file of parameters (keys as the flags, with '_' for '-'); flags override it.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// ALU lanes sharing one instruction fetcher: 8..=64 [default: 8]
+    #[arg(long, value_name = "W", value_parser = clap::value_parser!(u64).range(8..=64))]
+    lanes: Option<u64>,
+    /// Context slots: groups resident at once, 1..=64 (fewer if the register file is too small) [default: 4]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=64))]
+    contexts: Option<u64>,
+    /// Scalar registers per lane shared by the resident contexts, 1..=65536; a context
+    /// needs one per temporary the program uses (highest r index + 1) [default: 256]
+    #[arg(long, value_name = "R", value_parser = clap::value_parser!(u64).range(1..=65536))]
+    register_file: Option<u64>,
+    /// A sample issued in cycle t lets an instruction that reads its result issue in
+    /// cycle t+1+L at the earliest: 1..=100000 [default: 200]
+    #[arg(long, value_name = "L", value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    tex_latency: Option<u64>,
+    /// Texels the texture unit reads per cycle (1..=65536), or 'unbounded'; a request costs
+    /// 1 texel per active lane for nearest, 4 for bilinear [default: unbounded]
+    #[arg(long, value_name = "R", value_parser = parse_rate)]
+    tex_rate: Option<Rate>,
+    /// When a context waits for a texture result [default: scoreboard]
+    #[arg(long, value_enum, value_name = "POLICY")]
+    policy: Option<PolicyArg>,
+    /// Which ready context issues [default: gto]
+    #[arg(long, value_enum, value_name = "S")]
+    scheduler: Option<SchedulerArg>,
+    /// Cycles without issue when the fetcher switches to another context, 0..=10000 [default: 0]
+    #[arg(long, value_name = "C", value_parser = clap::value_parser!(u64).range(0..=10_000))]
+    switch_cost: Option<u64>,
+    /// Cycles to load a new group into a free context slot, 0..=100000 [default: 0]
+    #[arg(long, value_name = "C", value_parser = clap::value_parser!(u64).range(0..=100_000))]
+    launch_cost: Option<u64>,
+    /// An ALU instruction issued in cycle t lets one that reads its result issue in cycle
+    /// t+C at the earliest, 1..=1000 [default: 1]
+    #[arg(long, value_name = "C", value_parser = clap::value_parser!(u64).range(1..=1000))]
+    alu_latency: Option<u64>,
+    /// Instructions one group may issue before it is stopped as a runaway [default: 16777216]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    max_issues: Option<u64>,
+}
+
+/// A texture rate: texels per cycle, or unbounded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Rate(Option<u64>);
+
+fn parse_rate(text: &str) -> Result<Rate, String> {
+    if text == "unbounded" {
+        return Ok(Rate(None));
+    }
+    match text.parse::<u64>() {
+        Ok(r) if (1..=65_536).contains(&r) => Ok(Rate(Some(r))),
+        _ => Err(format!("expected texels per cycle, 1..=65536, or 'unbounded', found '{text}'")),
+    }
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum PolicyArg {
+    /// Wait right after the sample until its result arrives.
+    StallOnIssue,
+    /// Keep issuing until an instruction reads (or overwrites) a pending register.
+    Scoreboard,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum SchedulerArg {
+    /// Loose round robin: priority starts after the context that issued last.
+    Lrr,
+    /// Greedy then oldest: stay with a context while it can issue, else the oldest ready one.
+    Gto,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum Mode {
+    Functional,
+    Cycle,
 }
 
 /// An error already worded for the user.
@@ -76,21 +186,12 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Asm { program, json } => cmd_asm(&program, json.as_deref()),
         Command::Disasm { program } => cmd_disasm(&program),
-        Command::Run {
-            program,
-            batch,
-            lanes,
-            out,
-            image,
-            max_issues,
-        } => cmd_run(
-            &program,
-            &batch,
-            lanes,
-            out.as_deref(),
-            image.as_deref(),
-            max_issues,
-        ),
+        Command::Run { program, batch, core, out, image, trace } => {
+            cmd_run(&program, &batch, &core, out.as_deref(), image.as_deref(), trace.as_deref())
+        }
+        Command::Trace { program, batch, core, group, cycles, trace } => {
+            cmd_trace(&program, &batch, &core, group, &cycles, trace.as_deref())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -102,8 +203,7 @@ fn main() -> ExitCode {
 }
 
 fn read_text(path: &Path, what: &str) -> Result<String, Failure> {
-    std::fs::read_to_string(path)
-        .map_err(|e| Failure(format!("{}: cannot read the {what}: {e}", path.display())))
+    std::fs::read_to_string(path).map_err(|e| Failure(format!("{}: cannot read the {what}: {e}", path.display())))
 }
 
 fn assemble_file(path: &Path) -> Result<shadercore_isa::Assembled, Failure> {
@@ -116,18 +216,12 @@ fn load_program(path: &Path) -> Result<Program, Failure> {
     if path.extension().is_some_and(|e| e == "json") {
         let text = read_text(path, "assembled program")?;
         let program: Program = serde_json::from_str(&text).map_err(|e| {
-            Failure(format!(
-                "{}:{}:{}: not an assembled program: {e}",
-                path.display(),
-                e.line(),
-                e.column()
-            ))
+            let msg = e.to_string();
+            let msg = msg.split(" at line ").next().unwrap_or(&msg).to_string();
+            Failure(format!("{}:{}:{}: not an assembled program: {msg}", path.display(), e.line(), e.column()))
         })?;
         if let Err(errors) = shadercore_isa::validate(&program) {
-            let list: Vec<String> = errors
-                .iter()
-                .map(|e| format!("{}: {e}", path.display()))
-                .collect();
+            let list: Vec<String> = errors.iter().map(|e| format!("{}: {e}", path.display())).collect();
             return Err(Failure(list.join("\n")));
         }
         Ok(program)
@@ -153,84 +247,238 @@ fn cmd_disasm(path: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
+/// The run's parameters: defaults, then the configuration file, then the flags.
+struct Settings {
+    mode: Mode,
+    run: RunConfig,
+    cycle: CycleConfig,
+}
+
+fn settings(args: &CoreArgs) -> Result<Settings, Failure> {
+    let file = match &args.config {
+        Some(path) => shadercore_batch::config::load_core_config(path)?,
+        None => Default::default(),
+    };
+    let mode = match args.mode {
+        Some(m) => m,
+        None if file.mode.as_deref() == Some("functional") => Mode::Functional,
+        None => Mode::Cycle,
+    };
+    let lanes = args.lanes.or(file.lanes).unwrap_or(8) as usize;
+    let mut run = RunConfig::new(lanes)?;
+    run.max_issues = args.max_issues.or(file.max_issues).unwrap_or(shadercore_core::run::DEFAULT_MAX_ISSUES);
+    let d = CycleConfig::default();
+    let cycle = CycleConfig {
+        contexts: args.contexts.or(file.contexts).map_or(d.contexts, |v| v as usize),
+        register_file: args.register_file.or(file.register_file).map_or(d.register_file, |v| v as u32),
+        tex_latency: args.tex_latency.or(file.tex_latency).unwrap_or(d.tex_latency),
+        tex_rate: args.tex_rate.map(|r| r.0).or(file.tex_rate).unwrap_or(d.tex_rate),
+        policy: args
+            .policy
+            .map(|p| match p {
+                PolicyArg::StallOnIssue => TexturePolicy::StallOnIssue,
+                PolicyArg::Scoreboard => TexturePolicy::Scoreboard,
+            })
+            .or(file.policy)
+            .unwrap_or(d.policy),
+        scheduler: args
+            .scheduler
+            .map(|s| match s {
+                SchedulerArg::Lrr => Scheduler::Lrr,
+                SchedulerArg::Gto => Scheduler::Gto,
+            })
+            .or(file.scheduler)
+            .unwrap_or(d.scheduler),
+        switch_cost: args.switch_cost.or(file.switch_cost).unwrap_or(d.switch_cost),
+        launch_cost: args.launch_cost.or(file.launch_cost).unwrap_or(d.launch_cost),
+        alu_latency: args.alu_latency.or(file.alu_latency).unwrap_or(d.alu_latency),
+    };
+    cycle.validate()?;
+    Ok(Settings { mode, run, cycle })
+}
+
+/// Loads and compiles a program against a batch.
+fn prepare(program_path: &Path, batch_path: &Path) -> Result<(Program, Batch, Kernel), Failure> {
+    let program = load_program(program_path)?;
+    let batch = shadercore_batch::load_batch(batch_path)?;
+    batch.check().map_err(|e| Failure(format!("{}: {e}", batch_path.display())))?;
+    let kernel = Kernel::compile(&program, &batch).map_err(|errors| {
+        let list: Vec<String> = errors.iter().map(|e| format!("{}: {e}", program_path.display())).collect();
+        Failure(list.join("\n"))
+    })?;
+    Ok((program, batch, kernel))
+}
+
+/// Runs in the chosen mode; cycle statistics only in cycle mode.
+fn execute(
+    kernel: &Kernel,
+    batch: &Batch,
+    s: &Settings,
+    observer: &mut impl Observer,
+    program_path: &Path,
+) -> Result<(Outputs, Stats, Option<CycleStats>), Failure> {
+    let fail = |e: shadercore_core::RunError| Failure(format!("{}: {e}", program_path.display()));
+    match s.mode {
+        Mode::Functional => {
+            let r = run_kernel(kernel, batch, &s.run).map_err(fail)?;
+            Ok((r.outputs, r.stats, None))
+        }
+        Mode::Cycle => {
+            let r = run_cycle(kernel, batch, &s.run, &s.cycle, observer).map_err(fail)?;
+            Ok((r.outputs, r.stats, Some(r.cycle)))
+        }
+    }
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
+    shadercore_batch::write_atomic(path, bytes).map_err(|e| Failure(format!("{}: cannot write: {e}", path.display())))
+}
+
+fn chrome_bytes(rec: &trace::Recorder, program: &Program, slots: usize) -> Result<Vec<u8>, Failure> {
+    if rec.overflow {
+        return Err(Failure(format!(
+            "the trace would hold more than {} events: record a window with `shadercore trace ... --cycles A..B --trace FILE`",
+            trace::MAX_TRACE_EVENTS
+        )));
+    }
+    Ok((serde_json::to_string(&trace::chrome_trace(rec, program, slots))? + "\n").into_bytes())
+}
+
 fn cmd_run(
     program_path: &Path,
     batch_path: &Path,
-    lanes: usize,
+    core: &CoreArgs,
     out: Option<&Path>,
     image: Option<&Path>,
-    max_issues: u64,
+    trace_path: Option<&Path>,
 ) -> Result<(), Failure> {
-    let mut config = RunConfig::new(lanes)?;
-    config.max_issues = max_issues.max(1);
-    let program = load_program(program_path)?;
-    let batch = shadercore_batch::load_batch(batch_path)?;
+    let s = settings(core)?;
+    if trace_path.is_some() && s.mode == Mode::Functional {
+        return Err(Failure("--trace records cycles: it needs --mode cycle".into()));
+    }
+    let (program, batch, kernel) = prepare(program_path, batch_path)?;
     if image.is_some() && batch.image_size.is_none() {
         return Err(Failure(format!(
             "{}: --image needs a batch with \"width\" and \"height\", and this one gives only \"fragments\"",
             batch_path.display()
         )));
     }
-    let RunResult { outputs, stats } = run_functional(&program, &batch, &config)
-        .map_err(|e| Failure(format!("{}: {e}", program_path.display())))?;
+    let (outputs, stats, cycle) = if trace_path.is_some() {
+        let mut rec = trace::Recorder::new(0..u64::MAX, usize::MAX);
+        let r = execute(&kernel, &batch, &s, &mut rec, program_path)?;
+        let slots = r.2.as_ref().map_or(1, |c| c.contexts);
+        if let Some(path) = trace_path {
+            write_file(path, &chrome_bytes(&rec, &program, slots)?)?;
+        }
+        r
+    } else {
+        execute(&kernel, &batch, &s, &mut NoObserver, program_path)?
+    };
     // Build every output in memory first, so a failure leaves no file behind.
-    let json_bytes = out.map(|_| {
-        serde_json::to_string(&shadercore_batch::output_json(&outputs, &stats)).map(|s| s + "\n")
-    });
+    let json_bytes = match out {
+        Some(_) => {
+            Some(serde_json::to_string(&shadercore_batch::output_json(&outputs, &stats, cycle.as_ref()))? + "\n")
+        }
+        None => None,
+    };
     let png_bytes = match (image, batch.image_size) {
-        (Some(_), Some((w, h))) => Some(shadercore_batch::image::encode_png(
-            w,
-            h,
-            &shadercore_batch::outputs_rgba8(&outputs),
-        )?),
+        (Some(_), Some((w, h))) => {
+            Some(shadercore_batch::image::encode_png(w, h, &shadercore_batch::outputs_rgba8(&outputs))?)
+        }
         _ => None,
     };
     if let (Some(path), Some(bytes)) = (out, json_bytes) {
-        shadercore_batch::write_atomic(path, bytes?.as_bytes())
-            .map_err(|e| Failure(format!("{}: cannot write: {e}", path.display())))?;
+        write_file(path, bytes.as_bytes())?;
     }
     if let (Some(path), Some(bytes)) = (image, png_bytes) {
-        shadercore_batch::write_atomic(path, &bytes)
-            .map_err(|e| Failure(format!("{}: cannot write: {e}", path.display())))?;
+        write_file(path, &bytes)?;
     }
-    print!(
-        "{}",
-        stats_table(&program_path.display().to_string(), &stats)
-    );
+    print!("{}", stats_table(&program_path.display().to_string(), &stats, cycle.as_ref()));
     Ok(())
 }
 
-fn stats_table(name: &str, s: &Stats) -> String {
+fn cmd_trace(
+    program_path: &Path,
+    batch_path: &Path,
+    core: &CoreArgs,
+    group: usize,
+    cycles: &str,
+    trace_path: Option<&Path>,
+) -> Result<(), Failure> {
+    let mut s = settings(core)?;
+    s.mode = Mode::Cycle;
+    let window = trace::parse_window(cycles)?;
+    if window.end - window.start > trace::MAX_TIMELINE_CYCLES {
+        return Err(Failure(format!(
+            "--cycles {cycles}: the timeline shows at most {} cycles; use --trace FILE for the whole run",
+            trace::MAX_TIMELINE_CYCLES
+        )));
+    }
+    let (program, batch, kernel) = prepare(program_path, batch_path)?;
+    let groups = batch.fragments.div_ceil(s.run.lanes);
+    if group >= groups.max(1) {
+        return Err(Failure(format!(
+            "--group {group}: the batch has {groups} groups of {} lanes (0..{groups})",
+            s.run.lanes
+        )));
+    }
+    let record_all = trace_path.is_some();
+    let mut rec = trace::Recorder::new(if record_all { 0..u64::MAX } else { window.clone() }, group);
+    let (_, stats, cycle) = execute(&kernel, &batch, &s, &mut rec, program_path)?;
+    let cycle = cycle.expect("trace runs in cycle mode");
+    if let Some(path) = trace_path {
+        write_file(path, &chrome_bytes(&rec, &program, cycle.contexts)?)?;
+    }
+    print!("{}", trace::group_listing(&rec, &program, s.run.lanes, batch.fragments));
+    println!();
+    rec.window = window;
+    print!("{}", trace::timeline(&rec, cycle.contexts));
+    println!();
+    print!("{}", stats_table(&program_path.display().to_string(), &stats, Some(&cycle)));
+    Ok(())
+}
+
+fn stats_table(name: &str, s: &Stats, cycle: Option<&CycleStats>) -> String {
     use std::fmt::Write;
     let mut t = String::new();
-    let _ = writeln!(
-        t,
-        "{name}: {} fragments on {} lanes, {} groups (functional mode)",
-        s.fragments, s.lanes, s.groups
-    );
+    let mode = if cycle.is_some() { "cycle" } else { "functional" };
+    let _ = writeln!(t, "{name}: {} fragments on {} lanes, {} groups ({mode} mode)", s.fragments, s.lanes, s.groups);
+    if let Some(c) = cycle {
+        let k = &c.config;
+        let rate = k.tex_rate.map_or("unbounded".to_string(), |r| format!("{r} texels/cycle"));
+        let _ = writeln!(
+            t,
+            "  core             {} resident contexts ({} registers each), {:?}, {:?}, texture latency {}, rate {rate}",
+            c.contexts, c.registers_per_context, k.scheduler, k.policy, k.tex_latency
+        );
+        let _ = writeln!(t, "  cycles           {}", c.cycles);
+        let _ = writeln!(t, "  issue util.      {:.1}%  (issued / cycles)", c.issue_utilization * 100.0);
+        let _ = writeln!(t, "  ALU util.        {:.1}%  (lane ops / (cycles x lanes))", c.alu_utilization * 100.0);
+        let st = &c.stall_cycles;
+        let _ = writeln!(
+            t,
+            "  stall cycles     {} = texture wait {}, texture queue {}, ALU wait {}, drain {}, launch {}, switch {}",
+            st.total(),
+            st.texture_wait,
+            st.texture_queue,
+            st.alu_wait,
+            st.drain,
+            st.launch,
+            st.switch
+        );
+        let per: Vec<String> = c.context_issued.iter().map(|n| n.to_string()).collect();
+        let _ = writeln!(t, "  issued/context   {}", per.join(" "));
+    }
     let _ = writeln!(t, "  issued           {}", s.issued);
     let _ = writeln!(t, "  lane ops         {}", s.lane_ops);
     let _ = writeln!(t, "  SIMD efficiency  {:.1}%", s.simd_efficiency * 100.0);
-    let _ = writeln!(
-        t,
-        "  branches         {} uniform, {} divergent",
-        s.branches.uniform, s.branches.divergent
-    );
-    let _ = writeln!(
-        t,
-        "  texture          {} requests, {} texels",
-        s.texture_requests, s.texels
-    );
+    let _ = writeln!(t, "  branches         {} uniform, {} divergent", s.branches.uniform, s.branches.divergent);
+    let _ = writeln!(t, "  texture          {} requests, {} texels", s.texture_requests, s.texels);
     if s.killed > 0 {
         let _ = writeln!(t, "  killed           {} fragments", s.killed);
     }
-    let hist: Vec<String> = s
-        .active_lanes_histogram
-        .iter()
-        .enumerate()
-        .filter(|(_, &n)| n > 0)
-        .map(|(k, n)| format!("{k}:{n}"))
-        .collect();
+    let hist: Vec<String> =
+        s.active_lanes_histogram.iter().enumerate().filter(|(_, &n)| n > 0).map(|(k, n)| format!("{k}:{n}")).collect();
     let _ = writeln!(t, "  active lanes     {}", hist.join(" "));
     let ops: Vec<String> = s.opcodes.iter().map(|(k, v)| format!("{k} {v}")).collect();
     let _ = writeln!(t, "  opcodes          {}", ops.join(", "));

@@ -10,7 +10,11 @@ fn shadercore(args: &[&str]) -> (i32, String, String) {
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("the binary runs");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 /// Runs a failing command and renders what the user sees.
@@ -81,7 +85,7 @@ fn run_writes_outputs_stats_and_image() {
     assert!(stdout.contains("SIMD efficiency"), "{stdout}");
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let stats = &doc["stats"];
-    let fragments = 64 * 64;
+    let fragments: u64 = 64 * 64;
     assert_eq!(stats["fragments"], fragments);
     assert_eq!(stats["lanes"], 13);
     assert_eq!(stats["groups"], fragments.div_ceil(13));
@@ -116,8 +120,14 @@ fn killed_fragments_are_null() {
     let prog = dir.join("kill.sasm");
     std::fs::write(&prog, "slt r0, v0, l(0)\nif r0\n  kill\nendif\nmov o0, v0\n").unwrap();
     let out = dir.join("out.json");
-    let (code, _, stderr) =
-        shadercore(&["run", prog.to_str().unwrap(), "--batch", "tests/data/list.batch.json", "--out", out.to_str().unwrap()]);
+    let (code, _, stderr) = shadercore(&[
+        "run",
+        prog.to_str().unwrap(),
+        "--batch",
+        "tests/data/list.batch.json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{stderr}");
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(doc["outputs"]["o0"], serde_json::json!([null, 0.5, 2.0]));

@@ -8,31 +8,21 @@ use std::io::Cursor;
 pub fn decode_png(bytes: &[u8]) -> Result<Texture, String> {
     let mut decoder = png::Decoder::new(Cursor::new(bytes));
     decoder.set_transformations(png::Transformations::EXPAND);
-    let mut reader = decoder
-        .read_info()
-        .map_err(|e| format!("not a PNG file that can be read: {e}"))?;
+    let mut reader = decoder.read_info().map_err(|e| format!("not a PNG file that can be read: {e}"))?;
     let (width, height) = (reader.info().width, reader.info().height);
     if width > MAX_TEXTURE_SIZE || height > MAX_TEXTURE_SIZE {
-        return Err(format!(
-            "{width}x{height} texels: textures are at most {MAX_TEXTURE_SIZE} on a side"
-        ));
+        return Err(format!("{width}x{height} texels: textures are at most {MAX_TEXTURE_SIZE} on a side"));
     }
-    let size = reader
-        .output_buffer_size()
-        .ok_or("the PNG is too large to decode")?;
+    let size = reader.output_buffer_size().ok_or("the PNG is too large to decode")?;
     let mut buf = vec![0u8; size];
-    let frame = reader
-        .next_frame(&mut buf)
-        .map_err(|e| format!("cannot decode the PNG: {e}"))?;
+    let frame = reader.next_frame(&mut buf).map_err(|e| format!("cannot decode the PNG: {e}"))?;
     let (color, depth) = (frame.color_type, frame.bit_depth);
     let channels = match color {
         png::ColorType::Grayscale => 1,
         png::ColorType::GrayscaleAlpha => 2,
         png::ColorType::Rgb => 3,
         png::ColorType::Rgba => 4,
-        png::ColorType::Indexed => {
-            return Err("an indexed PNG that did not expand to colour".into())
-        }
+        png::ColorType::Indexed => return Err("an indexed PNG that did not expand to colour".into()),
     };
     let wide = depth == png::BitDepth::Sixteen;
     let sample = |row: &[u8], i: usize| -> f32 {
@@ -56,18 +46,8 @@ pub fn decode_png(bytes: &[u8]) -> Result<Texture, String> {
                     let g = sample(row, at);
                     [g, g, g, sample(row, at + 1)]
                 }
-                3 => [
-                    sample(row, at),
-                    sample(row, at + 1),
-                    sample(row, at + 2),
-                    1.0,
-                ],
-                _ => [
-                    sample(row, at),
-                    sample(row, at + 1),
-                    sample(row, at + 2),
-                    sample(row, at + 3),
-                ],
+                3 => [sample(row, at), sample(row, at + 1), sample(row, at + 2), 1.0],
+                _ => [sample(row, at), sample(row, at + 1), sample(row, at + 2), sample(row, at + 3)],
             };
             texels.push(texel);
         }

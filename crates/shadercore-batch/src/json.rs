@@ -58,56 +58,35 @@ impl FloorBoundary for str {
 
 impl<'a> At<'a> {
     pub fn root(file: &'a str) -> At<'a> {
-        At {
-            file,
-            path: String::new(),
-        }
+        At { file, path: String::new() }
     }
 
     pub fn field(&self, name: &str) -> At<'a> {
         At {
             file: self.file,
-            path: if self.path.is_empty() {
-                name.to_string()
-            } else {
-                format!("{}.{name}", self.path)
-            },
+            path: if self.path.is_empty() { name.to_string() } else { format!("{}.{name}", self.path) },
         }
     }
 
     pub fn index(&self, i: usize) -> At<'a> {
-        At {
-            file: self.file,
-            path: format!("{}[{i}]", self.path),
-        }
+        At { file: self.file, path: format!("{}[{i}]", self.path) }
     }
 
     pub fn err(&self, message: impl Into<String>) -> JsonError {
-        JsonError {
-            file: self.file.to_string(),
-            path: self.path.clone(),
-            message: message.into(),
-        }
+        JsonError { file: self.file.to_string(), path: self.path.clone(), message: message.into() }
     }
 
     pub fn expected(&self, what: &str, found: &Value) -> JsonError {
         self.err(format!("expected {what}, found {}", kind_of(found)))
     }
 
-    pub fn object<'v>(
-        &self,
-        v: &'v Value,
-        allowed: &[&str],
-    ) -> Result<&'v Map<String, Value>, JsonError> {
+    pub fn object<'v>(&self, v: &'v Value, allowed: &[&str]) -> Result<&'v Map<String, Value>, JsonError> {
         let Value::Object(map) = v else {
             return Err(self.expected("an object", v));
         };
         for key in map.keys() {
             if !allowed.contains(&key.as_str()) {
-                return Err(self.field(key).err(format!(
-                    "unknown field: expected one of {}",
-                    allowed.join(", ")
-                )));
+                return Err(self.field(key).err(format!("unknown field: expected one of {}", allowed.join(", "))));
             }
         }
         Ok(map)
@@ -135,9 +114,7 @@ impl<'a> At<'a> {
             Value::Number(n) => {
                 let x = n.as_f64().unwrap_or(f64::NAN);
                 if x.is_finite() && x.abs() > f32::MAX as f64 {
-                    return Err(
-                        self.err(format!("{n} is outside the range of f32 (about ±3.4e38)"))
-                    );
+                    return Err(self.err(format!("{n} is outside the range of f32 (about ±3.4e38)")));
                 }
                 Ok(x as f32)
             }
@@ -158,10 +135,7 @@ impl<'a> At<'a> {
                 return Err(self.err(format!("expected {n} numbers, found {}", a.len())));
             }
         }
-        a.iter()
-            .enumerate()
-            .map(|(i, x)| self.index(i).f32(x))
-            .collect()
+        a.iter().enumerate().map(|(i, x)| self.index(i).f32(x)).collect()
     }
 
     pub fn string<'v>(&self, v: &'v Value, choices: &[&str]) -> Result<&'v str, JsonError> {
@@ -171,14 +145,7 @@ impl<'a> At<'a> {
                 &if choices.is_empty() {
                     "a string".to_string()
                 } else {
-                    format!(
-                        "one of {}",
-                        choices
-                            .iter()
-                            .map(|c| format!("\"{c}\""))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )
+                    format!("one of {}", choices.iter().map(|c| format!("\"{c}\"")).collect::<Vec<_>>().join(", "))
                 },
                 v,
             )),

@@ -2,6 +2,7 @@
 //! statistics (JSON) and images (PNG) out. The formats are documented in the
 //! project README; this crate is the only place that reads or writes files.
 
+pub mod config;
 pub mod image;
 pub mod json;
 
@@ -44,61 +45,28 @@ fn register_index(key: &str, prefix: char, count: u8) -> Option<usize> {
 pub fn parse_batch(file: &str, text: &str, base: &Path) -> Result<Batch, JsonError> {
     let root = json::parse(file, text)?;
     let at = At::root(file);
-    let top = at.object(
-        &root,
-        &[
-            "fragments",
-            "width",
-            "height",
-            "inputs",
-            "constants",
-            "textures",
-            "samplers",
-        ],
-    )?;
+    let top = at.object(&root, &["fragments", "width", "height", "inputs", "constants", "textures", "samplers"])?;
 
-    let width = top
-        .get("width")
-        .map(|v| at.field("width").uint(v, 1..=MAX_IMAGE_SIDE))
-        .transpose()?;
-    let height = top
-        .get("height")
-        .map(|v| at.field("height").uint(v, 1..=MAX_IMAGE_SIDE))
-        .transpose()?;
+    let width = top.get("width").map(|v| at.field("width").uint(v, 1..=MAX_IMAGE_SIDE)).transpose()?;
+    let height = top.get("height").map(|v| at.field("height").uint(v, 1..=MAX_IMAGE_SIDE)).transpose()?;
     let max = shadercore_core::batch::MAX_FRAGMENTS as u64;
-    let fragments = top
-        .get("fragments")
-        .map(|v| at.field("fragments").uint(v, 0..=max))
-        .transpose()?;
+    let fragments = top.get("fragments").map(|v| at.field("fragments").uint(v, 0..=max)).transpose()?;
     let (fragments, image_size) = match (fragments, width, height) {
         (f, Some(w), Some(h)) => {
             if w * h > max {
-                return Err(at.err(format!(
-                    "{w}x{h} is {} fragments, more than the limit of {max}",
-                    w * h
-                )));
+                return Err(at.err(format!("{w}x{h} is {} fragments, more than the limit of {max}", w * h)));
             }
             if let Some(f) = f {
                 if f != w * h {
-                    return Err(at
-                        .field("fragments")
-                        .err(format!("{f} fragments, but width x height is {}", w * h)));
+                    return Err(at.field("fragments").err(format!("{f} fragments, but width x height is {}", w * h)));
                 }
             }
             ((w * h) as usize, Some((w as u32, h as u32)))
         }
-        (_, Some(_), None) => {
-            return Err(at
-                .field("height")
-                .err("missing: \"width\" needs \"height\""))
-        }
-        (_, None, Some(_)) => {
-            return Err(at.field("width").err("missing: \"height\" needs \"width\""))
-        }
+        (_, Some(_), None) => return Err(at.field("height").err("missing: \"width\" needs \"height\"")),
+        (_, None, Some(_)) => return Err(at.field("width").err("missing: \"height\" needs \"width\"")),
         (Some(f), None, None) => (f as usize, None),
-        (None, None, None) => {
-            return Err(at.err("missing \"fragments\" (or \"width\" and \"height\")"))
-        }
+        (None, None, None) => return Err(at.err("missing \"fragments\" (or \"width\" and \"height\")")),
     };
 
     let mut batch = Batch::new(fragments);
@@ -123,10 +91,7 @@ pub fn parse_batch(file: &str, text: &str, base: &Path) -> Result<Batch, JsonErr
             let at = at.field("cb0");
             let values = at.f32_array(cb0, None)?;
             if values.len() > CONSTANTS as usize {
-                return Err(at.err(format!(
-                    "{} constants, but cb0 holds {CONSTANTS}",
-                    values.len()
-                )));
+                return Err(at.err(format!("{} constants, but cb0 holds {CONSTANTS}", values.len())));
             }
             batch.constants = values;
         }
@@ -162,41 +127,24 @@ fn parse_texture(at: &At, v: &Value, base: &Path) -> Result<Texture, JsonError> 
     let map = at.object(v, &["width", "height", "texels", "file"])?;
     if let Some(f) = map.get("file") {
         if map.len() > 1 {
-            return Err(at.err(
-                "a texture is either {\"file\"} or {\"width\", \"height\", \"texels\"}, not both",
-            ));
+            return Err(at.err("a texture is either {\"file\"} or {\"width\", \"height\", \"texels\"}, not both"));
         }
         let name = at.field("file").string(f, &[])?;
         let path: PathBuf = base.join(name);
-        let bytes = std::fs::read(&path).map_err(|e| {
-            at.field("file")
-                .err(format!("cannot read '{}': {e}", path.display()))
-        })?;
-        return image::decode_png(&bytes)
-            .map_err(|e| at.field("file").err(format!("'{}': {e}", path.display())));
+        let bytes =
+            std::fs::read(&path).map_err(|e| at.field("file").err(format!("cannot read '{}': {e}", path.display())))?;
+        return image::decode_png(&bytes).map_err(|e| at.field("file").err(format!("'{}': {e}", path.display())));
     }
     let side = 1..=MAX_TEXTURE_SIZE as u64;
-    let w = at.field("width").uint(
-        map.get("width")
-            .ok_or_else(|| at.err("missing \"width\" (or give \"file\")"))?,
-        side.clone(),
-    )?;
-    let h = at.field("height").uint(
-        map.get("height")
-            .ok_or_else(|| at.err("missing \"height\""))?,
-        side,
-    )?;
+    let w = at
+        .field("width")
+        .uint(map.get("width").ok_or_else(|| at.err("missing \"width\" (or give \"file\")"))?, side.clone())?;
+    let h = at.field("height").uint(map.get("height").ok_or_else(|| at.err("missing \"height\""))?, side)?;
     let texels_at = at.field("texels");
-    let texels_v = map
-        .get("texels")
-        .ok_or_else(|| at.err("missing \"texels\""))?;
+    let texels_v = map.get("texels").ok_or_else(|| at.err("missing \"texels\""))?;
     let list = texels_at.array(texels_v)?;
     if list.len() as u64 != w * h {
-        return Err(texels_at.err(format!(
-            "expected {} texels ({w}x{h}), found {}",
-            w * h,
-            list.len()
-        )));
+        return Err(texels_at.err(format!("expected {} texels ({w}x{h}), found {}", w * h, list.len())));
     }
     let mut texels = Vec::with_capacity(list.len());
     for (i, t) in list.iter().enumerate() {
@@ -242,7 +190,7 @@ pub fn json_f32(x: f32) -> Value {
 
 /// The output document: `{ "outputs": { "o0": [...] }, "stats": {...} }`;
 /// a killed fragment's outputs are `null`.
-pub fn output_json(outputs: &Outputs, stats: &Stats) -> Value {
+pub fn output_json(outputs: &Outputs, stats: &Stats, cycle: Option<&shadercore_core::CycleStats>) -> Value {
     let mut map = Map::new();
     for (k, &o) in outputs.registers.iter().enumerate() {
         let column: Vec<Value> = outputs.values[k]
@@ -252,7 +200,17 @@ pub fn output_json(outputs: &Outputs, stats: &Stats) -> Value {
             .collect();
         map.insert(format!("o{o}"), Value::Array(column));
     }
-    json!({ "outputs": map, "stats": stats })
+    let mut stats_value = json!(stats);
+    if let (Some(c), Value::Object(obj)) = (cycle, &mut stats_value) {
+        // Cycle mode adds its keys beside the exact counts.
+        obj.insert("mode".into(), json!("cycle"));
+        if let Value::Object(extra) = json!(c) {
+            obj.extend(extra);
+        }
+    } else if let Value::Object(obj) = &mut stats_value {
+        obj.insert("mode".into(), json!("functional"));
+    }
+    json!({ "outputs": map, "stats": stats_value })
 }
 
 /// o0..o3 as RGBA8 pixels (clamped, rounded); an unwritten channel is 0, alpha 1;
@@ -283,10 +241,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let result = (|| {
         use std::io::Write;

@@ -22,8 +22,9 @@ pub enum Scheduler {
     /// Loose round robin (GPGPU-Sim's `lrr`): priority starts at the slot after
     /// the one that issued last and passes to the next until one is ready.
     Lrr,
-    /// Greedy then oldest: keep issuing from the same context while it is
-    /// ready, otherwise the ready context holding the oldest group.
+    /// Greedy then oldest: keep issuing from the context slot that issued
+    /// last while it is ready (also with the next group loaded into it),
+    /// otherwise from the ready slot holding the oldest group.
     Gto,
 }
 
@@ -203,6 +204,10 @@ pub trait Observer {
     fn launch(&mut self, _slot: usize, _group: usize, _at: u64, _ready: u64) {}
     /// `slot` finished `group`: its last instruction issued, all its results land at `at`.
     fn finish(&mut self, _slot: usize, _group: usize, _at: u64) {}
+    /// `slot`'s next instruction cannot issue in `from..until`: it waits on a texture
+    /// result (`on_texture`; the part from `unqueued` on is the texture unit's queue)
+    /// or on an ALU result.
+    fn wait(&mut self, _slot: usize, _from: u64, _until: u64, _unqueued: u64, _on_texture: bool) {}
 }
 
 /// An observer that watches nothing.
@@ -362,14 +367,14 @@ pub fn run_cycle(
     let mut last: Option<usize> = None;
     loop {
         // Free the slots whose group has finished, and load the next groups.
-        for i in 0..slots.len() {
-            if let SlotState::Draining { free_at } = slots[i].state {
+        for (i, slot) in slots.iter_mut().enumerate() {
+            if let SlotState::Draining { free_at } = slot.state {
                 if free_at <= now {
                     if next_group < groups {
-                        load(&mut slots[i], i, next_group, free_at, &mut |s, g, a, r| observer.launch(s, g, a, r));
+                        load(slot, i, next_group, free_at, &mut |s, g, a, r| observer.launch(s, g, a, r));
                         next_group += 1;
                     } else {
-                        slots[i].state = SlotState::Empty;
+                        slot.state = SlotState::Empty;
                     }
                 }
             }
@@ -431,6 +436,9 @@ pub fn run_cycle(
             slot.state = SlotState::Draining { free_at };
         } else {
             update_ready(slot, kernel, now + 1);
+            if slot.ready_at > now + 1 {
+                observer.wait(i, now + 1, slot.ready_at, slot.ready_unqueued, slot.waits_on_texture);
+            }
         }
         now += 1;
     }
@@ -476,6 +484,8 @@ fn pick(slots: &[Slot], now: u64, scheduler: Scheduler, last: Option<usize>, rr_
     match scheduler {
         Scheduler::Lrr => (0..slots.len()).map(|k| (rr_start + k) % slots.len()).find(|&i| ready(&slots[i])),
         Scheduler::Gto => {
+            // Greedy on the slot, also across the group boundary: the next group
+            // loaded into a context continues its stream of instructions.
             if let Some(l) = last {
                 if ready(&slots[l]) {
                     return Some(l);

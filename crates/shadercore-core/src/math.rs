@@ -18,7 +18,7 @@ const LOG2_P: [f32; 9] = [
     -1.666_805_8e-1,
     2.000_071_4e-1,
     -2.499_999_4e-1,
-    3.333_333_1e-1,
+    3.333_333e-1,
 ];
 const LOG2EA: f32 = 0.442_695_04;
 const SQRT_HALF: f32 = std::f32::consts::FRAC_1_SQRT_2;
@@ -100,9 +100,7 @@ pub mod scalar {
     pub fn max(a: f32, b: f32) -> f32 {
         if a > b {
             a
-        } else if b > a {
-            b
-        } else if a.is_nan() {
+        } else if b > a || a.is_nan() {
             b
         } else if b.is_nan() {
             a
@@ -114,9 +112,7 @@ pub mod scalar {
     pub fn min(a: f32, b: f32) -> f32 {
         if a < b {
             a
-        } else if b < a {
-            b
-        } else if a.is_nan() {
+        } else if b < a || a.is_nan() {
             b
         } else if b.is_nan() {
             a

@@ -14,8 +14,8 @@ fn latency_program(c: usize, blocks: usize) -> String {
     for _ in 0..blocks {
         s.push_str("sample r0, v0, t0, s0\n");
         for k in 0..c {
-            let dst = if k + 1 == c { "o0".to_string() } else { format!("r{}", 4 + k % 8) };
-            s.push_str(&format!("add {dst}, r0, r{}\n", 4 + (k + 1) % 8));
+            let dst = if k + 1 == c { "o0" } else { "r1" };
+            s.push_str(&format!("add {dst}, r0, r1\n"));
         }
     }
     s
@@ -199,4 +199,95 @@ fn stall_reasons_name_every_idle_cycle() {
     assert!(r.cycle.stall_cycles.switch > 0);
     assert_eq!(r.cycle.stall_cycles.switch % 3, 0);
     let _ = StallReason::Drain;
+}
+
+/// k sequential `if`s on the fragment's path number (lane mod k), each with a
+/// body of `m` instructions: every body runs with exactly W/k lanes active.
+fn k_way_program(k: usize, m: usize) -> String {
+    let mut s = String::new();
+    for j in 0..k {
+        s.push_str(&format!("seq r0, v0, l({j})\nif r0\n"));
+        for _ in 0..m {
+            s.push_str("add r1, r1, l(1)\n");
+        }
+        s.push_str("endif\n");
+    }
+    s.push_str("mov o0, r1\n");
+    s
+}
+
+#[test]
+fn k_way_divergence_runs_at_one_kth_efficiency() {
+    let m = 5;
+    for lanes in [8, 16, 32, 64] {
+        for k in [1, 2, 4, 8] {
+            let groups = 6;
+            let n = groups * lanes;
+            let mut batch = Batch::new(n);
+            batch.set_input(0, (0..n).map(|i| (i % k) as f32).collect());
+            let r = run(&k_way_program(k, m), &batch, lanes, &CycleConfig::default());
+            let s = &r.stats;
+            let (g, w, k64, m64) = (groups as u64, lanes as u64, k as u64, m as u64);
+            // seq, if, endif on all lanes; each body on W/k lanes; the final mov on all.
+            assert_eq!(s.issued, g * (k64 * (3 + m64) + 1), "W={lanes} k={k}");
+            assert_eq!(s.lane_ops, g * (k64 * 3 * w + k64 * m64 * w / k64 + w), "W={lanes} k={k}");
+            // The divergent region alone: its issues have W/k active lanes, efficiency exactly 1/k.
+            let body_issues = s.active_lanes_histogram[lanes / k];
+            let expected_body = g * k64 * m64 + if k == 1 { g * (k64 * 3 + 1) } else { 0 };
+            assert_eq!(body_issues, expected_body, "W={lanes} k={k}");
+            let region_efficiency = (body_issues * (w / k64)) as f64 / (body_issues * w) as f64;
+            assert_eq!(region_efficiency, 1.0 / k as f64);
+            assert_eq!(s.branches.divergent, if k == 1 { 0 } else { g * k64 });
+        }
+    }
+}
+
+#[test]
+fn occupancy_follows_the_register_file() {
+    // With F registers per lane and a program needing R, min(N, F/R) contexts
+    // are resident, and utilization follows the latency formula for that many.
+    let (lanes, l, c, blocks) = (8, 100, 3, 8);
+    for r in [4u32, 8, 16, 32, 64] {
+        // The latency program on r0..r3 only (the sample's four), then a touch of
+        // r{R-1} so the program needs exactly R temporaries.
+        let mut src = latency_program(c, blocks);
+        src.push_str(&format!("mov r{}, l(0)\n", r - 1));
+        let config = CycleConfig { contexts: 16, register_file: 64, tex_latency: l, ..CycleConfig::default() };
+        let resident = (16usize).min(64 / r as usize);
+        let period = (c + 1) as f64;
+        let work = blocks as f64 * period + 1.0;
+        // Steady state per context: `blocks` rounds of (C+1) issues + L, plus the extra mov.
+        let predicted = (resident as f64 * work / (work + blocks as f64 * l as f64)).min(1.0);
+        let batch = texture_batch(lanes * resident * 400);
+        let result = run(&src, &batch, lanes, &config);
+        assert_eq!(result.cycle.contexts, resident, "R={r}");
+        assert_eq!(result.cycle.registers_per_context, r);
+        let u = result.cycle.issue_utilization;
+        assert!(
+            (u - predicted).abs() / predicted <= 0.01,
+            "R={r}: resident {resident}, utilization {u:.4}, theory {predicted:.4}"
+        );
+    }
+}
+
+#[test]
+fn a_program_that_does_not_fit_is_an_error() {
+    let batch = texture_batch(8);
+    let program = assemble("t.sasm", "mov r63, l(1)\nmov o0, r63\n").unwrap().program;
+    let kernel = Kernel::compile(&program, &batch).unwrap();
+    let config = CycleConfig { register_file: 32, ..CycleConfig::default() };
+    let err = run_cycle(&kernel, &batch, &RunConfig::new(8).unwrap(), &config, &mut NoObserver).unwrap_err();
+    assert_eq!(err.to_string(), "the program needs 64 registers per context, more than the register file's 32");
+}
+
+#[test]
+fn skipping_idle_stretches_makes_cost_follow_issues_not_cycles() {
+    // The same program at L = 100 and L = 100000 issues the same instructions;
+    // the simulated cycles differ by ~1000x. (Wall time is measured in the bench.)
+    let batch = texture_batch(8 * 64);
+    let src = latency_program(4, 4);
+    let short = run(&src, &batch, 8, &CycleConfig { tex_latency: 100, ..CycleConfig::default() });
+    let long = run(&src, &batch, 8, &CycleConfig { tex_latency: 100_000, ..CycleConfig::default() });
+    assert_eq!(short.stats.issued, long.stats.issued);
+    assert!(long.cycle.cycles > 500 * short.cycle.cycles / 2);
 }

@@ -31,6 +31,8 @@ pub fn assemble(file: &str, source: &str) -> Result<Assembled, Diagnostics> {
         program: Program::default(),
         map: SourceMap::default(),
         errors: Vec::new(),
+        skeleton: Vec::new(),
+        skeleton_spans: Vec::new(),
     };
     let mut offset = 0;
     for (lineno, raw_line) in source.split('\n').enumerate() {
@@ -43,27 +45,20 @@ pub fn assemble(file: &str, source: &str) -> Result<Assembled, Diagnostics> {
             format!("the program has more than {MAX_INSTRUCTIONS} instructions"),
         ));
     }
-    if asm.errors.is_empty() {
-        if let Err(flow_errors) = flow::analyze(&asm.program.instructions) {
+    // Block structure is checked on every line with a known opcode, even one
+    // whose operands failed, so one pass reports both kinds of mistakes.
+    if asm.skeleton.len() <= MAX_INSTRUCTIONS {
+        if let Err(flow_errors) = flow::analyze(&asm.skeleton) {
             for e in flow_errors {
                 asm.errors.push(asm.flow_diagnostic(&e, source.len()));
             }
         }
     }
     if asm.errors.is_empty() {
-        Ok(Assembled {
-            program: asm.program,
-            source_map: asm.map,
-            file: file.to_string(),
-            source: source.to_string(),
-        })
+        Ok(Assembled { program: asm.program, source_map: asm.map, file: file.to_string(), source: source.to_string() })
     } else {
         asm.errors.sort_by_key(|d| d.span.start);
-        Err(Diagnostics {
-            file: file.to_string(),
-            source: source.to_string(),
-            list: asm.errors,
-        })
+        Err(Diagnostics { file: file.to_string(), source: source.to_string(), list: asm.errors })
     }
 }
 
@@ -71,6 +66,9 @@ struct Assembler {
     program: Program,
     map: SourceMap,
     errors: Vec<Diagnostic>,
+    /// Every line with a known opcode, operands dropped: the block structure.
+    skeleton: Vec<Instruction>,
+    skeleton_spans: Vec<Range<usize>>,
 }
 
 /// A register-like token before it is checked against an operand kind.
@@ -162,7 +160,10 @@ impl Assembler {
         if let Some(rest) = text.strip_prefix('<') {
             match rest.strip_suffix(">:") {
                 Some(name) if !name.trim().is_empty() && !name.contains(['<', '>']) => {
-                    if self.program.name.is_some() || !self.program.instructions.is_empty() || !self.program.bindings.is_empty() {
+                    if self.program.name.is_some()
+                        || !self.program.instructions.is_empty()
+                        || !self.program.bindings.is_empty()
+                    {
                         self.err(
                             span,
                             "a program name header '<name>:' must come first, before any directive or instruction, and only once",
@@ -171,12 +172,9 @@ impl Assembler {
                         self.program.name = Some(name.trim().to_string());
                     }
                 }
-                _ => self.err(
-                    span,
-                    format!(
-                        "expected a program name header such as '<diffuseShader>:', found '{text}'"
-                    ),
-                ),
+                _ => {
+                    self.err(span, format!("expected a program name header such as '<diffuseShader>:', found '{text}'"))
+                }
             }
             return;
         }
@@ -188,7 +186,10 @@ impl Assembler {
         let mnemonic = &text[..mnemonic_len];
         let mspan = start..start + mnemonic_len;
         if mnemonic.ends_with(':') {
-            self.err(mspan, format!("labels such as '{mnemonic}' are not supported: use if/else/endif and loop/endloop"));
+            self.err(
+                mspan,
+                format!("labels such as '{mnemonic}' are not supported: use if/else/endif and loop/endloop"),
+            );
             return;
         }
         let Some(opcode) = Opcode::from_mnemonic(mnemonic) else {
@@ -201,14 +202,13 @@ impl Assembler {
             self.errors.push(d);
             return;
         };
+        self.skeleton.push(Instruction::new(opcode, Vec::new()));
+        self.skeleton_spans.push(span.clone());
         let (rest, rest_start) = trim_at(&text[mnemonic_len..], start + mnemonic_len);
         let pieces: Vec<(&str, usize)> = if rest.is_empty() {
             Vec::new()
         } else {
-            split_commas(rest, rest_start)
-                .into_iter()
-                .map(|(t, b)| trim_at(t, b))
-                .collect()
+            split_commas(rest, rest_start).into_iter().map(|(t, b)| trim_at(t, b)).collect()
         };
         let kinds = opcode.operands();
         if pieces.len() != kinds.len() {
@@ -242,9 +242,7 @@ impl Assembler {
             }
         }
         if ok {
-            self.program
-                .instructions
-                .push(Instruction::new(opcode, operands));
+            self.program.instructions.push(Instruction::new(opcode, operands));
             self.map.instructions.push(span);
             self.map.lines.push(lineno);
         }
@@ -253,10 +251,7 @@ impl Assembler {
     fn operand(&mut self, text: &str, base: usize, kind: OperandKind) -> Option<Operand> {
         let span = base..base + text.len().max(1);
         if text.is_empty() {
-            self.err(
-                span,
-                format!("missing operand: expected {}", kind.describe()),
-            );
+            self.err(span, format!("missing operand: expected {}", kind.describe()));
             return None;
         }
         let mut t = text;
@@ -273,10 +268,7 @@ impl Assembler {
                     t = inner.trim();
                 }
                 None => {
-                    self.err(
-                        span,
-                        format!("unclosed '|' in '{text}': write |x| for the absolute value"),
-                    );
+                    self.err(span, format!("unclosed '|' in '{text}': write |x| for the absolute value"));
                     return None;
                 }
             }
@@ -302,35 +294,18 @@ impl Assembler {
             }
             Token::Const(buffer, index) => {
                 if buffer != 0 {
-                    self.err(
-                        span,
-                        format!("cb{buffer} does not exist: the constant buffer is cb0"),
-                    );
+                    self.err(span, format!("cb{buffer} does not exist: the constant buffer is cb0"));
                     return None;
                 }
                 if index >= CONSTANTS as u32 {
-                    self.err(
-                        span,
-                        format!("cb0[{index}] does not exist: constants are cb0[0..255]"),
-                    );
+                    self.err(span, format!("cb0[{index}] does not exist: constants are cb0[0..255]"));
                     return None;
                 }
-                Operand::Src(Src {
-                    base: SrcBase::Const(index as u8),
-                    negate,
-                    abs,
-                })
+                Operand::Src(Src { base: SrcBase::Const(index as u8), negate, abs })
             }
             Token::Reg(file, index) => {
                 if index >= file.size() as u32 {
-                    self.err(
-                        span,
-                        format!(
-                            "{}{index} does not exist: {}",
-                            file.prefix(),
-                            file.describe()
-                        ),
-                    );
+                    self.err(span, format!("{}{index} does not exist: {}", file.prefix(), file.describe()));
                     return None;
                 }
                 let reg = Reg::new(file, index as u8);
@@ -341,28 +316,15 @@ impl Assembler {
                     }
                     Operand::Dst(reg)
                 } else {
-                    Operand::Src(Src {
-                        base: SrcBase::Reg(reg),
-                        negate,
-                        abs,
-                    })
+                    Operand::Src(Src { base: SrcBase::Reg(reg), negate, abs })
                 }
             }
             Token::Tex(i) | Token::Sampler(i) => {
                 let is_tex = matches!(token, Token::Tex(_));
-                let (limit, name) = if is_tex {
-                    (TEXTURES, "textures are t0..t7")
-                } else {
-                    (SAMPLERS, "samplers are s0..s7")
-                };
+                let (limit, name) =
+                    if is_tex { (TEXTURES, "textures are t0..t7") } else { (SAMPLERS, "samplers are s0..s7") };
                 if i >= limit as u32 {
-                    self.err(
-                        span,
-                        format!(
-                            "{}{i} does not exist: {name}",
-                            if is_tex { 't' } else { 's' }
-                        ),
-                    );
+                    self.err(span, format!("{}{i} does not exist: {name}", if is_tex { 't' } else { 's' }));
                     return None;
                 }
                 if negate || abs {
@@ -388,9 +350,7 @@ impl Assembler {
     fn token(&self, t: &str) -> Result<Token, String> {
         if let Some(inner) = t.strip_prefix("l(").or_else(|| t.strip_prefix("L(")) {
             return match inner.strip_suffix(')') {
-                Some(num) => parse_number(num)
-                    .map(Token::Imm)
-                    .ok_or_else(|| format!("'{num}' is not a number")),
+                Some(num) => parse_number(num).map(Token::Imm).ok_or_else(|| format!("'{num}' is not a number")),
                 None => Err(format!("unclosed immediate '{t}'")),
             };
         }
@@ -401,10 +361,7 @@ impl Assembler {
         if let Some(rest) = lower.strip_prefix("cb") {
             if let Some(open) = rest.find('[') {
                 let buffer = parse_index(&rest[..open]);
-                let index = rest[open + 1..]
-                    .strip_suffix(']')
-                    .map(str::trim)
-                    .and_then(parse_index);
+                let index = rest[open + 1..].strip_suffix(']').map(str::trim).and_then(parse_index);
                 if let (Some(b), Some(i)) = (buffer, index) {
                     return Ok(Token::Const(b, i));
                 }
@@ -447,15 +404,10 @@ impl Assembler {
         let dspan = name_at..name_at + name.len();
         let Some(kind) = BindingKind::from_directive(name) else {
             let known = [".in", ".const", ".out", ".tex", ".sampler"];
-            let best = known
-                .iter()
-                .min_by_key(|k| strsim::levenshtein(k, name))
-                .copied();
+            let best = known.iter().min_by_key(|k| strsim::levenshtein(k, name)).copied();
             let mut d = Diagnostic::error(dspan, format!("unknown directive '{name}'"));
             d = match best {
-                Some(b) if strsim::levenshtein(b, name) <= 2 => {
-                    d.with_label(format!("did you mean '{b}'?"))
-                }
+                Some(b) if strsim::levenshtein(b, name) <= 2 => d.with_label(format!("did you mean '{b}'?")),
                 _ => d.with_label("directives are .in, .const, .out, .tex and .sampler"),
             };
             self.errors.push(d);
@@ -489,11 +441,8 @@ impl Assembler {
         let parsed = self.binding_range(kind, range);
         let Some((first, last)) = parsed else {
             self.errors.push(
-                Diagnostic::error(
-                    rspan,
-                    format!("'{range}' is not a {} range", kind.directive()),
-                )
-                .with_label(format!("for example '{example}'")),
+                Diagnostic::error(rspan, format!("'{range}' is not a {} range", kind.directive()))
+                    .with_label(format!("for example '{example}'")),
             );
             return;
         };
@@ -512,33 +461,18 @@ impl Assembler {
         if !is_ident(label) {
             self.err(
                 label_at..label_at + label.len(),
-                format!(
-                    "'{label}' is not a name: use letters, digits and '_', starting with a letter"
-                ),
+                format!("'{label}' is not a name: use letters, digits and '_', starting with a letter"),
             );
             return;
         }
-        if self
-            .program
-            .bindings
-            .iter()
-            .any(|b| b.name == label && b.kind == kind)
-        {
+        if self.program.bindings.iter().any(|b| b.name == label && b.kind == kind) {
             self.err(
                 label_at..label_at + label.len(),
-                format!(
-                    "'{label}' is already bound by an earlier {} directive",
-                    kind.directive()
-                ),
+                format!("'{label}' is already bound by an earlier {} directive", kind.directive()),
             );
             return;
         }
-        self.program.bindings.push(Binding {
-            kind,
-            first,
-            count: last - first + 1,
-            name: label.to_string(),
-        });
+        self.program.bindings.push(Binding { kind, first, count: last - first + 1, name: label.to_string() });
     }
 
     /// Parses `v0..v2`, `v4`, `cb0[0..2]`, `cb0[3]`, `t0`, `s1` as an inclusive range.
@@ -547,10 +481,7 @@ impl Assembler {
         if kind == BindingKind::Const {
             let inner = lower.strip_prefix("cb0[")?.strip_suffix(']')?;
             let (a, b) = inner.split_once("..").unwrap_or((inner, inner));
-            return Some((
-                parse_index(a.trim())?.try_into().ok()?,
-                parse_index(b.trim())?.try_into().ok()?,
-            ));
+            return Some((parse_index(a.trim())?.try_into().ok()?, parse_index(b.trim())?.try_into().ok()?));
         }
         let prefix = match kind {
             BindingKind::In => "v",
@@ -566,39 +497,24 @@ impl Assembler {
     }
 
     fn flow_diagnostic(&self, e: &FlowError, source_len: usize) -> Diagnostic {
-        let spans = &self.map.instructions;
+        let spans = &self.skeleton_spans;
         let mnemonic_span = |pc: usize| {
             let s = spans[pc].clone();
-            s.start
-                ..s.start
-                    + self.program.instructions[pc]
-                        .opcode
-                        .mnemonic()
-                        .len()
-                        .min(s.len())
+            let len = self.skeleton[pc].opcode.mnemonic().len().min(s.len());
+            s.start..s.start + len
         };
-        let (pc, message) = describe_flow_error(e, &self.program.instructions);
+        let (pc, message) = describe_flow_error(e, &self.skeleton);
         let message = message.replace(" at instruction ", " at instruction #");
         let mut d = Diagnostic::error(mnemonic_span(pc), strip_pc(&message));
         match *e {
             FlowError::Unclosed { open } => {
-                let closer = if self.program.instructions[open].opcode == Opcode::Loop {
-                    "endloop"
-                } else {
-                    "endif"
-                };
-                d = d.with_note(
-                    source_len..source_len,
-                    format!("the program ends here without the '{closer}'"),
-                );
+                let closer = if self.skeleton[open].opcode == Opcode::Loop { "endloop" } else { "endif" };
+                d = d.with_note(source_len..source_len, format!("the program ends here without the '{closer}'"));
             }
             FlowError::Mismatched { open, .. } => {
                 d = d.with_note(
                     mnemonic_span(open),
-                    format!(
-                        "the '{}' it would close opened here",
-                        self.program.instructions[open].opcode
-                    ),
+                    format!("the '{}' it would close opened here", self.skeleton[open].opcode),
                 );
             }
             FlowError::DuplicateElse { open, .. } => {

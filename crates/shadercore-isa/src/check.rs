@@ -9,10 +9,7 @@ use crate::program::*;
 pub fn check_operand(kind: OperandKind, operand: &Operand) -> Result<(), String> {
     let fits_run = |r: Reg, width: u8| -> Result<(), String> {
         if r.index as u16 + width as u16 > r.file.size() as u16 {
-            let last = Reg {
-                file: r.file,
-                index: r.file.size() - 1,
-            };
+            let last = Reg { file: r.file, index: r.file.size() - 1 };
             if width == 1 {
                 Err(format!("{r} does not exist: {}", r.file.describe()))
             } else {
@@ -29,18 +26,16 @@ pub fn check_operand(kind: OperandKind, operand: &Operand) -> Result<(), String>
     match (kind, operand) {
         (OperandKind::Dst | OperandKind::Dst4, Operand::Dst(r)) => {
             if r.file == RegFile::Input {
-                return Err(format!(
-                    "{r} is a read-only input: write to r0..r63 or o0..o7"
-                ));
+                return Err(format!("{r} is a read-only input: write to r0..r63 or o0..o7"));
             }
             fits_run(*r, if kind == OperandKind::Dst4 { 4 } else { 1 })
         }
         (OperandKind::Src | OperandKind::Src3, Operand::Src(s)) => {
             let width = if kind == OperandKind::Src3 { 3 } else { 1 };
             match s.base {
-                SrcBase::Reg(r) if r.file == RegFile::Output => Err(format!(
-                    "{r} is a write-only output: read v, r, cb0[i] or an immediate"
-                )),
+                SrcBase::Reg(r) if r.file == RegFile::Output => {
+                    Err(format!("{r} is a write-only output: read v, r, cb0[i] or an immediate"))
+                }
                 SrcBase::Reg(r) => fits_run(r, width),
                 SrcBase::Const(c) if c as u16 + width as u16 > CONSTANTS => Err(format!(
                     "cb0[{c}] starts {width} consecutive constants, but cb0 ends at cb0[{}]",
@@ -88,29 +83,14 @@ pub fn describe_flow_error(e: &FlowError, program: &[Instruction]) -> (usize, St
             format!(
                 "this '{}' is never closed: expected '{}'",
                 name(open),
-                if name(open) == "loop" {
-                    "endloop"
-                } else {
-                    "endif"
-                }
+                if name(open) == "loop" { "endloop" } else { "endif" }
             ),
         ),
-        FlowError::Unopened { close } => (
-            close,
-            format!("'{}' without a matching opener", name(close)),
-        ),
-        FlowError::Mismatched { open, close } => (
-            close,
-            format!(
-                "'{}' cannot close the '{}' at instruction {open}",
-                name(close),
-                name(open)
-            ),
-        ),
-        FlowError::DuplicateElse { open, at } => (
-            at,
-            format!("second 'else' for the 'if' at instruction {open}"),
-        ),
+        FlowError::Unopened { close } => (close, format!("'{}' without a matching opener", name(close))),
+        FlowError::Mismatched { open, close } => {
+            (close, format!("'{}' cannot close the '{}' at instruction {open}", name(close), name(open)))
+        }
+        FlowError::DuplicateElse { open, at } => (at, format!("second 'else' for the 'if' at instruction {open}")),
         FlowError::BreakOutsideLoop { at } => (at, format!("'{}' outside any loop", name(at))),
         FlowError::TooDeep { at } => (at, format!("blocks nest deeper than {MAX_NESTING} levels")),
     }
@@ -122,10 +102,7 @@ pub fn validate(program: &Program) -> Result<Flow, Vec<ValidationError>> {
     if program.instructions.len() > MAX_INSTRUCTIONS {
         errors.push(ValidationError {
             pc: None,
-            message: format!(
-                "{} instructions, more than the limit of {MAX_INSTRUCTIONS}",
-                program.instructions.len()
-            ),
+            message: format!("{} instructions, more than the limit of {MAX_INSTRUCTIONS}", program.instructions.len()),
         });
         return Err(errors);
     }
@@ -134,21 +111,13 @@ pub fn validate(program: &Program) -> Result<Flow, Vec<ValidationError>> {
         if kinds.len() != instr.operands.len() {
             errors.push(ValidationError {
                 pc: Some(pc),
-                message: format!(
-                    "'{}' takes {} operands, found {}",
-                    instr.opcode,
-                    kinds.len(),
-                    instr.operands.len()
-                ),
+                message: format!("'{}' takes {} operands, found {}", instr.opcode, kinds.len(), instr.operands.len()),
             });
             continue;
         }
         for (i, (kind, operand)) in kinds.iter().zip(&instr.operands).enumerate() {
             if let Err(message) = check_operand(*kind, operand) {
-                errors.push(ValidationError {
-                    pc: Some(pc),
-                    message: format!("operand {}: {message}", i + 1),
-                });
+                errors.push(ValidationError { pc: Some(pc), message: format!("operand {}: {message}", i + 1) });
             }
         }
     }
@@ -166,10 +135,7 @@ pub fn validate(program: &Program) -> Result<Flow, Vec<ValidationError>> {
         Err(flow_errors) => {
             for e in &flow_errors {
                 let (pc, message) = describe_flow_error(e, &program.instructions);
-                errors.push(ValidationError {
-                    pc: Some(pc),
-                    message,
-                });
+                errors.push(ValidationError { pc: Some(pc), message });
             }
             Err(errors)
         }

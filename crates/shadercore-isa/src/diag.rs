@@ -27,13 +27,7 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     pub fn error(span: Range<usize>, message: impl Into<String>) -> Diagnostic {
-        Diagnostic {
-            severity: Severity::Error,
-            span,
-            message: message.into(),
-            label: None,
-            notes: Vec::new(),
-        }
+        Diagnostic { severity: Severity::Error, span, message: message.into(), label: None, notes: Vec::new() }
     }
 
     pub fn with_label(mut self, label: impl Into<String>) -> Diagnostic {
@@ -63,10 +57,7 @@ pub struct Diagnostics {
 
 impl Diagnostics {
     pub fn error_count(&self) -> usize {
-        self.list
-            .iter()
-            .filter(|d| d.severity == Severity::Error)
-            .count()
+        self.list.iter().filter(|d| d.severity == Severity::Error).count()
     }
 
     /// 1-based line and column (in characters) of a byte offset.
@@ -88,17 +79,12 @@ impl Diagnostics {
         writeln!(f, "{}:{line}:{col}: {severity}: {}", self.file, d.message)?;
         let start = floor_char_boundary(&self.source, d.span.start.min(self.source.len()));
         let line_start = self.source[..start].rfind('\n').map_or(0, |i| i + 1);
-        let line_end = self.source[start..]
-            .find('\n')
-            .map_or(self.source.len(), |i| start + i);
+        let line_end = self.source[start..].find('\n').map_or(self.source.len(), |i| start + i);
         let text = self.source[line_start..line_end].trim_end_matches('\r');
         let gutter = line.to_string().len();
         writeln!(f, " {line} | {text}")?;
         // Pad with the line's own tabs so the caret lines up in any terminal.
-        let pad: String = self.source[line_start..start]
-            .chars()
-            .map(|c| if c == '\t' { '\t' } else { ' ' })
-            .collect();
+        let pad: String = self.source[line_start..start].chars().map(|c| if c == '\t' { '\t' } else { ' ' }).collect();
         let end = floor_char_boundary(&self.source, d.span.end.clamp(start, line_end));
         let width = self.source[start..end].chars().count().max(1);
         write!(f, " {:gutter$} | {pad}{}", "", "^".repeat(width))?;
@@ -126,12 +112,7 @@ impl fmt::Display for Diagnostics {
             self.render_one(d, f)?;
         }
         let n = self.error_count();
-        write!(
-            f,
-            "{n} error{} in {}",
-            if n == 1 { "" } else { "s" },
-            self.file
-        )
+        write!(f, "{n} error{} in {}", if n == 1 { "" } else { "s" }, self.file)
     }
 }
 

@@ -54,11 +54,7 @@ pub fn analyze(instructions: &[Instruction]) -> Result<Flow, Vec<FlowError>> {
     for (pc, instr) in instructions.iter().enumerate() {
         match instr.opcode {
             Opcode::If | Opcode::Loop => {
-                stack.push(Open {
-                    pc,
-                    opcode: instr.opcode,
-                    else_pc: None,
-                });
+                stack.push(Open { pc, opcode: instr.opcode, else_pc: None });
                 if stack.len() > MAX_NESTING {
                     errors.push(FlowError::TooDeep { at: pc });
                 }
@@ -67,27 +63,17 @@ pub fn analyze(instructions: &[Instruction]) -> Result<Flow, Vec<FlowError>> {
             Opcode::Else => match stack.last_mut() {
                 Some(open) if open.opcode == Opcode::If => {
                     if open.else_pc.is_some() {
-                        errors.push(FlowError::DuplicateElse {
-                            open: open.pc,
-                            at: pc,
-                        });
+                        errors.push(FlowError::DuplicateElse { open: open.pc, at: pc });
                     } else {
                         target[open.pc] = pc as u32;
                         open.else_pc = Some(pc);
                     }
                 }
-                Some(open) => errors.push(FlowError::Mismatched {
-                    open: open.pc,
-                    close: pc,
-                }),
+                Some(open) => errors.push(FlowError::Mismatched { open: open.pc, close: pc }),
                 None => errors.push(FlowError::Unopened { close: pc }),
             },
             Opcode::Endif | Opcode::Endloop => {
-                let wants = if instr.opcode == Opcode::Endif {
-                    Opcode::If
-                } else {
-                    Opcode::Loop
-                };
+                let wants = if instr.opcode == Opcode::Endif { Opcode::If } else { Opcode::Loop };
                 match stack.last().copied() {
                     Some(open) if open.opcode == wants => {
                         stack.pop();
@@ -102,10 +88,7 @@ pub fn analyze(instructions: &[Instruction]) -> Result<Flow, Vec<FlowError>> {
                         }
                     }
                     Some(open) => {
-                        errors.push(FlowError::Mismatched {
-                            open: open.pc,
-                            close: pc,
-                        });
+                        errors.push(FlowError::Mismatched { open: open.pc, close: pc });
                         // Recover: treat it as closing the open block, so one slip gives one error.
                         stack.pop();
                     }
@@ -166,11 +149,7 @@ pub fn analyze(instructions: &[Instruction]) -> Result<Flow, Vec<FlowError>> {
             _ => skip[pc] = enclosing(&markers),
         }
     }
-    Ok(Flow {
-        target,
-        skip,
-        max_depth,
-    })
+    Ok(Flow { target, skip, max_depth })
 }
 
 fn error_pc(e: &FlowError) -> usize {

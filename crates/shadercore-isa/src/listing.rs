@@ -2,7 +2,7 @@
 //! its index and source line, its nesting, and what its operands are bound to.
 
 use crate::asm::Assembled;
-use crate::op::{OpClass, OperandKind, Opcode};
+use crate::op::{OpClass, Opcode, OperandKind};
 use crate::program::*;
 use std::fmt::Write;
 
@@ -22,19 +22,12 @@ fn bound_name(program: &Program, kind: BindingKind, index: u16) -> Option<String
 
 fn operand_note(program: &Program, kind: OperandKind, operand: &Operand) -> Option<String> {
     let (bkind, index) = match operand {
-        Operand::Dst(r)
-        | Operand::Src(Src {
-            base: SrcBase::Reg(r),
-            ..
-        }) => match r.file {
+        Operand::Dst(r) | Operand::Src(Src { base: SrcBase::Reg(r), .. }) => match r.file {
             RegFile::Input => (BindingKind::In, r.index as u16),
             RegFile::Output => (BindingKind::Out, r.index as u16),
             RegFile::Temp => return None,
         },
-        Operand::Src(Src {
-            base: SrcBase::Const(c),
-            ..
-        }) => (BindingKind::Const, *c as u16),
+        Operand::Src(Src { base: SrcBase::Const(c), .. }) => (BindingKind::Const, *c as u16),
         Operand::Src(_) => return None,
         Operand::Tex(t) => (BindingKind::Tex, *t as u16),
         Operand::Sampler(s) => (BindingKind::Sampler, *s as u16),
@@ -81,16 +74,8 @@ pub fn listing(assembled: &Assembled) -> String {
     let program = &assembled.program;
     let mut out = String::new();
     let name = program.name.as_deref().unwrap_or("program");
-    let alu = program
-        .instructions
-        .iter()
-        .filter(|i| i.opcode.class() == OpClass::Alu)
-        .count();
-    let tex = program
-        .instructions
-        .iter()
-        .filter(|i| i.opcode.class() == OpClass::Tex)
-        .count();
+    let alu = program.instructions.iter().filter(|i| i.opcode.class() == OpClass::Alu).count();
+    let tex = program.instructions.iter().filter(|i| i.opcode.class() == OpClass::Tex).count();
     let flow = program.instructions.len() - alu - tex;
     let _ = writeln!(
         out,
@@ -100,29 +85,16 @@ pub fn listing(assembled: &Assembled) -> String {
         program.temp_registers(),
         program.constants_used()
     );
-    let list = |regs: Vec<u8>, p: char| {
-        regs.iter()
-            .map(|i| format!("{p}{i}"))
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
+    let list = |regs: Vec<u8>, p: char| regs.iter().map(|i| format!("{p}{i}")).collect::<Vec<_>>().join(" ");
     let _ = writeln!(
         out,
         "  reads  {}",
-        if program.read_inputs().is_empty() {
-            "-".into()
-        } else {
-            list(program.read_inputs(), 'v')
-        }
+        if program.read_inputs().is_empty() { "-".into() } else { list(program.read_inputs(), 'v') }
     );
     let _ = writeln!(
         out,
         "  writes {}",
-        if program.written_outputs().is_empty() {
-            "-".into()
-        } else {
-            list(program.written_outputs(), 'o')
-        }
+        if program.written_outputs().is_empty() { "-".into() } else { list(program.written_outputs(), 'o') }
     );
     for b in &program.bindings {
         let _ = writeln!(out, "  {b}");

@@ -76,15 +76,9 @@ impl OperandKind {
     pub fn describe(self) -> &'static str {
         match self {
             OperandKind::Dst => "a destination register (r0..r63 or o0..o7)",
-            OperandKind::Dst4 => {
-                "a destination register with three more after it (r0..r60 or o0..o4)"
-            }
-            OperandKind::Src => {
-                "a source (v0..v15, r0..r63, cb0[0..255], or an immediate such as l(1.0))"
-            }
-            OperandKind::Src3 => {
-                "a three-component source (v0..v13, r0..r61, cb0[0..253], or an immediate)"
-            }
+            OperandKind::Dst4 => "a destination register with three more after it (r0..r60 or o0..o4)",
+            OperandKind::Src => "a source (v0..v15, r0..r63, cb0[0..255], or an immediate such as l(1.0))",
+            OperandKind::Src3 => "a three-component source (v0..v13, r0..r61, cb0[0..253], or an immediate)",
             OperandKind::Coord2 => "a coordinate register pair (v0..v14 or r0..r62)",
             OperandKind::Tex => "a texture (t0..t7)",
             OperandKind::Sampler => "a sampler (s0..s7)",
@@ -158,17 +152,14 @@ for_each_op!(define_opcodes);
 impl Opcode {
     /// Every spelling the assembler accepts, with the opcode it names.
     pub fn spellings() -> impl Iterator<Item = (&'static str, Opcode)> {
-        Opcode::ALL.iter().flat_map(|&op| {
-            std::iter::once((op.mnemonic(), op)).chain(op.aliases().iter().map(move |&a| (a, op)))
-        })
+        Opcode::ALL
+            .iter()
+            .flat_map(|&op| std::iter::once((op.mnemonic(), op)).chain(op.aliases().iter().map(move |&a| (a, op))))
     }
 
     /// Whether the first operand is written.
     pub fn has_destination(self) -> bool {
-        matches!(
-            self.operands().first(),
-            Some(OperandKind::Dst | OperandKind::Dst4)
-        )
+        matches!(self.operands().first(), Some(OperandKind::Dst | OperandKind::Dst4))
     }
 }
 

@@ -76,10 +76,7 @@ impl Reg {
 
     /// The register `by` places further on in the same file.
     pub fn offset(self, by: u8) -> Reg {
-        Reg {
-            file: self.file,
-            index: self.index + by,
-        }
+        Reg { file: self.file, index: self.index + by }
     }
 }
 
@@ -130,25 +127,13 @@ fn is_false(b: &bool) -> bool {
 
 impl Src {
     pub fn reg(reg: Reg) -> Src {
-        Src {
-            base: SrcBase::Reg(reg),
-            negate: false,
-            abs: false,
-        }
+        Src { base: SrcBase::Reg(reg), negate: false, abs: false }
     }
     pub fn imm(value: f32) -> Src {
-        Src {
-            base: SrcBase::Imm(value),
-            negate: false,
-            abs: false,
-        }
+        Src { base: SrcBase::Imm(value), negate: false, abs: false }
     }
     pub fn constant(index: u8) -> Src {
-        Src {
-            base: SrcBase::Const(index),
-            negate: false,
-            abs: false,
-        }
+        Src { base: SrcBase::Const(index), negate: false, abs: false }
     }
 }
 
@@ -247,11 +232,7 @@ impl Instruction {
                 OperandKind::Coord2 => 2,
                 _ => 0,
             };
-            if let Operand::Src(Src {
-                base: SrcBase::Reg(r),
-                ..
-            }) = operand
-            {
+            if let Operand::Src(Src { base: SrcBase::Reg(r), .. }) = operand {
                 for k in 0..width {
                     out.push(r.offset(k));
                 }
@@ -264,9 +245,7 @@ impl Instruction {
     pub fn written_registers(&self) -> Vec<Reg> {
         match (self.opcode.operands().first(), self.operands.first()) {
             (Some(OperandKind::Dst), Some(Operand::Dst(r))) => vec![*r],
-            (Some(OperandKind::Dst4), Some(Operand::Dst(r))) => {
-                (0..4).map(|k| r.offset(k)).collect()
-            }
+            (Some(OperandKind::Dst4), Some(Operand::Dst(r))) => (0..4).map(|k| r.offset(k)).collect(),
             _ => Vec::new(),
         }
     }
@@ -366,11 +345,7 @@ impl fmt::Display for Binding {
             BindingKind::Const if self.count == 1 => format!("cb0[{}]", self.first),
             BindingKind::Const => format!("cb0[{}..{}]", self.first, last),
             _ if self.count == 1 => self.kind.register_name(self.first),
-            _ => format!(
-                "{}..{}",
-                self.kind.register_name(self.first),
-                self.kind.register_name(last)
-            ),
+            _ => format!("{}..{}", self.kind.register_name(self.first), self.kind.register_name(last)),
         };
         write!(f, "{} {} {}", self.kind.directive(), range, self.name)
     }
@@ -407,9 +382,7 @@ impl Program {
                 seen[r.index as usize] = true;
             }
         }
-        (0..OUTPUT_REGISTERS)
-            .filter(|&i| seen[i as usize])
-            .collect()
+        (0..OUTPUT_REGISTERS).filter(|&i| seen[i as usize]).collect()
     }
 
     /// The inputs the program reads, in index order.
@@ -450,11 +423,7 @@ impl Program {
         let mut top = 0u16;
         for i in &self.instructions {
             for (kind, o) in i.opcode.operands().iter().zip(&i.operands) {
-                if let Operand::Src(Src {
-                    base: SrcBase::Const(c),
-                    ..
-                }) = o
-                {
+                if let Operand::Src(Src { base: SrcBase::Const(c), .. }) = o {
                     let width = if *kind == OperandKind::Src3 { 3 } else { 1 };
                     top = top.max(*c as u16 + width);
                 }
@@ -483,12 +452,7 @@ impl fmt::Display for Program {
             if matches!(instr.opcode, Opcode::Else | Opcode::Endif | Opcode::Endloop) {
                 depth = depth.saturating_sub(1);
             }
-            let indent = if matches!(instr.opcode, Opcode::Else) {
-                depth
-            } else {
-                depth
-            };
-            writeln!(f, "{:width$}{instr}", "", width = indent * 4)?;
+            writeln!(f, "{:width$}{instr}", "", width = depth * 4)?;
             if matches!(instr.opcode, Opcode::If | Opcode::Else | Opcode::Loop) {
                 depth += 1;
             }

@@ -36,9 +36,9 @@ fn operand(kind: OperandKind) -> BoxedStrategy<Operand> {
         OperandKind::Dst4 => prop_oneof![reg(RegFile::Temp, 4), reg(RegFile::Output, 4)].prop_map(Operand::Dst).boxed(),
         OperandKind::Src => src(1).prop_map(Operand::Src).boxed(),
         OperandKind::Src3 => src(3).prop_map(Operand::Src).boxed(),
-        OperandKind::Coord2 => prop_oneof![reg(RegFile::Input, 2), reg(RegFile::Temp, 2)]
-            .prop_map(|r| Operand::Src(Src::reg(r)))
-            .boxed(),
+        OperandKind::Coord2 => {
+            prop_oneof![reg(RegFile::Input, 2), reg(RegFile::Temp, 2)].prop_map(|r| Operand::Src(Src::reg(r))).boxed()
+        }
         OperandKind::Tex => (0..TEXTURES).prop_map(Operand::Tex).boxed(),
         OperandKind::Sampler => (0..SAMPLERS).prop_map(Operand::Sampler).boxed(),
     }
@@ -50,7 +50,16 @@ fn simple_instruction() -> impl Strategy<Value = Instruction> {
         .iter()
         .copied()
         .filter(|o| {
-            !matches!(o, Opcode::If | Opcode::Else | Opcode::Endif | Opcode::Loop | Opcode::Endloop | Opcode::Break | Opcode::Breakc)
+            !matches!(
+                o,
+                Opcode::If
+                    | Opcode::Else
+                    | Opcode::Endif
+                    | Opcode::Loop
+                    | Opcode::Endloop
+                    | Opcode::Break
+                    | Opcode::Breakc
+            )
         })
         .collect();
     proptest::sample::select(ops).prop_flat_map(|op| {
@@ -185,5 +194,8 @@ fn validate_rejects_bad_json_programs() {
     };
     let errors = validate(&bad).unwrap_err();
     let text: Vec<String> = errors.iter().map(|e| e.to_string()).collect();
-    assert_eq!(text, vec!["instructions[0]: 'mul' takes 3 operands, found 2", "instructions[1]: 'endif' without a matching opener"]);
+    assert_eq!(
+        text,
+        vec!["instructions[0]: 'mul' takes 3 operands, found 2", "instructions[1]: 'endif' without a matching opener"]
+    );
 }

@@ -27,10 +27,9 @@ pub enum TextureError {
 impl std::fmt::Display for TextureError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            TextureError::BadSize { width, height } => write!(
-                f,
-                "a texture of {width}x{height} texels: width and height must be 1..={MAX_TEXTURE_SIZE}"
-            ),
+            TextureError::BadSize { width, height } => {
+                write!(f, "a texture of {width}x{height} texels: width and height must be 1..={MAX_TEXTURE_SIZE}")
+            }
             TextureError::TexelCount { expected, found } => {
                 write!(f, "expected {expected} texels (width x height), found {found}")
             }
@@ -47,16 +46,9 @@ impl Texture {
         }
         let expected = width as usize * height as usize;
         if texels.len() != expected {
-            return Err(TextureError::TexelCount {
-                expected,
-                found: texels.len(),
-            });
+            return Err(TextureError::TexelCount { expected, found: texels.len() });
         }
-        Ok(Texture {
-            width,
-            height,
-            texels,
-        })
+        Ok(Texture { width, height, texels })
     }
 
     pub fn width(&self) -> u32 {
@@ -155,10 +147,7 @@ fn sanitize(x: f32) -> f32 {
 pub fn sample_nearest(tex: &Texture, wrap: Wrap, u: f32, v: f32) -> [f32; 4] {
     let x = floor_i64(sanitize(u) * tex.width as f32);
     let y = floor_i64(sanitize(v) * tex.height as f32);
-    tex.texel(
-        wrap_index(x, tex.width, wrap),
-        wrap_index(y, tex.height, wrap),
-    )
+    tex.texel(wrap_index(x, tex.width, wrap), wrap_index(y, tex.height, wrap))
 }
 
 /// Bilinear filtering at (u, v): the lecture's
