@@ -65,7 +65,7 @@ fn diffuse_batch(rng: &mut Lcg) -> Batch {
     b.set_input(5, v);
     let texels = (0..64 * 64).map(|_| [rng.next(), rng.next(), rng.next(), 1.0]).collect();
     b.textures[0] = Some(Texture::new(64, 64, texels).unwrap());
-    b.samplers[0] = Some(Sampler { filter: Filter::Bilinear, wrap: Wrap::Repeat });
+    b.samplers[0] = Some(Sampler::new(Filter::Bilinear, Wrap::Repeat));
     let l = [-0.4f32, 0.5, 0.77];
     let n = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
     b.constants = l.iter().map(|c| c / n).collect();

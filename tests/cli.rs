@@ -88,13 +88,18 @@ fn run_writes_outputs_stats_and_image() {
     let fragments: u64 = 64 * 64;
     assert_eq!(stats["fragments"], fragments);
     assert_eq!(stats["lanes"], 13);
-    assert_eq!(stats["groups"], fragments.div_ceil(13));
-    // 9 instructions per group; every lane active except in the last, partial group.
-    assert_eq!(stats["issued"], 9 * fragments.div_ceil(13));
+    // An image batch runs as 2x2 quads: 13 lanes hold 3 quads (12 lanes, one idle),
+    // and the 32x32 quads of the 64x64 image fill ceil(1024 / 3) groups.
+    let groups = 1024u64.div_ceil(3);
+    assert_eq!(stats["groups"], groups);
+    // 9 instructions per group, on 12 lanes except in the last group (one quad).
+    assert_eq!(stats["issued"], 9 * groups);
     assert_eq!(stats["lane_ops"], 9 * fragments);
     assert_eq!(stats["texels"], 4 * fragments);
+    assert_eq!(stats["helper_lanes"], 0);
     assert_eq!(stats["active_lanes_histogram"].as_array().unwrap().len(), 14);
-    assert_eq!(stats["active_lanes_histogram"][(fragments % 13) as usize], 9);
+    assert_eq!(stats["active_lanes_histogram"][12], 9 * (groups - 1));
+    assert_eq!(stats["active_lanes_histogram"][4], 9);
     for key in ["simd_efficiency", "opcodes", "branches"] {
         assert!(stats.get(key).is_some(), "missing stats key {key}");
     }

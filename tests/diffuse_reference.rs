@@ -101,10 +101,10 @@ fn make_case(rng: &mut Rng, index: usize) -> Case {
         .map(|_| [rng.unit() as f32, rng.unit() as f32, rng.unit() as f32, rng.unit() as f32])
         .collect();
     // Every filter and wrap combination, in turn.
-    let sampler = Sampler {
-        filter: if index % 2 == 0 { Filter::Bilinear } else { Filter::Nearest },
-        wrap: if (index / 2) % 2 == 0 { Wrap::Repeat } else { Wrap::Clamp },
-    };
+    let sampler = Sampler::new(
+        if index % 2 == 0 { Filter::Bilinear } else { Filter::Nearest },
+        if (index / 2) % 2 == 0 { Wrap::Repeat } else { Wrap::Clamp },
+    );
     let fragments = 1 + rng.below(300) as usize;
     let light64 = rng.unit_vector();
     let light = [light64.x as f32, light64.y as f32, light64.z as f32];
@@ -171,7 +171,7 @@ fn check_counts(case: &Case, lanes: usize, result: &RunResult) {
         .collect();
     assert_eq!(s.opcodes, opcodes);
     assert_eq!((s.branches.uniform, s.branches.divergent), (0, 0));
-    let per_lane = match case.sampler.filter {
+    let per_lane = match case.sampler.mag {
         Filter::Nearest => 1,
         Filter::Bilinear => 4,
     };
@@ -193,7 +193,7 @@ fn diffuse_matches_the_f64_reference() {
     for index in 0..BATCHES {
         let case = make_case(&mut rng, index);
         let tex = TexRef::new(case.width, case.height, &case.texels);
-        let wrap: filter::Wrap = case.sampler.wrap.into();
+        let wrap: filter::Wrap = case.sampler.wrap_u.into();
         let light = d3(case.light);
         let runs: Vec<RunResult> = WIDTHS
             .iter()
@@ -226,7 +226,7 @@ fn diffuse_matches_the_f64_reference() {
             assert_eq!(got[3], 1.0, "alpha");
             let normal = d3(case.normals[f]);
             let [u, v] = case.uvs[f].map(|x| x as f64);
-            let wants: Vec<DVec4> = match case.sampler.filter {
+            let wants: Vec<DVec4> = match case.sampler.mag {
                 Filter::Bilinear => {
                     vec![shading::diffuse(normal, DVec2::new(u, v), light, tex, filter::Filter::Bilinear, wrap)]
                 }

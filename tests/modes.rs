@@ -78,9 +78,20 @@ fn the_lectures_branch_costs_what_its_active_lanes_say() {
     // 3 on the x > 0 side, else, 2 on the other side, endif, 4 after.
     let (_, program, batch) = shipped().into_iter().find(|(n, _, _)| n == "branchy").unwrap();
     let x = batch.inputs[0].as_ref().unwrap();
+    let (w, h) = batch.image_size.unwrap();
+    assert!(w % 2 == 0 && h % 2 == 0, "the test assumes whole quads");
+    // The image runs as 2x2 quads, row-major over the image, W/4 quads per group.
+    let mut quads: Vec<[f32; 4]> = Vec::new();
+    for qy in 0..h as usize / 2 {
+        for qx in 0..w as usize / 2 {
+            let at = |dx: usize, dy: usize| x[(2 * qy + dy) * w as usize + 2 * qx + dx];
+            quads.push([at(0, 0), at(1, 0), at(0, 1), at(1, 1)]);
+        }
+    }
     for lanes in [8, 16, 64] {
         let (mut issued, mut lane_ops, mut divergent) = (0u64, 0u64, 0u64);
-        for group in x.chunks(lanes) {
+        let groups: Vec<Vec<f32>> = quads.chunks(lanes / 4).map(|g| g.concat()).collect();
+        for group in &groups {
             let all = group.len() as u64;
             let taken = group.iter().filter(|&&v| v > 0.0).count() as u64;
             let other = all - taken;

@@ -10,7 +10,8 @@ use json::{At, JsonError};
 use serde_json::{json, Map, Value};
 use shadercore_core::{Batch, Outputs, Stats};
 use shadercore_isa::{CONSTANTS, INPUT_REGISTERS, SAMPLERS, TEXTURES};
-use shadercore_texture::{Filter, Sampler, Texture, Wrap, MAX_TEXTURE_SIZE};
+use shadercore_texture::procedural::Noise;
+use shadercore_texture::{Compare, Filter, Image, MipMode, Sampler, Texture, Wrap, MAX_TEXTURE_SIZE};
 use std::path::{Path, PathBuf};
 
 /// The largest image a batch may describe, per side.
@@ -123,28 +124,148 @@ pub fn parse_batch(file: &str, text: &str, base: &Path) -> Result<Batch, JsonErr
     Ok(batch)
 }
 
+const TEXTURE_FIELDS: [&str; 15] = [
+    "width",
+    "height",
+    "texels",
+    "file",
+    "depth",
+    "kind",
+    "cube",
+    "procedural",
+    "squares",
+    "colors",
+    "axis",
+    "from",
+    "to",
+    "period",
+    "octaves",
+];
+
 fn parse_texture(at: &At, v: &Value, base: &Path) -> Result<Texture, JsonError> {
-    let map = at.object(v, &["width", "height", "texels", "file"])?;
+    let map = at.object(v, &[&TEXTURE_FIELDS[..], &["seed"]].concat())?;
+    if let Some(cube) = map.get("cube") {
+        let cat = at.field("cube");
+        let faces_map = cat.object(cube, &shadercore_texture::cube::FACE_NAMES)?;
+        let mut faces = Vec::with_capacity(6);
+        for name in shadercore_texture::cube::FACE_NAMES {
+            let face = faces_map
+                .get(name)
+                .ok_or_else(|| cat.err(format!("missing face \"{name}\": a cube needs +x, -x, +y, -y, +z, -z")))?;
+            faces.push(parse_image(&cat.field(name), face, base)?);
+        }
+        let faces: [Image; 6] = faces.try_into().map_err(|_| cat.err("a cube needs six faces"))?;
+        return Texture::cube(faces).map_err(|e| cat.err(e.to_string()));
+    }
+    if let Some(d) = map.get("depth") {
+        let side = 1..=MAX_TEXTURE_SIZE as u64;
+        let w = at.field("width").uint(map.get("width").ok_or_else(|| at.err("missing \"width\""))?, side.clone())?;
+        let h = at.field("height").uint(map.get("height").ok_or_else(|| at.err("missing \"height\""))?, side)?;
+        let values = at.field("depth").f32_array(d, Some((w * h) as usize))?;
+        return Texture::depth(w as u32, h as u32, &values).map_err(|e| at.err(e.to_string()));
+    }
+    let image = parse_image(at, v, base)?;
+    match map.get("kind") {
+        None => Ok(Texture::from_image(image)),
+        Some(k) => match at.field("kind").string(k, &["color", "depth"])? {
+            "depth" => {
+                let depths: Vec<f32> = image.texels().iter().map(|t| t[0]).collect();
+                Texture::depth(image.width(), image.height(), &depths).map_err(|e| at.err(e.to_string()))
+            }
+            _ => Ok(Texture::from_image(image)),
+        },
+    }
+}
+
+fn color(at: &At, v: &Value) -> Result<[f32; 4], JsonError> {
+    let c = at.f32_array(v, None)?;
+    match c.len() {
+        3 => Ok([c[0], c[1], c[2], 1.0]),
+        4 => Ok([c[0], c[1], c[2], c[3]]),
+        n => Err(at.err(format!("expected a colour [r, g, b] or [r, g, b, a], found {n} numbers"))),
+    }
+}
+
+/// One image: inline texels, a PNG file, or a procedural generator.
+fn parse_image(at: &At, v: &Value, base: &Path) -> Result<Image, JsonError> {
+    let map = at.object(v, &[&TEXTURE_FIELDS[..], &["seed"]].concat())?;
     if let Some(f) = map.get("file") {
-        if map.len() > 1 {
-            return Err(at.err("a texture is either {\"file\"} or {\"width\", \"height\", \"texels\"}, not both"));
+        for other in ["texels", "procedural", "width", "height"] {
+            if map.contains_key(other) {
+                return Err(at.err(format!("a texture is given by \"file\" or by \"{other}\", not both")));
+            }
         }
         let name = at.field("file").string(f, &[])?;
         let path: PathBuf = base.join(name);
         let bytes =
             std::fs::read(&path).map_err(|e| at.field("file").err(format!("cannot read '{}': {e}", path.display())))?;
-        return image::decode_png(&bytes).map_err(|e| at.field("file").err(format!("'{}': {e}", path.display())));
+        return image::decode_png(&bytes)
+            .map(|t| t.base().clone())
+            .map_err(|e| at.field("file").err(format!("'{}': {e}", path.display())));
     }
     let side = 1..=MAX_TEXTURE_SIZE as u64;
     let w = at
         .field("width")
         .uint(map.get("width").ok_or_else(|| at.err("missing \"width\" (or give \"file\")"))?, side.clone())?;
     let h = at.field("height").uint(map.get("height").ok_or_else(|| at.err("missing \"height\""))?, side)?;
+    let (w, h) = (w as u32, h as u32);
+    if let Some(p) = map.get("procedural") {
+        let pat = at.field("procedural");
+        let kind = pat.string(p, &["checker", "gradient", "value_noise", "perlin"])?;
+        let result = match kind {
+            "checker" => {
+                let (su, sv) = match map.get("squares") {
+                    None => (8, 8),
+                    Some(Value::Array(a)) if a.len() == 2 => {
+                        let sat = at.field("squares");
+                        (sat.index(0).uint(&a[0], 1..=4096)? as u32, sat.index(1).uint(&a[1], 1..=4096)? as u32)
+                    }
+                    Some(n) => {
+                        let k = at.field("squares").uint(n, 1..=4096)? as u32;
+                        (k, k)
+                    }
+                };
+                let (a, b) = match map.get("colors") {
+                    None => ([1.0; 4], [0.0, 0.0, 0.0, 1.0]),
+                    Some(c) => {
+                        let cat = at.field("colors");
+                        let list = cat.array(c)?;
+                        if list.len() != 2 {
+                            return Err(cat.err(format!("expected two colours, found {}", list.len())));
+                        }
+                        (color(&cat.index(0), &list[0])?, color(&cat.index(1), &list[1])?)
+                    }
+                };
+                shadercore_texture::procedural::checker(w, h, su, sv, a, b)
+            }
+            "gradient" => {
+                let along_v = match map.get("axis") {
+                    None => false,
+                    Some(a) => at.field("axis").string(a, &["u", "v"])? == "v",
+                };
+                let from =
+                    map.get("from").map(|c| color(&at.field("from"), c)).transpose()?.unwrap_or([0.0, 0.0, 0.0, 1.0]);
+                let to = map.get("to").map(|c| color(&at.field("to"), c)).transpose()?.unwrap_or([1.0; 4]);
+                shadercore_texture::procedural::gradient(w, h, along_v, from, to)
+            }
+            _ => {
+                let period = map.get("period").map(|p| at.field("period").uint(p, 1..=4096)).transpose()?.unwrap_or(8);
+                let octaves = map.get("octaves").map(|p| at.field("octaves").uint(p, 1..=16)).transpose()?.unwrap_or(4);
+                let seed =
+                    map.get("seed").map(|p| at.field("seed").uint(p, 0..=u32::MAX as u64)).transpose()?.unwrap_or(1);
+                let kind = if kind == "perlin" { Noise::Perlin } else { Noise::Value };
+                shadercore_texture::procedural::noise(w, h, kind, period as u32, octaves as u32, seed as u32)
+            }
+        };
+        return result.map_err(|e| at.err(e.to_string()));
+    }
     let texels_at = at.field("texels");
-    let texels_v = map.get("texels").ok_or_else(|| at.err("missing \"texels\""))?;
+    let texels_v = map
+        .get("texels")
+        .ok_or_else(|| at.err("missing \"texels\" (or \"file\", \"procedural\", \"depth\", \"cube\")"))?;
     let list = texels_at.array(texels_v)?;
-    if list.len() as u64 != w * h {
-        return Err(texels_at.err(format!("expected {} texels ({w}x{h}), found {}", w * h, list.len())));
+    if list.len() as u64 != w as u64 * h as u64 {
+        return Err(texels_at.err(format!("expected {} texels ({w}x{h}), found {}", w as u64 * h as u64, list.len())));
     }
     let mut texels = Vec::with_capacity(list.len());
     for (i, t) in list.iter().enumerate() {
@@ -156,23 +277,86 @@ fn parse_texture(at: &At, v: &Value, base: &Path) -> Result<Texture, JsonError> 
         })?;
         texels.push([c[0], c[1], c[2], c[3]]);
     }
-    Texture::new(w as u32, h as u32, texels).map_err(|e| at.err(e.to_string()))
+    Image::new(w, h, texels).map_err(|e| at.err(e.to_string()))
 }
 
+const SAMPLER_FIELDS: [&str; 10] =
+    ["filter", "mag", "min", "mip", "wrap", "wrap_u", "wrap_v", "lod_bias", "min_lod", "max_lod"];
+
 fn parse_sampler(at: &At, v: &Value) -> Result<Sampler, JsonError> {
-    let map = at.object(v, &["filter", "wrap"])?;
+    let map = at.object(v, &[&SAMPLER_FIELDS[..], &["compare"]].concat())?;
     let mut s = Sampler::default();
-    if let Some(f) = map.get("filter") {
-        s.filter = match at.field("filter").string(f, &["nearest", "bilinear"])? {
+    let filter = |key: &str, v: &Value| -> Result<Filter, JsonError> {
+        Ok(match at.field(key).string(v, &["nearest", "bilinear"])? {
             "nearest" => Filter::Nearest,
             _ => Filter::Bilinear,
+        })
+    };
+    if let Some(f) = map.get("filter") {
+        // The shorthand sets all three; "mag", "min" and "mip" refine it.
+        (s.mag, s.min, s.mip) = match at.field("filter").string(f, &["nearest", "bilinear", "trilinear"])? {
+            "nearest" => (Filter::Nearest, Filter::Nearest, MipMode::None),
+            "bilinear" => (Filter::Bilinear, Filter::Bilinear, MipMode::None),
+            _ => (Filter::Bilinear, Filter::Bilinear, MipMode::Linear),
         };
     }
-    if let Some(w) = map.get("wrap") {
-        s.wrap = match at.field("wrap").string(w, &["repeat", "clamp"])? {
-            "repeat" => Wrap::Repeat,
-            _ => Wrap::Clamp,
+    if let Some(f) = map.get("mag") {
+        s.mag = filter("mag", f)?;
+    }
+    if let Some(f) = map.get("min") {
+        s.min = filter("min", f)?;
+    }
+    if let Some(m) = map.get("mip") {
+        s.mip = match at.field("mip").string(m, &["none", "nearest", "linear"])? {
+            "none" => MipMode::None,
+            "nearest" => MipMode::Nearest,
+            _ => MipMode::Linear,
         };
+    }
+    let wrap = |key: &str, v: &Value| -> Result<Wrap, JsonError> {
+        Ok(match at.field(key).string(v, &["repeat", "clamp", "mirror"])? {
+            "repeat" => Wrap::Repeat,
+            "clamp" => Wrap::Clamp,
+            _ => Wrap::Mirror,
+        })
+    };
+    if let Some(w) = map.get("wrap") {
+        s.wrap_u = wrap("wrap", w)?;
+        s.wrap_v = s.wrap_u;
+    }
+    if let Some(w) = map.get("wrap_u") {
+        s.wrap_u = wrap("wrap_u", w)?;
+    }
+    if let Some(w) = map.get("wrap_v") {
+        s.wrap_v = wrap("wrap_v", w)?;
+    }
+    let lod = |key: &str| -> Result<Option<f32>, JsonError> {
+        map.get(key)
+            .map(|v| {
+                let x = at.field(key).f32(v)?;
+                if x.is_nan() || x.abs() > 1000.0 {
+                    return Err(at.field(key).err(format!("expected a level of detail in -1000..=1000, found {x}")));
+                }
+                Ok(x)
+            })
+            .transpose()
+    };
+    if let Some(b) = lod("lod_bias")? {
+        s.lod_bias = b;
+    }
+    if let Some(b) = lod("min_lod")? {
+        s.min_lod = b;
+    }
+    if let Some(b) = lod("max_lod")? {
+        s.max_lod = b;
+    }
+    if s.min_lod > s.max_lod {
+        return Err(at.err(format!("min_lod {} is above max_lod {}", s.min_lod, s.max_lod)));
+    }
+    if let Some(c) = map.get("compare") {
+        let names: Vec<&str> = Compare::NAMES.iter().map(|(n, _)| *n).collect();
+        let name = at.field("compare").string(c, &names)?;
+        s.compare = Compare::NAMES.iter().find(|(n, _)| *n == name).map(|(_, c)| *c);
     }
     Ok(s)
 }

@@ -54,3 +54,99 @@ impl Batch {
         Ok(())
     }
 }
+
+/// Where a lane's inputs come from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LaneSource {
+    /// A fragment of the batch, by index.
+    Fragment(usize),
+    /// A helper lane: a pixel outside the image that a 2×2 quad at an odd
+    /// edge still needs for its derivatives. Its inputs are extrapolated
+    /// linearly from the nearest pixels: Σ weight × input of fragment.
+    /// It computes, but writes no output.
+    Helper([(usize, f32); 3]),
+    /// No fragment: the lane stays inactive.
+    Empty,
+}
+
+/// How fragments map to the lanes of groups.
+///
+/// A plain list of fragments fills each group's lanes in order. A batch that
+/// is an image (width × height) is cut into 2×2 quads of neighbouring pixels,
+/// quads row-major over the image, and each group holds floor(W/4) whole
+/// quads: lanes 4q..4q+3 are the quad's top-left, top-right, bottom-left and
+/// bottom-right pixels. When W is not a multiple of 4 the last W mod 4 lanes
+/// of every group stay empty; quads at an odd right or bottom edge are padded
+/// with helper lanes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Layout {
+    pub lanes: usize,
+    /// The image size when the lanes hold quads.
+    pub quads: Option<(u32, u32)>,
+    pub groups: usize,
+    fragments: usize,
+}
+
+impl Layout {
+    pub fn new(batch: &Batch, lanes: usize) -> Layout {
+        match batch.image_size {
+            Some((w, h)) if lanes >= 4 => {
+                let quads = (w as usize).div_ceil(2) * (h as usize).div_ceil(2);
+                let per_group = lanes / 4;
+                Layout { lanes, quads: Some((w, h)), groups: quads.div_ceil(per_group), fragments: batch.fragments }
+            }
+            _ => Layout { lanes, quads: None, groups: batch.fragments.div_ceil(lanes), fragments: batch.fragments },
+        }
+    }
+
+    /// Lanes holding fragments or helpers in a full group.
+    pub fn lanes_used(&self) -> usize {
+        if self.quads.is_some() {
+            self.lanes / 4 * 4
+        } else {
+            self.lanes
+        }
+    }
+
+    /// The source of lane `lane` of group `group`.
+    #[inline]
+    pub fn source(&self, group: usize, lane: usize) -> LaneSource {
+        let Some((w, h)) = self.quads else {
+            let i = group * self.lanes + lane;
+            return if i < self.fragments { LaneSource::Fragment(i) } else { LaneSource::Empty };
+        };
+        let per_group = self.lanes / 4;
+        if lane >= per_group * 4 {
+            return LaneSource::Empty;
+        }
+        let (w, h) = (w as usize, h as usize);
+        let qw = w.div_ceil(2);
+        let q = group * per_group + lane / 4;
+        if q >= qw * h.div_ceil(2) {
+            return LaneSource::Empty;
+        }
+        let k = lane % 4;
+        let x = 2 * (q % qw) + (k & 1);
+        let y = 2 * (q / qw) + (k >> 1);
+        let at = |x: usize, y: usize| y * w + x;
+        match (x < w, y < h) {
+            (true, true) => LaneSource::Fragment(at(x, y)),
+            // Outside on one axis: 2·near − far along it (a copy when the image is 1 wide).
+            (false, true) => {
+                let far = if w >= 2 { at(w - 2, y) } else { at(w - 1, y) };
+                LaneSource::Helper([(at(w - 1, y), 2.0), (far, -1.0), (0, 0.0)])
+            }
+            (true, false) => {
+                let far = if h >= 2 { at(x, h - 2) } else { at(x, h - 1) };
+                LaneSource::Helper([(at(x, h - 1), 2.0), (far, -1.0), (0, 0.0)])
+            }
+            // The corner: near + (near − far_x) + (near − far_y).
+            (false, false) => {
+                let near = at(w - 1, h - 1);
+                let fx = if w >= 2 { at(w - 2, h - 1) } else { near };
+                let fy = if h >= 2 { at(w - 1, h - 2) } else { near };
+                LaneSource::Helper([(near, 3.0), (fx, -1.0), (fy, -1.0)])
+            }
+        }
+    }
+}

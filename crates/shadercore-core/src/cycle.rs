@@ -9,9 +9,10 @@
 //! can issue are skipped in one step, split at every event that changes why.
 
 use crate::batch::Batch;
+use crate::batch::Layout;
 use crate::exec::{Context, ExecError, Issue};
 use crate::kernel::Kernel;
-use crate::run::{bind, Outputs, RunConfig, RunError};
+use crate::run::{environment, helper_lanes, prepare_textures, Outputs, RunConfig, RunError};
 use crate::stats::{Counts, Stats};
 use serde::Serialize;
 
@@ -296,10 +297,12 @@ pub fn run_cycle(
     observer: &mut impl Observer,
 ) -> Result<CycleResult, RunError> {
     config.validate().map_err(RunError::Config)?;
-    let env = bind(kernel, batch)?;
+    let prepared = prepare_textures(kernel, batch)?;
+    let env = environment(batch, &prepared);
     let lanes = run.lanes;
     let n = batch.fragments;
-    let groups = n.div_ceil(lanes);
+    let layout = Layout::new(batch, lanes);
+    let groups = layout.groups;
     let resident = config.resident_contexts(kernel);
     if resident == 0 {
         return Err(RunError::Config(format!(
@@ -341,8 +344,7 @@ pub fn run_cycle(
                 group: usize,
                 at: u64,
                 observer: &mut dyn FnMut(usize, usize, u64, u64)| {
-        let first = group * lanes;
-        slot.ctx.load(kernel, batch, group, first, lanes.min(n - first));
+        slot.ctx.load(kernel, batch, &layout, group);
         slot.state = SlotState::Running;
         slot.reg_ready.fill(0);
         slot.reg_unqueued.fill(0);
@@ -444,7 +446,7 @@ pub fn run_cycle(
     }
     // The run ends when the last result has landed.
     let cycles = now;
-    let stats = Stats::from_counts(&counts, n, lanes, groups);
+    let stats = Stats::from_counts(&counts, n, lanes, groups, helper_lanes(&layout));
     let cycle = CycleStats {
         cycles,
         contexts: resident,

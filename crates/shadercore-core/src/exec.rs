@@ -6,12 +6,13 @@
 //! the execution mask is their intersection. Registers are structure of
 //! arrays: slot `s` of the register file is `chunks` vectors of 8 lanes.
 
-use crate::batch::Batch;
+use crate::batch::{Batch, LaneSource, Layout};
 use crate::kernel::{Kernel, MicroOp, SrcRef, ABS, NEG};
 use crate::math::vector as m;
 use crate::stats::Counts;
 use shadercore_isa::Opcode;
-use shadercore_texture::{Sampler, Texture};
+use shadercore_texture::cache::Line;
+use shadercore_texture::{Footprint, Sampler, Texture, TextureKind};
 use wide::f32x8;
 
 /// Lanes per vector chunk.
@@ -45,6 +46,10 @@ fn chunk_mask(bits: u64, chunk: usize) -> f32x8 {
 pub struct Env<'a> {
     pub textures: [Option<&'a Texture>; 8],
     pub samplers: [Sampler; 8],
+    /// Record the cache lines every `sample` touches (for the cache model).
+    pub collect_lines: bool,
+    /// The side of a cache tile in texels (a power of two).
+    pub tile: u32,
 }
 
 /// What one issue did, for timing models and traces.
@@ -97,7 +102,12 @@ pub struct Context {
     budget: u64,
     group: usize,
     first: usize,
-    count: usize,
+    /// Whether lanes hold 2×2 quads (derivatives and implicit LODs exist).
+    quads: bool,
+    helper_mask: u64,
+    sources: Vec<LaneSource>,
+    /// Cache lines the last `sample` touched, when the environment asks.
+    lines: Vec<Line>,
 }
 
 impl Context {
@@ -130,7 +140,10 @@ impl Context {
             budget,
             group: 0,
             first: 0,
-            count: 0,
+            quads: false,
+            helper_mask: 0,
+            sources: Vec::with_capacity(lanes),
+            lines: Vec::new(),
         }
     }
 
@@ -151,53 +164,102 @@ impl Context {
         self.exec
     }
 
-    /// Loads group `group`: fragments `first..first+count` (count ≤ lanes).
-    pub fn load(&mut self, kernel: &Kernel, batch: &Batch, group: usize, first: usize, count: usize) {
-        debug_assert!(count >= 1 && count <= self.lanes);
+    /// The cache lines the last `sample` touched (filled only when the environment collects them).
+    pub fn lines(&mut self) -> &mut Vec<Line> {
+        &mut self.lines
+    }
+
+    /// Loads group `group` of `layout`.
+    pub fn load(&mut self, kernel: &Kernel, batch: &Batch, layout: &Layout, group: usize) {
         self.group = group;
-        self.first = first;
-        self.count = count;
         self.pc = 0;
         self.issued_in_group = 0;
-        self.group_mask = if count == 64 { u64::MAX } else { (1u64 << count) - 1 };
+        self.quads = layout.quads.is_some();
+        self.sources.clear();
+        self.helper_mask = 0;
+        let mut mask = 0u64;
+        for lane in 0..self.lanes {
+            let src = layout.source(group, lane);
+            match src {
+                LaneSource::Fragment(_) => mask |= 1 << lane,
+                LaneSource::Helper(_) => {
+                    mask |= 1 << lane;
+                    self.helper_mask |= 1 << lane;
+                }
+                LaneSource::Empty => {}
+            }
+            self.sources.push(src);
+        }
+        self.first = match self.sources.first() {
+            Some(LaneSource::Fragment(i)) => *i,
+            _ => 0,
+        };
+        self.group_mask = mask;
         self.cond = u64::MAX;
         self.loop_mask = u64::MAX;
         self.alive = self.group_mask;
         self.cond_stack.clear();
         self.loop_stack.clear();
         self.update_exec();
-        let chunks = self.chunks;
-        let stride = chunks * CHUNK;
+        let stride = self.chunks * CHUNK;
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
         // Temporaries and outputs start at 0 in every group, so results never
         // depend on which fragments shared a context before.
         let clear_from = crate::kernel::TEMP_BASE as usize * stride;
         let clear_to = kernel.uniform_base() as usize * stride;
         regs[clear_from..clear_to].fill(0.0);
+        let contiguous = !self.quads;
         for &v in &kernel.inputs {
             let dst = &mut regs[v as usize * stride..(v as usize + 1) * stride];
-            match &batch.inputs[v as usize] {
-                Some(column) => {
-                    dst[..count].copy_from_slice(&column[first..first + count]);
-                    dst[count..].fill(0.0);
+            let Some(column) = &batch.inputs[v as usize] else {
+                dst.fill(0.0);
+                continue;
+            };
+            if contiguous {
+                // A list batch: the group's fragments are consecutive.
+                let count = (column.len().saturating_sub(self.first)).min(self.lanes);
+                dst[..count].copy_from_slice(&column[self.first..self.first + count]);
+                dst[count..].fill(0.0);
+            } else {
+                for (lane, src) in self.sources.iter().enumerate() {
+                    dst[lane] = match *src {
+                        LaneSource::Fragment(i) => column[i],
+                        LaneSource::Helper(terms) => {
+                            let mut x = 0.0f32;
+                            for (i, w) in terms {
+                                if w != 0.0 {
+                                    x += w * column[i];
+                                }
+                            }
+                            x
+                        }
+                        LaneSource::Empty => 0.0,
+                    };
                 }
-                None => dst.fill(0.0),
+                dst[self.lanes..].fill(0.0);
             }
         }
     }
 
-    /// Writes the group's outputs: `values[k]` is output `kernel.outputs[k]`.
+    /// Writes the outputs of the group's fragments: `values[k]` is output
+    /// `kernel.outputs[k]`. Helper lanes write nothing.
     pub fn store(&self, kernel: &Kernel, values: &mut [Vec<f32>], killed: &mut [bool]) {
         let stride = self.chunks * CHUNK;
         let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
         let base = kernel.output_base() as usize;
-        for (k, &o) in kernel.outputs.iter().enumerate() {
-            let src = &regs[(base + o as usize) * stride..][..self.count];
-            values[k][self.first..self.first + self.count].copy_from_slice(src);
+        for (lane, src) in self.sources.iter().enumerate() {
+            if let LaneSource::Fragment(i) = *src {
+                for (k, &o) in kernel.outputs.iter().enumerate() {
+                    values[k][i] = regs[(base + o as usize) * stride + lane];
+                }
+                killed[i] = self.alive & (1 << lane) == 0;
+            }
         }
-        for l in 0..self.count {
-            killed[self.first + l] = self.alive & (1 << l) == 0;
-        }
+    }
+
+    /// Helper lanes of the loaded group.
+    pub fn helper_mask(&self) -> u64 {
+        self.helper_mask
     }
 
     #[inline(always)]
@@ -268,31 +330,125 @@ impl Context {
         bits & self.group_mask
     }
 
+    /// One lane's value of a source, with its modifiers.
+    #[inline(always)]
+    fn lane_value(regs: &[f32], stride: usize, s: SrcRef, lane: usize) -> f32 {
+        let x = regs[s.slot as usize * stride + lane];
+        let x = if s.mods & ABS != 0 { x.abs() } else { x };
+        if s.mods & NEG != 0 {
+            -x
+        } else {
+            x
+        }
+    }
+
+    /// `sample`, `sample_l`, `sample_b`: the LOD per lane, then one filtered
+    /// lookup per active lane (inactive lanes fetch nothing).
     fn sample(&mut self, op: &MicroOp, env: &Env, counts: &mut Counts) -> u64 {
         let Some(tex) = env.textures[op.tex as usize] else {
             unreachable!("textures are checked before the run starts")
         };
         let sampler = env.samplers[op.sampler as usize];
         let stride = self.chunks * CHUNK;
+        let quads = self.quads;
+        let exec = self.exec;
+        let lanes = self.lanes;
+        let collect = env.collect_lines;
+        let tile_shift = env.tile.trailing_zeros();
+        let texture_id = op.tex;
+        self.lines.clear();
+        let lines = &mut self.lines;
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
-        let u_at = op.src[0].slot as usize * stride;
-        let v_at = u_at + stride;
+        let c_at = op.src[0].slot as usize * stride;
         let d_at = op.dst as usize * stride;
-        let mut lanes = self.exec;
-        // Only active lanes fetch texels.
-        while lanes != 0 {
-            let l = lanes.trailing_zeros() as usize;
-            lanes &= lanes - 1;
-            let texel = shadercore_texture::sample(tex, sampler, regs[u_at + l], regs[v_at + l]);
-            for (k, value) in texel.into_iter().enumerate() {
-                regs[d_at + k * stride + l] = value;
+        let kind = tex.kind();
+        let three = kind == TextureKind::Cube || sampler.compare.is_some();
+        let coords = |regs: &[f32], l: usize| -> [f32; 3] {
+            [regs[c_at + l], regs[c_at + stride + l], if three { regs[c_at + 2 * stride + l] } else { 0.0 }]
+        };
+        // The LOD before the sampler's bias: explicit, from the quad's
+        // derivatives, or 0 for a list of fragments.
+        let mut lambda = [0.0f32; 64];
+        let lod_matters = sampler.mag != sampler.min || sampler.uses_mips();
+        match op.opcode {
+            Opcode::SampleL => {
+                for (l, x) in lambda.iter_mut().enumerate().take(lanes) {
+                    *x = Self::lane_value(regs, stride, op.src[1], l);
+                }
+            }
+            _ if quads && lod_matters => {
+                let (w, h) = (tex.width(), tex.height());
+                for q in 0..lanes / 4 {
+                    let b = 4 * q;
+                    if (exec >> b) & 0xf == 0 {
+                        continue;
+                    }
+                    // Coarse derivatives, one per quad, like most GPUs.
+                    let st = |l: usize| -> (f32, f32) {
+                        let c = coords(regs, l);
+                        if kind == TextureKind::Cube {
+                            let (_, s, t) = shadercore_texture::cube::face_coords(c[0], c[1], c[2]);
+                            (s, t)
+                        } else {
+                            (c[0], c[1])
+                        }
+                    };
+                    let (p0, p1, p2) = (st(b), st(b + 1), st(b + 2));
+                    let f = Footprint { dudx: p1.0 - p0.0, dvdx: p1.1 - p0.1, dudy: p2.0 - p0.0, dvdy: p2.1 - p0.1 };
+                    let lod = shadercore_texture::lod_from_derivatives(f, w, h);
+                    lambda[b..b + 4].fill(lod);
+                }
+            }
+            _ => {}
+        }
+        if op.opcode == Opcode::SampleB {
+            for (l, x) in lambda.iter_mut().enumerate().take(lanes) {
+                *x += Self::lane_value(regs, stride, op.src[1], l);
             }
         }
-        let active = self.exec.count_ones() as u64;
-        let texels = active * sampler.filter.texels_per_lane();
+        let mut active = exec;
+        let mut texels = 0u64;
+        let kind_index = Counts::sample_kind(&sampler, kind);
+        while active != 0 {
+            let l = active.trailing_zeros() as usize;
+            active &= active - 1;
+            let c = coords(regs, l);
+            let r = if collect {
+                shadercore_texture::sample_texture_touching(tex, &sampler, c, lambda[l], &mut |face, level, x, y| {
+                    lines.push(Line::new(texture_id, face as u8, level as u8, x >> tile_shift, y >> tile_shift));
+                })
+            } else {
+                shadercore_texture::sample_texture(tex, &sampler, c, lambda[l])
+            };
+            for (k, value) in r.rgba.into_iter().enumerate() {
+                regs[d_at + k * stride + l] = value;
+            }
+            texels += r.taps as u64;
+            counts.record_sample(kind_index, r.minified, r.lod);
+        }
         counts.texels += texels;
-        counts.texture_requests += (active > 0) as u64;
+        counts.texture_requests += (exec != 0) as u64;
         texels
+    }
+
+    /// `ddx`/`ddy`: within each quad, the difference right − left (top row) or
+    /// bottom − top (left column), the same for the quad's four lanes.
+    fn derivative(&mut self, op: &MicroOp, vertical: bool) {
+        let a = op.src[0];
+        if !self.quads {
+            self.alu(op.dst, |_, _| f32x8::splat(0.0));
+            return;
+        }
+        let other = if vertical { 2 } else { 1 };
+        self.alu(op.dst, |s, c| {
+            let x = s.fetch(a, c).to_array();
+            let mut out = [0.0f32; 8];
+            for q in 0..2 {
+                let d = x[4 * q + other] - x[4 * q];
+                out[4 * q..4 * q + 4].fill(d);
+            }
+            f32x8::new(out)
+        });
     }
 
     #[inline(always)]
@@ -353,7 +509,9 @@ impl Context {
             Opcode::Sle => self.binary(&op, |a, b| m::bool(a.simd_le(b))),
             Opcode::Seq => self.binary(&op, |a, b| m::bool(a.simd_eq(b))),
             Opcode::Sne => self.binary(&op, |a, b| m::bool(a.simd_ne(b))),
-            Opcode::Sample => issue.texels = self.sample(&op, env, counts),
+            Opcode::Sample | Opcode::SampleL | Opcode::SampleB => issue.texels = self.sample(&op, env, counts),
+            Opcode::Ddx => self.derivative(&op, false),
+            Opcode::Ddy => self.derivative(&op, true),
             Opcode::If => {
                 let taken = self.nonzero_lanes(op.src[0]) & self.exec;
                 Self::branch_stat(counts, taken, self.exec);
@@ -420,7 +578,7 @@ impl Context {
                 next = op.skip as usize;
             }
         }
-        counts.issue(op.opcode, issue.mask.count_ones());
+        counts.issue(op.opcode, issue.mask, self.helper_mask);
         self.pc = next;
         Ok(issue)
     }

@@ -28,6 +28,9 @@ pub struct MicroOp {
     pub target: u32,
     /// See [`shadercore_isa::Flow::skip`].
     pub skip: u32,
+    /// For texture instructions: whether the coordinate register c+2 exists
+    /// (cube maps and depth comparisons read three coordinates).
+    pub coord3: bool,
 }
 
 /// The writable registers (temporaries and outputs) an instruction reads or
@@ -125,7 +128,11 @@ impl Kernel {
                 sampler: 0,
                 target: flow.target[pc],
                 skip: flow.skip[pc],
+                coord3: false,
             };
+            if let Some(Operand::Src(Src { base: SrcBase::Reg(r), .. })) = instr.operands.get(1) {
+                op.coord3 = instr.opcode.class() == shadercore_isa::OpClass::Tex && r.index + 2 < r.file.size();
+            }
             let mut next_src = 0;
             for (kind, operand) in instr.opcode.operands().iter().zip(&instr.operands) {
                 match operand {

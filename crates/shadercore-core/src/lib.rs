@@ -11,7 +11,7 @@ pub mod batch;
 pub mod cycle;
 pub mod exec;
 pub mod kernel;
-pub mod math;
+pub use shadercore_math as math;
 pub mod run;
 pub mod stats;
 

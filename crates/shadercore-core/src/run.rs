@@ -1,12 +1,12 @@
 //! Functional execution: every group runs to completion, one after another,
 //! in one context. Results and counts are exact; no cycles are modelled.
 
-use crate::batch::Batch;
+use crate::batch::{Batch, Layout};
 use crate::exec::{Context, Env, ExecError};
 use crate::kernel::Kernel;
 use crate::stats::{Counts, Stats};
 use shadercore_isa::{Program, ValidationError};
-use shadercore_texture::Sampler;
+use shadercore_texture::{Sampler, Texture, TextureKind};
 
 /// The ALU lanes a core may have.
 pub const LANES: std::ops::RangeInclusive<usize> = 8..=64;
@@ -62,6 +62,8 @@ pub enum RunError {
     Batch(String),
     /// A timing-model parameter is out of range, or the program does not fit.
     Config(String),
+    /// The program samples a texture in a way its kind or sampler does not allow.
+    Binding(String),
     /// The program samples texture `t` with sampler `s`, and the batch lacks one of them.
     MissingTexture {
         texture: u8,
@@ -82,7 +84,7 @@ impl std::fmt::Display for RunError {
                 }
                 Ok(())
             }
-            RunError::Batch(msg) | RunError::Config(msg) => f.write_str(msg),
+            RunError::Batch(msg) | RunError::Config(msg) | RunError::Binding(msg) => f.write_str(msg),
             RunError::MissingTexture { texture, sampler, missing_sampler: false } => {
                 write!(f, "the program samples t{texture} (with s{sampler}), but the batch has no texture t{texture}")
             }
@@ -96,22 +98,62 @@ impl std::fmt::Display for RunError {
 
 impl std::error::Error for RunError {}
 
-/// Binds the batch's textures and samplers, checking that the program has all it samples.
-pub fn bind<'a>(kernel: &Kernel, batch: &'a Batch) -> Result<Env<'a>, RunError> {
-    for &(t, s) in &kernel.texture_uses {
-        if batch.textures[t as usize].is_none() {
-            return Err(RunError::MissingTexture { texture: t, sampler: s, missing_sampler: false });
+/// Checks that the batch has every texture and sampler the program samples,
+/// and builds the mip chains that samplers with mip-maps need (only those:
+/// a texture no mip sampler reads is never filtered down).
+pub fn prepare_textures(kernel: &Kernel, batch: &Batch) -> Result<Vec<Option<Texture>>, RunError> {
+    let mut prepared: Vec<Option<Texture>> = vec![None; 8];
+    for (pc, op) in kernel.ops.iter().enumerate() {
+        if op.opcode.class() != shadercore_isa::OpClass::Tex {
+            continue;
         }
-        if batch.samplers[s as usize].is_none() {
+        let (t, s) = (op.tex, op.sampler);
+        let Some(tex) = &batch.textures[t as usize] else {
+            return Err(RunError::MissingTexture { texture: t, sampler: s, missing_sampler: false });
+        };
+        let Some(sampler) = &batch.samplers[s as usize] else {
             return Err(RunError::MissingTexture { texture: t, sampler: s, missing_sampler: true });
+        };
+        let cube = tex.kind() == TextureKind::Cube;
+        if cube && sampler.compare.is_some() {
+            return Err(RunError::Binding(format!(
+                "instruction {pc} samples cube map t{t} with comparison sampler s{s}: comparison works on 2D depth textures only"
+            )));
+        }
+        if (cube || sampler.compare.is_some()) && !op.coord3 {
+            let what = if cube { "a cube map reads a direction" } else { "a comparison reads the reference" };
+            return Err(RunError::Binding(format!(
+                "instruction {pc} samples t{t} with s{s}: {what} from three coordinate registers c, c+1, c+2, and c+2 does not exist"
+            )));
+        }
+        if sampler.uses_mips() && prepared[t as usize].is_none() {
+            let mut copy = tex.clone();
+            copy.build_mips();
+            prepared[t as usize] = Some(copy);
         }
     }
-    let mut env = Env { textures: [None; 8], samplers: [Sampler::default(); 8] };
+    Ok(prepared)
+}
+
+/// The textures a run samples: the prepared copies where mips were built, else the batch's.
+pub fn environment<'a>(batch: &'a Batch, prepared: &'a [Option<Texture>]) -> Env<'a> {
+    let mut env = Env { textures: [None; 8], samplers: [Sampler::default(); 8], collect_lines: false, tile: 1 };
     for i in 0..8 {
-        env.textures[i] = batch.textures[i].as_ref();
+        env.textures[i] = prepared[i].as_ref().or(batch.textures[i].as_ref());
         env.samplers[i] = batch.samplers[i].unwrap_or_default();
     }
-    Ok(env)
+    env
+}
+
+/// Helper lanes a layout loads, over all groups.
+pub fn helper_lanes(layout: &Layout) -> u64 {
+    match layout.quads {
+        Some((w, h)) => {
+            let (w, h) = (w as u64, h as u64);
+            w.div_ceil(2) * 2 * h.div_ceil(2) * 2 - w * h
+        }
+        None => 0,
+    }
 }
 
 /// Runs `program` over every fragment of `batch`, W lanes at a time.
@@ -126,9 +168,11 @@ pub fn run_functional(program: &Program, batch: &Batch, config: &RunConfig) -> R
 
 /// Runs an already compiled kernel.
 pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<RunResult, RunError> {
-    let env = bind(kernel, batch)?;
+    let prepared = prepare_textures(kernel, batch)?;
+    let env = environment(batch, &prepared);
     let lanes = config.lanes;
     let n = batch.fragments;
+    let layout = Layout::new(batch, lanes);
     let mut outputs = Outputs {
         registers: kernel.outputs.clone(),
         values: vec![vec![0.0; n]; kernel.outputs.len()],
@@ -136,16 +180,14 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
     };
     let mut counts = Counts::new(lanes);
     let mut ctx = Context::new(kernel, lanes, config.max_issues);
-    let groups = n.div_ceil(lanes);
+    let groups = layout.groups;
     for g in 0..groups {
-        let first = g * lanes;
-        let count = lanes.min(n - first);
-        ctx.load(kernel, batch, g, first, count);
+        ctx.load(kernel, batch, &layout, g);
         while !ctx.finished() {
             ctx.step(kernel, &env, &mut counts).map_err(RunError::Exec)?;
         }
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }
-    let stats = Stats::from_counts(&counts, n, lanes, groups);
+    let stats = Stats::from_counts(&counts, n, lanes, groups, helper_lanes(&layout));
     Ok(RunResult { outputs, stats })
 }

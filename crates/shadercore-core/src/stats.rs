@@ -25,7 +25,29 @@ pub struct Counts {
     pub texture_requests: u64,
     /// Fragments discarded by `kill`.
     pub killed: u64,
+    /// Lane ops of helper lanes (included in `lane_ops`).
+    pub helper_lane_ops: u64,
+    /// Lane samples per [`SAMPLE_KINDS`] entry.
+    pub samples: [u64; SAMPLE_KINDS.len()],
+    /// Lane samples by LOD: `[0]` magnified, `[1 + k]` minified with floor(LOD) = k (k ≤ 15, more clamps to 15).
+    pub lod_histogram: [u64; 17],
 }
+
+/// The kinds of lane samples counted: the filter (by the sampler) and the texture kind.
+pub const SAMPLE_KINDS: [&str; 12] = [
+    "nearest",
+    "bilinear",
+    "trilinear",
+    "mixed",
+    "cube_nearest",
+    "cube_bilinear",
+    "cube_trilinear",
+    "cube_mixed",
+    "compare_nearest",
+    "compare_bilinear",
+    "compare_trilinear",
+    "compare_mixed",
+];
 
 impl Counts {
     pub fn new(lanes: usize) -> Counts {
@@ -39,15 +61,45 @@ impl Counts {
             texels: 0,
             texture_requests: 0,
             killed: 0,
+            helper_lane_ops: 0,
+            samples: [0; SAMPLE_KINDS.len()],
+            lod_histogram: [0; 17],
         }
     }
 
     #[inline(always)]
-    pub fn issue(&mut self, opcode: Opcode, active: u32) {
+    pub fn issue(&mut self, opcode: Opcode, mask: u64, helpers: u64) {
+        let active = mask.count_ones();
         self.issued += 1;
         self.lane_ops += active as u64;
+        self.helper_lane_ops += (mask & helpers).count_ones() as u64;
         self.active_lanes_histogram[active as usize] += 1;
         self.opcodes[opcode as usize] += 1;
+    }
+
+    /// The [`SAMPLE_KINDS`] index of a sampler on a texture.
+    pub fn sample_kind(sampler: &shadercore_texture::Sampler, kind: shadercore_texture::TextureKind) -> usize {
+        let filter = match sampler.kind_name() {
+            "nearest" => 0,
+            "bilinear" => 1,
+            "trilinear" => 2,
+            _ => 3,
+        };
+        let texture = if kind == shadercore_texture::TextureKind::Cube {
+            1
+        } else if sampler.compare.is_some() {
+            2
+        } else {
+            0
+        };
+        texture * 4 + filter
+    }
+
+    #[inline(always)]
+    pub fn record_sample(&mut self, kind: usize, minified: bool, lod: f32) {
+        self.samples[kind] += 1;
+        let bucket = if minified { 1 + (lod.floor().clamp(0.0, 15.0) as usize) } else { 0 };
+        self.lod_histogram[bucket] += 1;
     }
 
     pub fn add(&mut self, other: &Counts) {
@@ -64,6 +116,13 @@ impl Counts {
         self.texels += other.texels;
         self.texture_requests += other.texture_requests;
         self.killed += other.killed;
+        self.helper_lane_ops += other.helper_lane_ops;
+        for (a, b) in self.samples.iter_mut().zip(&other.samples) {
+            *a += b;
+        }
+        for (a, b) in self.lod_histogram.iter_mut().zip(&other.lod_histogram) {
+            *a += b;
+        }
     }
 }
 
@@ -84,6 +143,14 @@ pub struct Stats {
     pub texels: u64,
     pub texture_requests: u64,
     pub killed: u64,
+    /// Helper lanes loaded (pixels outside the image that quads need).
+    pub helper_lanes: u64,
+    /// Lane ops of helper lanes, included in `lane_ops`.
+    pub helper_lane_ops: u64,
+    /// Lane samples per kind (filter, and cube or comparison), only kinds used.
+    pub samples: BTreeMap<String, u64>,
+    /// Lane samples by level of detail: "magnified", or floor(LOD) of minified ones ("15" holds 15 and above).
+    pub lod_histogram: BTreeMap<String, u64>,
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
@@ -93,7 +160,7 @@ pub struct Branches {
 }
 
 impl Stats {
-    pub fn from_counts(counts: &Counts, fragments: usize, lanes: usize, groups: usize) -> Stats {
+    pub fn from_counts(counts: &Counts, fragments: usize, lanes: usize, groups: usize, helper_lanes: u64) -> Stats {
         let simd_efficiency =
             if counts.issued == 0 { 0.0 } else { counts.lane_ops as f64 / (counts.issued as f64 * lanes as f64) };
         Stats {
@@ -114,6 +181,21 @@ impl Stats {
             texels: counts.texels,
             texture_requests: counts.texture_requests,
             killed: counts.killed,
+            helper_lanes,
+            helper_lane_ops: counts.helper_lane_ops,
+            samples: SAMPLE_KINDS
+                .iter()
+                .zip(&counts.samples)
+                .filter(|(_, &n)| n > 0)
+                .map(|(k, &n)| (k.to_string(), n))
+                .collect(),
+            lod_histogram: counts
+                .lod_histogram
+                .iter()
+                .enumerate()
+                .filter(|(_, &n)| n > 0)
+                .map(|(b, &n)| (if b == 0 { "magnified".to_string() } else { (b - 1).to_string() }, n))
+                .collect(),
         }
     }
 }

@@ -262,7 +262,7 @@ fn batch() -> impl Strategy<Value = Batch> {
                 let mut s = 0;
                 for filter in [Filter::Bilinear, Filter::Nearest] {
                     for wrap in [Wrap::Repeat, Wrap::Clamp] {
-                        b.samplers[s] = Some(Sampler { filter, wrap });
+                        b.samplers[s] = Some(Sampler::new(filter, wrap));
                         s += 1;
                     }
                 }
@@ -371,7 +371,7 @@ fn counting_corner_cases() {
     batch.textures[0] = Some(Texture::new(2, 2, vec![[0.0, 0.25, 0.5, 1.0]; 4]).unwrap());
     batch.textures[1] = Some(Texture::new(1, 3, vec![[1.0, 2.0, 3.0, 4.0]; 3]).unwrap());
     batch.samplers[0] = Some(Sampler::default());
-    batch.samplers[3] = Some(Sampler { filter: Filter::Nearest, wrap: Wrap::Clamp });
+    batch.samplers[3] = Some(Sampler::new(Filter::Nearest, Wrap::Clamp));
     for text in programs {
         let program = shadercore_isa::assemble("case.sasm", text).unwrap().program;
         for lanes in [8, 9, 32, 64] {

@@ -783,7 +783,7 @@ fn texture_batch(n: usize, filter: Filter, wrap: Wrap) -> Batch {
     let texels = vec![[0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 1.0], [0.0, 1.0, 0.0, 1.0], [1.0, 1.0, 0.0, 1.0]];
     let mut batch = Batch::new(n);
     batch.textures[0] = Some(Texture::new(2, 2, texels).unwrap());
-    batch.samplers[0] = Some(Sampler { filter, wrap });
+    batch.samplers[0] = Some(Sampler::new(filter, wrap));
     batch
 }
 

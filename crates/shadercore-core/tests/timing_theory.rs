@@ -25,7 +25,7 @@ fn texture_batch(fragments: usize) -> Batch {
     let mut b = Batch::new(fragments);
     b.set_input(0, (0..fragments).map(|i| (i % 7) as f32 / 7.0).collect());
     b.textures[0] = Some(Texture::new(1, 1, vec![[0.5, 0.25, 1.0, 1.0]]).unwrap());
-    b.samplers[0] = Some(Sampler { filter: Filter::Nearest, wrap: Wrap::Repeat });
+    b.samplers[0] = Some(Sampler::new(Filter::Nearest, Wrap::Repeat));
     b
 }
 

@@ -52,6 +52,8 @@ pub enum Wrap {
     Repeat,
     /// Positions outside the texture read the edge texel.
     Clamp,
+    /// Every other copy of the texture is mirrored.
+    Mirror,
 }
 
 impl From<shadercore_texture::Filter> for Filter {
@@ -68,6 +70,7 @@ impl From<shadercore_texture::Wrap> for Wrap {
         match w {
             shadercore_texture::Wrap::Repeat => Wrap::Repeat,
             shadercore_texture::Wrap::Clamp => Wrap::Clamp,
+            shadercore_texture::Wrap::Mirror => Wrap::Mirror,
         }
     }
 }
@@ -88,6 +91,12 @@ pub fn wrap(i: i64, size: u32, mode: Wrap) -> u32 {
             } else {
                 i as u32
             }
+        }
+        Wrap::Mirror => {
+            // Period 2n: 0..n-1 forwards, then n-1..0 backwards.
+            let period = 2 * n;
+            let r = ((i % period) + period) % period;
+            (if r < n { r } else { period - 1 - r }) as u32
         }
     }
 }

@@ -633,7 +633,8 @@ impl Group<'_, '_, '_, '_> {
                             Some(Operand::Sampler(s)) => *s as usize,
                             _ => unreachable!("checked by simple()"),
                         };
-                        let per_lane = match self.env.samplers[s].map(|s| s.filter) {
+                        // LOD 0 (a list batch): the magnification filter's taps.
+                        let per_lane = match self.env.samplers[s].map(|s| s.mag) {
                             Some(Filter::Nearest) => 1,
                             Some(Filter::Bilinear) => 4,
                             None => unreachable!("checked by simple()"),

@@ -1,192 +1,130 @@
-//! Textures and samplers: texel storage, wrapping and filtering.
+//! The texture unit's data and arithmetic: textures (2D colour, depth, cube)
+//! with their mip chains, samplers, filtering, level-of-detail selection,
+//! procedural generators, and the optional texture-cache model.
 //!
 //! Conventions are OpenGL's: u grows to the right and v downwards from the
-//! top-left texel, and texel `i`'s centre is at `(i + 0.5) / size`.
-//! Texels are linear f32 RGBA.
+//! top-left texel, and texel `i`'s centre is at `(i + 0.5) / size`. Texels
+//! are linear f32 RGBA.
 
-use serde::{Deserialize, Serialize};
+pub mod cache;
+pub mod cube;
+pub mod filter;
+pub mod image;
+pub mod procedural;
+pub mod sampler;
 
-/// The largest width or height accepted.
-pub const MAX_TEXTURE_SIZE: u32 = 16_384;
+pub use filter::{
+    final_lod, lod_from_derivatives, sample, sample_texture, sample_texture_touching, wrap_index, Footprint,
+    SampleResult,
+};
+pub use image::{Image, TextureError, MAX_TEXTURE_SIZE};
+pub use sampler::{Compare, Filter, MipMode, Sampler, Wrap};
 
-/// A 2D RGBA texture, row-major from the top-left texel.
+/// The largest number of mip levels (a 16384-texel side has 15).
+pub const MAX_MIP_LEVELS: usize = 15;
+
+/// What a texture holds, which decides how `sample` addresses it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum TextureKind {
+    /// RGBA colour (or any data), addressed by (u, v).
+    Color,
+    /// Depth in the red channel, addressed by (u, v); sampled with comparison for shadow maps.
+    Depth,
+    /// Six square faces (+x, -x, +y, -y, +z, -z), addressed by a direction (x, y, z).
+    Cube,
+}
+
+/// A texture: one face (six for a cube), each a chain of mip levels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Texture {
-    width: u32,
-    height: u32,
-    texels: Vec<[f32; 4]>,
+    kind: TextureKind,
+    /// `faces[f][level]`; level 0 is the base image.
+    faces: Vec<Vec<Image>>,
 }
-
-/// Why a texture cannot be built.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum TextureError {
-    BadSize { width: u32, height: u32 },
-    TexelCount { expected: usize, found: usize },
-}
-
-impl std::fmt::Display for TextureError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            TextureError::BadSize { width, height } => {
-                write!(f, "a texture of {width}x{height} texels: width and height must be 1..={MAX_TEXTURE_SIZE}")
-            }
-            TextureError::TexelCount { expected, found } => {
-                write!(f, "expected {expected} texels (width x height), found {found}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for TextureError {}
 
 impl Texture {
+    /// A colour texture from row-major RGBA texels.
     pub fn new(width: u32, height: u32, texels: Vec<[f32; 4]>) -> Result<Texture, TextureError> {
-        if width == 0 || height == 0 || width > MAX_TEXTURE_SIZE || height > MAX_TEXTURE_SIZE {
-            return Err(TextureError::BadSize { width, height });
-        }
-        let expected = width as usize * height as usize;
-        if texels.len() != expected {
-            return Err(TextureError::TexelCount { expected, found: texels.len() });
-        }
-        Ok(Texture { width, height, texels })
+        Ok(Texture::from_image(Image::new(width, height, texels)?))
     }
 
+    pub fn from_image(image: Image) -> Texture {
+        Texture { kind: TextureKind::Color, faces: vec![vec![image]] }
+    }
+
+    /// A depth texture: one depth value per texel (kept in the red channel).
+    pub fn depth(width: u32, height: u32, depths: &[f32]) -> Result<Texture, TextureError> {
+        let image = Image::new(width, height, depths.iter().map(|&d| [d, 0.0, 0.0, 1.0]).collect())?;
+        Ok(Texture { kind: TextureKind::Depth, faces: vec![vec![image]] })
+    }
+
+    /// A cube map from its faces in the order +x, -x, +y, -y, +z, -z.
+    pub fn cube(faces: [Image; 6]) -> Result<Texture, TextureError> {
+        let size = faces[0].width();
+        for (i, f) in faces.iter().enumerate() {
+            if f.width() != size || f.height() != size {
+                return Err(TextureError::CubeFaces { face: i, width: f.width(), height: f.height(), expected: size });
+            }
+        }
+        Ok(Texture { kind: TextureKind::Cube, faces: faces.into_iter().map(|f| vec![f]).collect() })
+    }
+
+    pub fn kind(&self) -> TextureKind {
+        self.kind
+    }
+
+    /// The base level's width.
     pub fn width(&self) -> u32 {
-        self.width
+        self.faces[0][0].width()
     }
 
     pub fn height(&self) -> u32 {
-        self.height
+        self.faces[0][0].height()
+    }
+
+    /// The base level of the first face.
+    pub fn base(&self) -> &Image {
+        &self.faces[0][0]
     }
 
     pub fn texels(&self) -> &[[f32; 4]] {
-        &self.texels
+        self.base().texels()
     }
 
-    /// The texel at column `x`, row `y` (both in range).
+    /// A texel of the base level of the first face.
     #[inline]
     pub fn texel(&self, x: u32, y: u32) -> [f32; 4] {
-        self.texels[y as usize * self.width as usize + x as usize]
+        self.base().texel(x, y)
     }
-}
 
-/// How a sampler reconstructs between texels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum Filter {
-    /// The texel whose square contains the point.
-    Nearest,
-    /// The weighted average of the four nearest texel centres.
-    #[default]
-    Bilinear,
-}
+    /// Mip level `level` of face `face` (levels exist only after [`Texture::build_mips`]).
+    #[inline]
+    pub fn level(&self, face: usize, level: usize) -> &Image {
+        &self.faces[face][level]
+    }
 
-impl Filter {
-    /// Texels one lane's request reads.
-    pub fn texels_per_lane(self) -> u64 {
-        match self {
-            Filter::Nearest => 1,
-            Filter::Bilinear => 4,
+    /// How many levels each face has now (1 until the chain is built).
+    pub fn levels(&self) -> usize {
+        self.faces[0].len()
+    }
+
+    /// Builds the mip chain of every face, down to 1×1, by 2×2 box filtering
+    /// (see [`Image::downsample`] for odd sizes). Idempotent.
+    pub fn build_mips(&mut self) {
+        for face in &mut self.faces {
+            face.truncate(1);
+            while {
+                let last = &face[face.len() - 1];
+                last.width() > 1 || last.height() > 1
+            } {
+                let next = face[face.len() - 1].downsample();
+                face.push(next);
+            }
         }
     }
 
-    pub fn name(self) -> &'static str {
-        match self {
-            Filter::Nearest => "nearest",
-            Filter::Bilinear => "bilinear",
-        }
-    }
-}
-
-/// What happens to coordinates outside [0, 1].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum Wrap {
-    /// The texture tiles the plane.
-    #[default]
-    Repeat,
-    /// Clamp to the edge texels.
-    Clamp,
-}
-
-/// A sampler: a filter and a wrap mode for both axes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
-pub struct Sampler {
-    pub filter: Filter,
-    pub wrap: Wrap,
-}
-
-/// The texel index for integer position `i` on an axis of `size` texels.
-#[inline]
-pub fn wrap_index(i: i64, size: u32, wrap: Wrap) -> u32 {
-    match wrap {
-        Wrap::Repeat => i.rem_euclid(size as i64) as u32,
-        Wrap::Clamp => i.clamp(0, size as i64 - 1) as u32,
-    }
-}
-
-/// `floor(x)` as an integer; NaN gives 0 and values beyond i64 saturate.
-#[inline]
-fn floor_i64(x: f32) -> i64 {
-    // `as` saturates and maps NaN to 0, which is the documented behaviour.
-    x.floor() as i64
-}
-
-/// Replaces a NaN coordinate by 0, so that every input gives a defined texel.
-#[inline]
-fn sanitize(x: f32) -> f32 {
-    if x.is_nan() {
-        0.0
-    } else {
-        x
-    }
-}
-
-/// Nearest filtering at (u, v).
-#[inline]
-pub fn sample_nearest(tex: &Texture, wrap: Wrap, u: f32, v: f32) -> [f32; 4] {
-    let x = floor_i64(sanitize(u) * tex.width as f32);
-    let y = floor_i64(sanitize(v) * tex.height as f32);
-    tex.texel(wrap_index(x, tex.width, wrap), wrap_index(y, tex.height, wrap))
-}
-
-/// Bilinear filtering at (u, v): the lecture's
-/// `b(s,t) = (1-t)((1-s)p1 + s p3) + t((1-s)p2 + s p4)`,
-/// with p1 the top-left of the four texels, p3 its right neighbour,
-/// p2 the one below p1 and p4 the one below p3.
-#[inline]
-pub fn sample_bilinear(tex: &Texture, wrap: Wrap, u: f32, v: f32) -> [f32; 4] {
-    let x = sanitize(u) * tex.width as f32 - 0.5;
-    let y = sanitize(v) * tex.height as f32 - 0.5;
-    let fx = x.floor();
-    let fy = y.floor();
-    // Beyond 2^24 texels, or at ±Inf, the fraction is meaningless: use 0 there.
-    let s = if (x - fx).is_finite() { x - fx } else { 0.0 };
-    let t = if (y - fy).is_finite() { y - fy } else { 0.0 };
-    let x0 = floor_i64(x);
-    let y0 = floor_i64(y);
-    let xi0 = wrap_index(x0, tex.width, wrap);
-    let xi1 = wrap_index(x0.saturating_add(1), tex.width, wrap);
-    let yi0 = wrap_index(y0, tex.height, wrap);
-    let yi1 = wrap_index(y0.saturating_add(1), tex.height, wrap);
-    let p1 = tex.texel(xi0, yi0);
-    let p3 = tex.texel(xi1, yi0);
-    let p2 = tex.texel(xi0, yi1);
-    let p4 = tex.texel(xi1, yi1);
-    let mut out = [0.0; 4];
-    for c in 0..4 {
-        let top = (1.0 - s) * p1[c] + s * p3[c];
-        let bottom = (1.0 - s) * p2[c] + s * p4[c];
-        out[c] = (1.0 - t) * top + t * bottom;
-    }
-    out
-}
-
-/// Filters `tex` at (u, v) with `sampler`.
-#[inline]
-pub fn sample(tex: &Texture, sampler: Sampler, u: f32, v: f32) -> [f32; 4] {
-    match sampler.filter {
-        Filter::Nearest => sample_nearest(tex, sampler.wrap, u, v),
-        Filter::Bilinear => sample_bilinear(tex, sampler.wrap, u, v),
+    /// Bytes of texel storage, all levels and faces.
+    pub fn bytes(&self) -> usize {
+        self.faces.iter().flatten().map(|i| i.texels().len() * 16).sum()
     }
 }

@@ -77,7 +77,7 @@ fn texture_case() -> impl Strategy<Value = Case> {
 
 fn sampler() -> impl Strategy<Value = Sampler> {
     (prop_oneof![Just(Filter::Nearest), Just(Filter::Bilinear)], prop_oneof![Just(Wrap::Repeat), Just(Wrap::Clamp)])
-        .prop_map(|(filter, wrap)| Sampler { filter, wrap })
+        .prop_map(|(filter, wrap)| Sampler::new(filter, wrap))
 }
 
 /// A coordinate in [-4, 4] for an axis of `size` texels: uniform, or placed
@@ -118,7 +118,7 @@ const EXTREMES: [f32; 13] = [
 ];
 
 fn wrap_of(s: Sampler) -> reference::Wrap {
-    s.wrap.into()
+    s.wrap_u.into()
 }
 
 /// `n` cases, or `PROPTEST_CASES` when set (for longer runs).
@@ -138,7 +138,7 @@ proptest! {
         for &(u, v) in &points {
             let got = sample(&tex, s, u, v);
             let (u64_, v64) = (u as f64, v as f64);
-            match s.filter {
+            match s.mag {
                 Filter::Bilinear => {
                     let want = reference::bilinear(r, wrap_of(s), u64_, v64);
                     let e_coord = 2f64.powi(-23)
@@ -201,7 +201,7 @@ proptest! {
         };
         let got = sample(&tex, s, u, v);
         let range = case.range();
-        if which == 0 || s.filter == Filter::Nearest {
+        if which == 0 || s.mag == Filter::Nearest {
             for c in 0..4 {
                 prop_assert!(
                     got[c] >= range[c].0 && got[c] <= range[c].1,
@@ -222,7 +222,7 @@ proptest! {
                 );
             }
         }
-        if s.filter == Filter::Nearest {
+        if s.mag == Filter::Nearest {
             prop_assert!(case.texels.contains(&got), "{:?} at ({:e}, {:e}): {:?} is not a texel", s, u, v, got);
         }
     }
@@ -254,7 +254,7 @@ fn nan_reads_as_zero() {
     let tex = Texture::new(4, 3, texels).unwrap();
     for filter in [Filter::Nearest, Filter::Bilinear] {
         for wrap in [Wrap::Repeat, Wrap::Clamp] {
-            let s = Sampler { filter, wrap };
+            let s = Sampler::new(filter, wrap);
             assert_eq!(sample(&tex, s, f32::NAN, 0.4), sample(&tex, s, 0.0, 0.4), "{s:?}");
             assert_eq!(sample(&tex, s, 0.7, f32::NAN), sample(&tex, s, 0.7, 0.0), "{s:?}");
         }
@@ -267,7 +267,7 @@ fn hand_checked() {
     let texels = vec![[0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 1.0], [0.0, 1.0, 0.0, 1.0], [1.0, 1.0, 0.0, 1.0]];
     let tex = Texture::new(2, 2, texels.clone()).unwrap();
     let r = TexRef::new(2, 2, &texels);
-    let s = Sampler { filter: Filter::Bilinear, wrap: Wrap::Clamp };
+    let s = Sampler::new(Filter::Bilinear, Wrap::Clamp);
     // The centre of the texture: a quarter of each texel.
     assert_eq!(sample(&tex, s, 0.5, 0.5), [0.5, 0.5, 0.0, 1.0]);
     assert_eq!(reference::bilinear(r, reference::Wrap::Clamp, 0.5, 0.5), [0.5, 0.5, 0.0, 1.0]);
