@@ -82,3 +82,30 @@ branchy = {"width": W, "height": H, "inputs": {"v0": xs}, "constants": {"cb0": [
 # Eight paths: fragment i takes path i mod 8.
 eight = {"fragments": 256, "inputs": {"v0": [float(i % 8) for i in range(256)]}}
 (here / "divergent8.batch.json").write_text(json.dumps(eight, separators=(",", ":")) + "\n")
+
+# A plane y = -1 seen from the origin looking along +z, the horizon at the top
+# of the image: screen y runs from -0.02 (far) to -1 (near). uv = world (x, z)/4.
+PW, PH = 256, 192
+pu, pv = [], []
+for y in range(PH):
+    sy = -0.02 - (y + 0.5) / PH * 0.98
+    for x in range(PW):
+        sx = ((x + 0.5) / PW * 2.0 - 1.0) * PW / PH
+        t = -1.0 / sy
+        pu.append(round(sx * t * 0.25, 6))
+        pv.append(round(t * 0.25, 6))
+plane = {
+    "width": PW, "height": PH,
+    "inputs": {"v0": pu, "v1": pv},
+    "textures": {"t0": {"procedural": "checker", "width": 64, "height": 64, "squares": 8,
+                        "colors": [[0.95, 0.95, 0.9], [0.1, 0.12, 0.2]]}},
+    "samplers": {"s0": {"filter": "trilinear", "wrap": "repeat"}},
+}
+(here / "plane.batch.json").write_text(json.dumps(plane, separators=(",", ":")) + "\n")
+
+# The procedural checker over the same plane, as a plain uv image.
+proc_b = {"width": W, "height": H,
+          "inputs": {"v0": [round((i % W + 0.5) / W, 6) for i in range(W * H)],
+                     "v1": [round((i // W + 0.5) / H, 6) for i in range(W * H)]},
+          "constants": {"cb0": [0.9, 0.8, 0.3, 0.15, 0.2, 0.5]}}
+(here / "procedural.batch.json").write_text(json.dumps(proc_b, separators=(",", ":")) + "\n")

@@ -2,6 +2,7 @@
 //! on the simulated core. Everything that touches files lives here and in the
 //! batch crate; the core itself knows nothing of them.
 
+mod filters;
 mod trace;
 
 use clap::{Parser, Subcommand};
@@ -84,9 +85,29 @@ enum Command {
         #[arg(long, value_name = "FILE.json")]
         trace: Option<PathBuf>,
     },
+    /// Compare nearest, bilinear and trilinear filtering: error against the footprint-average
+    /// ground truth beside cost (texels per fragment, cycles).
+    #[command(
+        after_help = "Example:\n  shadercore filters programs/plane.sasm --batch programs/plane.batch.json --image filters.png\n\nHere --tex-rate defaults to 4 texels per cycle, so that a filter's texels show in its cycles.\nThe program's first `sample` must read its coordinates from inputs (v registers) and its\noutputs o0..o2 must be the sampled colour; the batch must be an image. The PNG shows\nnearest | bilinear | trilinear | ground truth."
+    )]
+    Filters {
+        /// The program (.sasm or assembled .json).
+        program: PathBuf,
+        /// The batch (an image: "width" and "height").
+        #[arg(long, value_name = "FILE")]
+        batch: PathBuf,
+        #[command(flatten)]
+        core: CoreArgs,
+        /// Write the four images side by side as a PNG.
+        #[arg(long, value_name = "FILE.png")]
+        image: Option<PathBuf>,
+        /// Write the table as JSON.
+        #[arg(long, value_name = "FILE.json")]
+        json: Option<PathBuf>,
+    },
 }
 
-/// The core's parameters, shared by `run` and `trace`. A value given here
+/// The core's parameters, shared by `run`, `trace` and `filters`. A value given here
 /// overrides the same field of `--config`.
 #[derive(clap::Args, Clone, Debug, Default)]
 struct CoreArgs {
@@ -131,6 +152,25 @@ struct CoreArgs {
     /// t+C at the earliest, 1..=1000 [default: 1]
     #[arg(long, value_name = "C", value_parser = clap::value_parser!(u64).range(1..=1000))]
     alu_latency: Option<u64>,
+    /// Model a texture cache (tiled texels, set-associative, LRU): a request's latency is then
+    /// --cache-hit-latency when all its lines hit, else --cache-miss-latency, not --tex-latency
+    #[arg(long)]
+    cache: bool,
+    /// Cache tile side in texels (one tile per line), a power of two 1..=64 [default: 4]; implies --cache
+    #[arg(long, value_name = "T")]
+    cache_tile: Option<u32>,
+    /// Cache sets, 1..=65536 [default: 64]; implies --cache
+    #[arg(long, value_name = "N")]
+    cache_sets: Option<u32>,
+    /// Cache lines per set, 1..=64 [default: 4]; implies --cache
+    #[arg(long, value_name = "N")]
+    cache_ways: Option<u32>,
+    /// Latency of a request whose lines all hit [default: 20]; implies --cache
+    #[arg(long, value_name = "C")]
+    cache_hit_latency: Option<u64>,
+    /// Latency of a request with a missing line [default: 200]; implies --cache
+    #[arg(long, value_name = "C")]
+    cache_miss_latency: Option<u64>,
     /// Instructions one group may issue before it is stopped as a runaway [default: 16777216]
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     max_issues: Option<u64>,
@@ -191,6 +231,9 @@ fn main() -> ExitCode {
         }
         Command::Trace { program, batch, core, group, cycles, trace } => {
             cmd_trace(&program, &batch, &core, group, &cycles, trace.as_deref())
+        }
+        Command::Filters { program, batch, core, image, json } => {
+            cmd_filters(&program, &batch, &core, image.as_deref(), json.as_deref())
         }
     };
     match result {
@@ -255,6 +298,11 @@ struct Settings {
 }
 
 fn settings(args: &CoreArgs) -> Result<Settings, Failure> {
+    settings_with(args, CycleConfig::default())
+}
+
+/// [`settings`] with other defaults under the file and the flags.
+fn settings_with(args: &CoreArgs, d: CycleConfig) -> Result<Settings, Failure> {
     let file = match &args.config {
         Some(path) => shadercore_batch::config::load_core_config(path)?,
         None => Default::default(),
@@ -267,7 +315,6 @@ fn settings(args: &CoreArgs) -> Result<Settings, Failure> {
     let lanes = args.lanes.or(file.lanes).unwrap_or(8) as usize;
     let mut run = RunConfig::new(lanes)?;
     run.max_issues = args.max_issues.or(file.max_issues).unwrap_or(shadercore_core::run::DEFAULT_MAX_ISSUES);
-    let d = CycleConfig::default();
     let cycle = CycleConfig {
         contexts: args.contexts.or(file.contexts).map_or(d.contexts, |v| v as usize),
         register_file: args.register_file.or(file.register_file).map_or(d.register_file, |v| v as u32),
@@ -292,6 +339,27 @@ fn settings(args: &CoreArgs) -> Result<Settings, Failure> {
         switch_cost: args.switch_cost.or(file.switch_cost).unwrap_or(d.switch_cost),
         launch_cost: args.launch_cost.or(file.launch_cost).unwrap_or(d.launch_cost),
         alu_latency: args.alu_latency.or(file.alu_latency).unwrap_or(d.alu_latency),
+        cache: {
+            let flags = args.cache
+                || args.cache_tile.is_some()
+                || args.cache_sets.is_some()
+                || args.cache_ways.is_some()
+                || args.cache_hit_latency.is_some()
+                || args.cache_miss_latency.is_some();
+            match (flags, file.cache) {
+                (false, None) => None,
+                (_, base) => {
+                    let b = base.unwrap_or_default();
+                    Some(shadercore_texture::cache::CacheConfig {
+                        tile: args.cache_tile.unwrap_or(b.tile),
+                        sets: args.cache_sets.unwrap_or(b.sets),
+                        ways: args.cache_ways.unwrap_or(b.ways),
+                        hit_latency: args.cache_hit_latency.unwrap_or(b.hit_latency),
+                        miss_latency: args.cache_miss_latency.unwrap_or(b.miss_latency),
+                    })
+                }
+            }
+        },
     };
     cycle.validate()?;
     Ok(Settings { mode, run, cycle })
@@ -438,6 +506,46 @@ fn cmd_trace(
     Ok(())
 }
 
+fn cmd_filters(
+    program_path: &Path,
+    batch_path: &Path,
+    core: &CoreArgs,
+    image: Option<&Path>,
+    json: Option<&Path>,
+) -> Result<(), Failure> {
+    // A finite texture rate by default, so that a filter's texels show in its cycles.
+    let s = settings_with(core, CycleConfig { tex_rate: Some(filters::DEFAULT_TEX_RATE), ..CycleConfig::default() })?;
+    let (program, batch, _) = prepare(program_path, batch_path)?;
+    let c = filters::compare(&program, &batch, &s.run, &s.cycle)
+        .map_err(|e| Failure(format!("{}: {e}", program_path.display())))?;
+    let png = match image {
+        Some(_) => {
+            let (w, h, rgba) = filters::side_by_side(&c);
+            Some(shadercore_batch::image::encode_png(w, h, &rgba)?)
+        }
+        None => None,
+    };
+    let doc = serde_json::to_string_pretty(&c.rows)? + "\n";
+    if let (Some(path), Some(bytes)) = (image, png) {
+        write_file(path, &bytes)?;
+    }
+    if let Some(path) = json {
+        write_file(path, doc.as_bytes())?;
+    }
+    println!(
+        "{}: {}x{} fragments, {} lanes, {} contexts, texture latency {}, rate {}; ground truth: footprint average (f64)",
+        program_path.display(),
+        c.width,
+        c.height,
+        s.run.lanes,
+        s.cycle.contexts,
+        s.cycle.tex_latency,
+        s.cycle.tex_rate.map_or("unbounded".to_string(), |r| format!("{r} texels/cycle"))
+    );
+    print!("{}", filters::table(&c.rows));
+    Ok(())
+}
+
 fn stats_table(name: &str, s: &Stats, cycle: Option<&CycleStats>) -> String {
     use std::fmt::Write;
     let mut t = String::new();
@@ -468,12 +576,38 @@ fn stats_table(name: &str, s: &Stats, cycle: Option<&CycleStats>) -> String {
         );
         let per: Vec<String> = c.context_issued.iter().map(|n| n.to_string()).collect();
         let _ = writeln!(t, "  issued/context   {}", per.join(" "));
+        if let (Some(cs), Some(cc)) = (&c.cache, &k.cache) {
+            let _ = writeln!(
+                t,
+                "  texture cache    {} sets x {} ways of {}x{} texels; {} of {} lines hit ({:.1}%), {} of {} requests missed",
+                cc.sets,
+                cc.ways,
+                cc.tile,
+                cc.tile,
+                cs.hits,
+                cs.accesses,
+                100.0 * cs.hits as f64 / cs.accesses.max(1) as f64,
+                cs.requests_missed,
+                cs.requests
+            );
+        }
     }
     let _ = writeln!(t, "  issued           {}", s.issued);
     let _ = writeln!(t, "  lane ops         {}", s.lane_ops);
     let _ = writeln!(t, "  SIMD efficiency  {:.1}%", s.simd_efficiency * 100.0);
     let _ = writeln!(t, "  branches         {} uniform, {} divergent", s.branches.uniform, s.branches.divergent);
     let _ = writeln!(t, "  texture          {} requests, {} texels", s.texture_requests, s.texels);
+    if !s.samples.is_empty() {
+        let kinds: Vec<String> = s.samples.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        let mut lods: Vec<(i32, String)> =
+            s.lod_histogram.iter().map(|(k, v)| (k.parse::<i32>().unwrap_or(-1), format!("{k}:{v}"))).collect();
+        lods.sort();
+        let lods: Vec<String> = lods.into_iter().map(|(_, s)| s).collect();
+        let _ = writeln!(t, "  lane samples     {}; by LOD {}", kinds.join(", "), lods.join(" "));
+    }
+    if s.helper_lanes > 0 {
+        let _ = writeln!(t, "  helper lanes     {} ({} lane ops)", s.helper_lanes, s.helper_lane_ops);
+    }
     if s.killed > 0 {
         let _ = writeln!(t, "  killed           {} fragments", s.killed);
     }

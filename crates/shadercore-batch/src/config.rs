@@ -3,6 +3,7 @@
 
 use crate::json::{self, At, JsonError};
 use shadercore_core::cycle::{limits, Scheduler, TexturePolicy};
+use shadercore_texture::cache::CacheConfig;
 use std::path::Path;
 
 /// Parameters from a configuration file; `None` where the file is silent.
@@ -22,9 +23,12 @@ pub struct CoreFile {
     pub launch_cost: Option<u64>,
     pub alu_latency: Option<u64>,
     pub max_issues: Option<u64>,
+    /// The texture cache, when the file has a `"cache"` object.
+    pub cache: Option<CacheConfig>,
 }
 
-pub const KEYS: [&str; 12] = [
+pub const KEYS: [&str; 13] = [
+    "cache",
     "mode",
     "lanes",
     "contexts",
@@ -89,6 +93,25 @@ pub fn parse_core_config(file: &str, text: &str) -> Result<CoreFile, JsonError> 
             "lrr" => Scheduler::Lrr,
             _ => Scheduler::Gto,
         });
+    }
+    if let Some(v) = map.get("cache") {
+        let cat = at.field("cache");
+        if !v.is_null() {
+            let cm = cat.object(v, &["tile", "sets", "ways", "hit_latency", "miss_latency"])?;
+            let d = CacheConfig::default();
+            let get = |k: &str, r: std::ops::RangeInclusive<u64>, dv: u64| -> Result<u64, JsonError> {
+                cm.get(k).map(|x| cat.field(k).uint(x, r)).transpose().map(|o| o.unwrap_or(dv))
+            };
+            let cache = CacheConfig {
+                tile: get("tile", 1..=64, d.tile as u64)? as u32,
+                sets: get("sets", 1..=65_536, d.sets as u64)? as u32,
+                ways: get("ways", 1..=64, d.ways as u64)? as u32,
+                hit_latency: get("hit_latency", 1..=100_000, d.hit_latency)?,
+                miss_latency: get("miss_latency", 1..=100_000, d.miss_latency)?,
+            };
+            cache.validate().map_err(|e| cat.err(e))?;
+            c.cache = Some(cache);
+        }
     }
     Ok(c)
 }

@@ -15,6 +15,7 @@ use crate::kernel::Kernel;
 use crate::run::{environment, helper_lanes, prepare_textures, Outputs, RunConfig, RunError};
 use crate::stats::{Counts, Stats};
 use serde::Serialize;
+use shadercore_texture::cache::{Cache, CacheConfig, CacheStats};
 
 /// How the fetcher picks the context that issues.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -58,6 +59,9 @@ pub struct CycleConfig {
     pub launch_cost: u64,
     /// Cycles from an ALU instruction's issue to the earliest issue of one that reads its result.
     pub alu_latency: u64,
+    /// The texture cache, modelled only when set; then a request's latency is
+    /// the cache's hit or miss latency instead of `tex_latency`.
+    pub cache: Option<CacheConfig>,
 }
 
 impl Default for CycleConfig {
@@ -72,6 +76,7 @@ impl Default for CycleConfig {
             switch_cost: 0,
             launch_cost: 0,
             alu_latency: 1,
+            cache: None,
         }
     }
 }
@@ -106,7 +111,11 @@ impl CycleConfig {
         }
         check("switch_cost", self.switch_cost, limits::SWITCH_COST)?;
         check("launch_cost", self.launch_cost, limits::LAUNCH_COST)?;
-        check("alu_latency", self.alu_latency, limits::ALU_LATENCY)
+        check("alu_latency", self.alu_latency, limits::ALU_LATENCY)?;
+        match &self.cache {
+            Some(c) => c.validate(),
+            None => Ok(()),
+        }
     }
 
     /// Registers one context of `kernel` needs: its temporaries (at least one).
@@ -190,6 +199,9 @@ pub struct CycleStats {
     pub stall_cycles: StallCycles,
     /// Issues per context slot.
     pub context_issued: Vec<u64>,
+    /// Hits and misses, when the cache is modelled.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cache: Option<CacheStats>,
     pub config: CycleConfig,
 }
 
@@ -264,8 +276,10 @@ struct TextureUnit {
 }
 
 impl TextureUnit {
-    /// A request of `texels` issued at `t`: (start cycle, ready cycle, ready cycle with an idle unit).
-    fn request(&mut self, t: u64, texels: u64) -> (u64, u64, u64) {
+    /// A request of `texels` issued at `t` whose data takes `latency` cycles:
+    /// (start cycle, ready cycle, ready cycle with an idle unit).
+    fn request(&mut self, t: u64, texels: u64, latency: u64) -> (u64, u64, u64) {
+        self.latency = latency;
         let earliest = t + 1 + self.latency;
         let Some(rate) = self.rate else { return (t, earliest, earliest) };
         let r = rate as u128;
@@ -298,7 +312,12 @@ pub fn run_cycle(
 ) -> Result<CycleResult, RunError> {
     config.validate().map_err(RunError::Config)?;
     let prepared = prepare_textures(kernel, batch)?;
-    let env = environment(batch, &prepared);
+    let mut env = environment(batch, &prepared);
+    let mut cache = config.cache.map(Cache::new);
+    if let Some(c) = &config.cache {
+        env.collect_lines = true;
+        env.tile = c.tile;
+    }
     let lanes = run.lanes;
     let n = batch.fragments;
     let layout = Layout::new(batch, lanes);
@@ -413,7 +432,11 @@ pub fn run_cycle(
         observer.issue(now, i, group, &issue);
         let op = &kernel.ops[pc];
         if op.opcode == shadercore_isa::Opcode::Sample {
-            let (start, ready, unqueued) = unit.request(now, issue.texels);
+            let latency = match &mut cache {
+                Some(c) => c.request(slot.ctx.lines()),
+                None => config.tex_latency,
+            };
+            let (start, ready, unqueued) = unit.request(now, issue.texels, latency);
             observer.texture(i, now, start, ready);
             for k in 0..4u16 {
                 let r = (op.dst + k) as usize;
@@ -455,6 +478,7 @@ pub fn run_cycle(
         alu_utilization: if cycles == 0 { 0.0 } else { counts.lane_ops as f64 / (cycles as f64 * lanes as f64) },
         stall_cycles: stalls,
         context_issued: slots.iter().map(|s| s.issued).collect(),
+        cache: cache.map(|c| c.stats),
         config: *config,
     };
     debug_assert_eq!(cycles, counts.issued + stalls.total());

@@ -110,9 +110,26 @@ impl Kernel {
         };
         let mut ops = Vec::with_capacity(program.instructions.len());
         let mut deps = Vec::with_capacity(program.instructions.len());
+        let mut extra_inputs: Vec<u8> = Vec::new();
         for (pc, instr) in program.instructions.iter().enumerate() {
             let mut d = Deps::default();
-            for r in instr.read_registers().into_iter().chain(instr.written_registers()) {
+            let mut reads = instr.read_registers();
+            // A cube map or a depth comparison also reads the coordinate c+2.
+            if let (Some(Operand::Src(Src { base: SrcBase::Reg(c), .. })), Some(t), Some(s)) =
+                (instr.operands.get(1), texture_of(instr), sampler_of(instr))
+            {
+                let cube = batch.textures[t as usize]
+                    .as_ref()
+                    .is_some_and(|t| t.kind() == shadercore_texture::TextureKind::Cube);
+                let compare = batch.samplers[s as usize].is_some_and(|s| s.compare.is_some());
+                if (cube || compare) && c.index + 2 < c.file.size() {
+                    reads.push(c.offset(2));
+                    if c.file == RegFile::Input && !extra_inputs.contains(&(c.index + 2)) {
+                        extra_inputs.push(c.index + 2);
+                    }
+                }
+            }
+            for r in reads.into_iter().chain(instr.written_registers()) {
                 let slot = reg_slot(r.file, r.index);
                 if r.file != RegFile::Input && !d.as_slice().contains(&slot) {
                     d.slots[d.len as usize] = slot;
@@ -151,7 +168,12 @@ impl Kernel {
         Ok(Kernel {
             ops,
             temp_registers,
-            inputs: program.read_inputs(),
+            inputs: {
+                let mut v = program.read_inputs();
+                v.extend(extra_inputs.iter().filter(|i| !v.contains(i)).collect::<Vec<_>>());
+                v.sort_unstable();
+                v
+            },
             outputs: program.written_outputs(),
             uniforms,
             max_depth: flow.max_depth,
@@ -191,4 +213,18 @@ fn resolve(
             SrcRef { slot: uniform_slot(&values), mods: 0 }
         }
     }
+}
+
+fn texture_of(instr: &shadercore_isa::Instruction) -> Option<u8> {
+    instr.operands.iter().find_map(|o| match o {
+        Operand::Tex(t) => Some(*t),
+        _ => None,
+    })
+}
+
+fn sampler_of(instr: &shadercore_isa::Instruction) -> Option<u8> {
+    instr.operands.iter().find_map(|o| match o {
+        Operand::Sampler(s) => Some(*s),
+        _ => None,
+    })
 }

@@ -12,5 +12,6 @@
 pub use glam;
 
 pub mod filter;
+pub mod footprint;
 pub mod interp;
 pub mod shading;
