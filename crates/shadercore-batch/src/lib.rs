@@ -124,7 +124,8 @@ pub fn parse_batch(file: &str, text: &str, base: &Path) -> Result<Batch, JsonErr
     Ok(batch)
 }
 
-const TEXTURE_FIELDS: [&str; 15] = [
+const TEXTURE_FIELDS: [&str; 16] = [
+    "strength",
     "width",
     "height",
     "texels",
@@ -141,6 +142,16 @@ const TEXTURE_FIELDS: [&str; 15] = [
     "period",
     "octaves",
 ];
+
+/// Parses a texture object (any form a batch accepts) at `at`; files are relative to `base`.
+pub fn parse_texture_value(at: &At, v: &Value, base: &Path) -> Result<Texture, JsonError> {
+    parse_texture(at, v, base)
+}
+
+/// Parses a sampler object at `at`.
+pub fn parse_sampler_value(at: &At, v: &Value) -> Result<Sampler, JsonError> {
+    parse_sampler(at, v)
+}
 
 fn parse_texture(at: &At, v: &Value, base: &Path) -> Result<Texture, JsonError> {
     let map = at.object(v, &[&TEXTURE_FIELDS[..], &["seed"]].concat())?;
@@ -211,7 +222,7 @@ fn parse_image(at: &At, v: &Value, base: &Path) -> Result<Image, JsonError> {
     let (w, h) = (w as u32, h as u32);
     if let Some(p) = map.get("procedural") {
         let pat = at.field("procedural");
-        let kind = pat.string(p, &["checker", "gradient", "value_noise", "perlin"])?;
+        let kind = pat.string(p, &["checker", "gradient", "value_noise", "perlin", "bumps"])?;
         let result = match kind {
             "checker" => {
                 let (su, sv) = match map.get("squares") {
@@ -247,6 +258,11 @@ fn parse_image(at: &At, v: &Value, base: &Path) -> Result<Image, JsonError> {
                     map.get("from").map(|c| color(&at.field("from"), c)).transpose()?.unwrap_or([0.0, 0.0, 0.0, 1.0]);
                 let to = map.get("to").map(|c| color(&at.field("to"), c)).transpose()?.unwrap_or([1.0; 4]);
                 shadercore_texture::procedural::gradient(w, h, along_v, from, to)
+            }
+            "bumps" => {
+                let period = map.get("period").map(|p| at.field("period").uint(p, 1..=4096)).transpose()?.unwrap_or(8);
+                let strength = map.get("strength").map(|p| at.field("strength").f32(p)).transpose()?.unwrap_or(0.5);
+                shadercore_texture::procedural::bumps(w, h, period as u32, strength)
             }
             _ => {
                 let period = map.get("period").map(|p| at.field("period").uint(p, 1..=4096)).transpose()?.unwrap_or(8);

@@ -19,6 +19,11 @@ pub struct Batch {
     pub samplers: [Option<Sampler>; SAMPLERS as usize],
     /// Set when the fragments are an image's pixels, row-major.
     pub image_size: Option<(u32, u32)>,
+    /// Set when the fragments already come in 2×2 quads (four consecutive
+    /// fragments: top-left, top-right, bottom-left, bottom-right), as a
+    /// rasterizer emits them; `true` marks a helper lane, which computes but
+    /// writes no output. Takes precedence over `image_size` for the layout.
+    pub quad_helpers: Option<Vec<bool>>,
 }
 
 impl Batch {
@@ -48,6 +53,15 @@ impl Batch {
                 }
             }
         }
+        if let Some(h) = &self.quad_helpers {
+            if h.len() != self.fragments || self.fragments % 4 != 0 {
+                return Err(format!(
+                    "quad helpers: {} flags for {} fragments (fragments come in quads of 4)",
+                    h.len(),
+                    self.fragments
+                ));
+            }
+        }
         if self.constants.len() > CONSTANTS as usize {
             return Err(format!("{} constants, but cb0 holds {CONSTANTS}", self.constants.len()));
         }
@@ -60,6 +74,9 @@ impl Batch {
 pub enum LaneSource {
     /// A fragment of the batch, by index.
     Fragment(usize),
+    /// A helper lane whose inputs are fragment `i` of the batch (a rasterizer's
+    /// helper): it computes, but writes no output.
+    HelperFragment(usize),
     /// A helper lane: a pixel outside the image that a 2×2 quad at an odd
     /// edge still needs for its derivatives. Its inputs are extrapolated
     /// linearly from the nearest pixels: Σ weight × input of fragment.
@@ -81,27 +98,50 @@ pub enum LaneSource {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Layout {
     pub lanes: usize,
-    /// The image size when the lanes hold quads.
+    /// The image size when the lanes hold quads of an image.
     pub quads: Option<(u32, u32)>,
+    /// The lanes hold quads the batch lists itself (a rasterizer's output).
+    pub quad_list: bool,
     pub groups: usize,
     fragments: usize,
 }
 
 impl Layout {
     pub fn new(batch: &Batch, lanes: usize) -> Layout {
+        if batch.quad_helpers.is_some() {
+            let quads = batch.fragments.div_ceil(4);
+            return Layout { lanes, quads: None, quad_list: true, groups: quads.div_ceil(lanes / 4), fragments: batch.fragments };
+        }
         match batch.image_size {
             Some((w, h)) if lanes >= 4 => {
                 let quads = (w as usize).div_ceil(2) * (h as usize).div_ceil(2);
                 let per_group = lanes / 4;
-                Layout { lanes, quads: Some((w, h)), groups: quads.div_ceil(per_group), fragments: batch.fragments }
+                Layout {
+                    lanes,
+                    quads: Some((w, h)),
+                    quad_list: false,
+                    groups: quads.div_ceil(per_group),
+                    fragments: batch.fragments,
+                }
             }
-            _ => Layout { lanes, quads: None, groups: batch.fragments.div_ceil(lanes), fragments: batch.fragments },
+            _ => Layout {
+                lanes,
+                quads: None,
+                quad_list: false,
+                groups: batch.fragments.div_ceil(lanes),
+                fragments: batch.fragments,
+            },
         }
     }
 
     /// Lanes holding fragments or helpers in a full group.
+    /// Whether lanes hold 2×2 quads (so derivatives exist).
+    pub fn has_quads(&self) -> bool {
+        self.quads.is_some() || self.quad_list
+    }
+
     pub fn lanes_used(&self) -> usize {
-        if self.quads.is_some() {
+        if self.has_quads() {
             self.lanes / 4 * 4
         } else {
             self.lanes
@@ -111,6 +151,24 @@ impl Layout {
     /// The source of lane `lane` of group `group`.
     #[inline]
     pub fn source(&self, group: usize, lane: usize) -> LaneSource {
+        self.source_with(group, lane, None)
+    }
+
+    /// [`Layout::source`] for a batch with `quad_helpers`.
+    #[inline]
+    pub fn source_with(&self, group: usize, lane: usize, helpers: Option<&[bool]>) -> LaneSource {
+        if self.quad_list {
+            let per_group = self.lanes / 4;
+            if lane >= per_group * 4 {
+                return LaneSource::Empty;
+            }
+            let i = (group * per_group + lane / 4) * 4 + lane % 4;
+            return match helpers.and_then(|h| h.get(i)) {
+                _ if i >= self.fragments => LaneSource::Empty,
+                Some(true) => LaneSource::HelperFragment(i),
+                _ => LaneSource::Fragment(i),
+            };
+        }
         let Some((w, h)) = self.quads else {
             let i = group * self.lanes + lane;
             return if i < self.fragments { LaneSource::Fragment(i) } else { LaneSource::Empty };

@@ -205,6 +205,39 @@ pub struct CycleStats {
     pub config: CycleConfig,
 }
 
+impl CycleStats {
+    /// Appends another run that followed this one on the same core (a further draw).
+    pub fn merge(&mut self, o: &CycleStats, lanes: usize, issued: u64, lane_ops: u64) {
+        self.cycles += o.cycles;
+        self.contexts = self.contexts.max(o.contexts);
+        self.registers_per_context = self.registers_per_context.max(o.registers_per_context);
+        let s = &mut self.stall_cycles;
+        let t = &o.stall_cycles;
+        s.texture_wait += t.texture_wait;
+        s.texture_queue += t.texture_queue;
+        s.alu_wait += t.alu_wait;
+        s.drain += t.drain;
+        s.launch += t.launch;
+        s.switch += t.switch;
+        if self.context_issued.len() < o.context_issued.len() {
+            self.context_issued.resize(o.context_issued.len(), 0);
+        }
+        for (a, b) in self.context_issued.iter_mut().zip(&o.context_issued) {
+            *a += b;
+        }
+        if let (Some(a), Some(b)) = (&mut self.cache, &o.cache) {
+            a.accesses += b.accesses;
+            a.hits += b.hits;
+            a.misses += b.misses;
+            a.requests += b.requests;
+            a.requests_missed += b.requests_missed;
+        }
+        // Utilizations of the whole sequence, from its totals.
+        self.issue_utilization = if self.cycles == 0 { 0.0 } else { issued as f64 / self.cycles as f64 };
+        self.alu_utilization = if self.cycles == 0 { 0.0 } else { lane_ops as f64 / (self.cycles as f64 * lanes as f64) };
+    }
+}
+
 /// Watches a cycle-level run (for traces); every method has an empty default.
 pub trait Observer {
     /// `slot` issued at `cycle` an instruction of group `group`.
@@ -431,7 +464,7 @@ pub fn run_cycle(
         slot.issued += 1;
         observer.issue(now, i, group, &issue);
         let op = &kernel.ops[pc];
-        if op.opcode == shadercore_isa::Opcode::Sample {
+        if op.opcode.class() == shadercore_isa::OpClass::Tex {
             let latency = match &mut cache {
                 Some(c) => c.request(slot.ctx.lines()),
                 None => config.tex_latency,
@@ -469,7 +502,7 @@ pub fn run_cycle(
     }
     // The run ends when the last result has landed.
     let cycles = now;
-    let stats = Stats::from_counts(&counts, n, lanes, groups, helper_lanes(&layout));
+    let stats = Stats::from_counts(&counts, n, lanes, groups, helper_lanes(&layout, batch));
     let cycle = CycleStats {
         cycles,
         contexts: resident,

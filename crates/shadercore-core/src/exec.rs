@@ -174,15 +174,15 @@ impl Context {
         self.group = group;
         self.pc = 0;
         self.issued_in_group = 0;
-        self.quads = layout.quads.is_some();
+        self.quads = layout.has_quads();
         self.sources.clear();
         self.helper_mask = 0;
         let mut mask = 0u64;
         for lane in 0..self.lanes {
-            let src = layout.source(group, lane);
+            let src = layout.source_with(group, lane, batch.quad_helpers.as_deref());
             match src {
                 LaneSource::Fragment(_) => mask |= 1 << lane,
-                LaneSource::Helper(_) => {
+                LaneSource::Helper(_) | LaneSource::HelperFragment(_) => {
                     mask |= 1 << lane;
                     self.helper_mask |= 1 << lane;
                 }
@@ -223,7 +223,7 @@ impl Context {
             } else {
                 for (lane, src) in self.sources.iter().enumerate() {
                     dst[lane] = match *src {
-                        LaneSource::Fragment(i) => column[i],
+                        LaneSource::Fragment(i) | LaneSource::HelperFragment(i) => column[i],
                         LaneSource::Helper(terms) => {
                             let mut x = 0.0f32;
                             for (i, w) in terms {
@@ -572,7 +572,8 @@ impl Context {
                 }
             }
             Opcode::Kill => {
-                counts.killed += self.exec.count_ones() as u64;
+                // Helper lanes are not fragments: they can stop, but nothing is discarded.
+                counts.killed += (self.exec & !self.helper_mask).count_ones() as u64;
                 self.alive &= !self.exec;
                 self.update_exec();
                 next = op.skip as usize;

@@ -146,7 +146,10 @@ pub fn environment<'a>(batch: &'a Batch, prepared: &'a [Option<Texture>]) -> Env
 }
 
 /// Helper lanes a layout loads, over all groups.
-pub fn helper_lanes(layout: &Layout) -> u64 {
+pub fn helper_lanes(layout: &Layout, batch: &Batch) -> u64 {
+    if let Some(h) = &batch.quad_helpers {
+        return h.iter().filter(|&&x| x).count() as u64;
+    }
     match layout.quads {
         Some((w, h)) => {
             let (w, h) = (w as u64, h as u64);
@@ -188,6 +191,6 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
         }
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }
-    let stats = Stats::from_counts(&counts, n, lanes, groups, helper_lanes(&layout));
+    let stats = Stats::from_counts(&counts, n, lanes, groups, helper_lanes(&layout, batch));
     Ok(RunResult { outputs, stats })
 }

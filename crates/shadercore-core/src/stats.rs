@@ -160,6 +160,43 @@ pub struct Branches {
 }
 
 impl Stats {
+    /// Adds the counts of another run on the same lanes (a further draw of a scene).
+    pub fn merge(&mut self, o: &Stats) {
+        self.fragments += o.fragments;
+        self.groups += o.groups;
+        self.issued += o.issued;
+        self.lane_ops += o.lane_ops;
+        if self.active_lanes_histogram.len() < o.active_lanes_histogram.len() {
+            self.active_lanes_histogram.resize(o.active_lanes_histogram.len(), 0);
+        }
+        for (a, b) in self.active_lanes_histogram.iter_mut().zip(&o.active_lanes_histogram) {
+            *a += b;
+        }
+        for (k, v) in &o.opcodes {
+            *self.opcodes.entry(k.clone()).or_default() += v;
+        }
+        self.branches.uniform += o.branches.uniform;
+        self.branches.divergent += o.branches.divergent;
+        self.texels += o.texels;
+        self.texture_requests += o.texture_requests;
+        self.killed += o.killed;
+        self.helper_lanes += o.helper_lanes;
+        self.helper_lane_ops += o.helper_lane_ops;
+        for (k, v) in &o.samples {
+            *self.samples.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &o.lod_histogram {
+            *self.lod_histogram.entry(k.clone()).or_default() += v;
+        }
+        self.simd_efficiency =
+            if self.issued == 0 { 0.0 } else { self.lane_ops as f64 / (self.issued as f64 * self.lanes as f64) };
+    }
+
+    /// No work yet, on `lanes` lanes.
+    pub fn empty(lanes: usize) -> Stats {
+        Stats::from_counts(&Counts::new(lanes), 0, lanes, 0, 0)
+    }
+
     pub fn from_counts(counts: &Counts, fragments: usize, lanes: usize, groups: usize, helper_lanes: u64) -> Stats {
         let simd_efficiency =
             if counts.issued == 0 { 0.0 } else { counts.lane_ops as f64 / (counts.issued as f64 * lanes as f64) };

@@ -194,7 +194,6 @@ proptest! {
 /// NaN. Rust does not specify which NaN payload an operation propagates
 /// (RFC 3514), so only canonicalising NaN results would make this exact.
 #[test]
-#[ignore = "bug (minor): pow's NaN payload differs between math::vector and math::scalar"]
 fn pow_nan_payload() {
     let a = std::hint::black_box(-247.439_12f32);
     let b = std::hint::black_box(f32::from_bits(0x7fc0_1234));

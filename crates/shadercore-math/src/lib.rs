@@ -93,7 +93,14 @@ pub mod scalar {
         if b == 0.0 || a == 1.0 {
             1.0
         } else {
-            exp2(b * log2(a))
+            // One NaN for every NaN result: which payload b·log2(a) keeps depends
+            // on the compiler's operand order.
+            let r = exp2(b * log2(a));
+            if r.is_nan() {
+                f32::NAN
+            } else {
+                r
+            }
         }
     }
 
@@ -244,7 +251,9 @@ pub mod vector {
     #[inline(always)]
     pub fn pow(a: f32x8, b: f32x8) -> f32x8 {
         let one = b.simd_eq(splat(0.0)) | a.simd_eq(splat(1.0));
-        one.select(splat(1.0), exp2(b * log2(a)))
+        let r = exp2(b * log2(a));
+        let r = r.simd_ne(r).select(splat(f32::NAN), r);
+        one.select(splat(1.0), r)
     }
 
     #[inline(always)]

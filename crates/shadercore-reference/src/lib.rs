@@ -23,3 +23,4 @@ pub mod interp;
 pub mod mip;
 pub mod shading;
 pub mod texture;
+pub mod lighting;

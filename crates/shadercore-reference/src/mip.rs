@@ -203,7 +203,8 @@ pub struct Selection {
 pub fn select(lod: f64, mip: Mip, levels: usize) -> Selection {
     assert!(levels >= 1);
     let last = (levels - 1) as f64;
-    if !(lod > 0.0) {
+    // LOD ≤ 0 (or NaN, which `final_lod` never returns) is magnification.
+    if lod.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Selection { minified: false, levels: vec![(0, 1.0)] };
     }
     let levels = match mip {

@@ -27,7 +27,7 @@
 //! Because f32 arithmetic rounds where f64 is (nearly) exact, a test needs
 //! more than one answer where the f32 code may legitimately decide a
 //! discontinuous choice the other way: [`candidates`] returns every result
-//! reachable by moving the texel position by up to `Slack::texel` texels
+//! reachable by moving the texel position by up to `Slack::texel` texels per axis
 //! (nearest filtering at texel boundaries), the LOD by up to `Slack::lod`
 //! (mag/min switch at 0, nearest-mip level boundaries at k + ½), and the
 //! depth of a texel of level k > 0 by up to `k · Slack::depth_per_level`
@@ -35,8 +35,8 @@
 //! `[lo, hi]` per channel (a single point unless a comparison tap is in
 //! doubt).
 
-use crate::mip::{self, Level, Mip, Rgba};
 pub use crate::filter::{Filter, Wrap};
+use crate::mip::{self, Level, Mip, Rgba};
 
 /// A comparison `reference OP depth`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -209,8 +209,9 @@ pub fn cube_face(x: f64, y: f64, z: f64) -> (usize, f64, f64) {
 /// How far the f32 code may legitimately stray; see the module comment.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Slack {
-    /// Texel positions within this many texels (on each axis, every level).
-    pub texel: f64,
+    /// Texel positions within this many texels, on the u and the v axis (of
+    /// every level).
+    pub texel: [f64; 2],
     /// LODs (λ + bias, before clamping) within this much.
     pub lod: f64,
     /// Depths of texels of level k within k times this.
@@ -223,7 +224,7 @@ pub struct Slack {
 
 impl Slack {
     /// No doubt at all: exactly one candidate.
-    pub const NONE: Slack = Slack { texel: 0.0, lod: 0.0, depth_per_level: 0.0, exact_boundaries: true };
+    pub const NONE: Slack = Slack { texel: [0.0; 2], lod: 0.0, depth_per_level: 0.0, exact_boundaries: true };
 }
 
 /// One acceptable result: per channel, any value in `[lo, hi]`.
@@ -315,21 +316,26 @@ fn tent_taps(p: f64, size: u32, mode: Wrap) -> Vec<(u32, f64)> {
 }
 
 /// The texel indices nearest filtering may pick on one axis at `p` texels:
-/// floor(q) for every q within `slack` of p (just floor(p) without slack).
-fn nearest_choices(p: f64, size: u32, mode: Wrap, slack: &Slack) -> Vec<u32> {
+/// floor(q) for every q within `slack` texels of p (just floor(p) without
+/// slack, or when p is exactly an integer below 2^24 and `exact` holds).
+fn nearest_choices(p: f64, size: u32, mode: Wrap, slack: f64, exact: bool) -> Vec<u32> {
     if p.is_infinite() {
         return vec![wrap(saturated(p), size, mode)];
     }
-    let exact = slack.exact_boundaries && p == p.floor() && p.abs() < 16_777_216.0;
-    if slack.texel <= 0.0 || exact {
+    let exact = exact && p == p.floor() && p.abs() < 16_777_216.0;
+    if slack <= 0.0 || exact {
         return vec![wrap(p.floor() as i64, size, mode)];
     }
-    let lo = (p - slack.texel).floor() as i64;
-    let hi = (p + slack.texel).floor() as i64;
-    // Wraps repeat with period 2·size at most; clamping only sees the ends.
-    let span = (hi.saturating_sub(lo)).min(4 * size as i64 + 2);
-    let mut out: Vec<u32> = (0..=span).map(|k| wrap(lo.saturating_add(k), size, mode)).collect();
-    out.push(wrap(hi, size, mode));
+    let lo = (p - slack).floor() as i64;
+    let hi = (p + slack).floor() as i64;
+    let (lo, hi) = match mode {
+        // Clamping only distinguishes -1..=size.
+        Wrap::Clamp => (lo.clamp(-1, size as i64), hi.clamp(-1, size as i64)),
+        // Repeat and mirror repeat with period 2·size at most.
+        _ if hi - lo >= 2 * size as i64 => (0, 2 * size as i64 - 1),
+        _ => (lo, hi),
+    };
+    let mut out: Vec<u32> = (lo..=hi).map(|i| wrap(i, size, mode)).collect();
     out.sort_unstable();
     out.dedup();
     out
@@ -339,14 +345,17 @@ fn nearest_choices(p: f64, size: u32, mode: Wrap, slack: &Slack) -> Vec<u32> {
 fn level_alternatives(level: &Level, filter: Filter, l: &Lookup, slack: &Slack) -> Vec<Vec<(u32, u32, f64)>> {
     let (w, h) = (level.width, level.height);
     let (px, py) = (l.s * w as f64, l.t * h as f64);
-    let axis = |p: f64, size: u32, mode: Wrap| -> Vec<Vec<(u32, f64)>> {
+    let axis = |p: f64, size: u32, mode: Wrap, texel: f64| -> Vec<Vec<(u32, f64)>> {
         match filter {
             Filter::Bilinear => vec![tent_taps(p, size, mode)],
-            Filter::Nearest => nearest_choices(p, size, mode, slack).into_iter().map(|i| vec![(i, 1.0)]).collect(),
+            Filter::Nearest => nearest_choices(p, size, mode, texel, slack.exact_boundaries)
+                .into_iter()
+                .map(|i| vec![(i, 1.0)])
+                .collect(),
         }
     };
-    let xs = axis(px, w, l.wrap_u);
-    let ys = axis(py, h, l.wrap_v);
+    let xs = axis(px, w, l.wrap_u, slack.texel[0]);
+    let ys = axis(py, h, l.wrap_v, slack.texel[1]);
     let mut out = Vec::new();
     for y in &ys {
         for x in &xs {

@@ -207,7 +207,8 @@ fn sample_face(
         MipMode::None => (filter_level(tex, 0, sampler.min, l, touch), per),
         MipMode::Nearest => {
             // OpenGL: level ⌈λ + ½⌉ − 1, i.e. λ rounded half down, clamped to the chain.
-            let d = if lod <= 0.5 { 0 } else { ((lod + 0.5).ceil() as usize - 1).min(last) };
+            // Computed as ⌈λ − ½⌉, which is exact in f32 (λ + ½ can round onto an integer).
+            let d = if lod <= 0.5 { 0 } else { ((lod - 0.5).ceil() as usize).min(last) };
             (filter_level(tex, d, sampler.min, l, touch), per)
         }
         MipMode::Linear => {

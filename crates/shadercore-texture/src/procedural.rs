@@ -120,3 +120,21 @@ pub fn noise(w: u32, h: u32, kind: Noise, period: u32, octaves: u32, seed: u32) 
         [g, g, g, 1.0]
     })
 }
+
+/// A tangent-space normal map of the height field h(u, v) = sin(2πpu)·sin(2πpv)
+/// (p = `period` bumps across), scaled by `strength`: n = normalize(−s·∂h/∂u,
+/// −s·∂h/∂v, 1) per texel centre (derivatives in units of one texture across),
+/// stored as rgb = n·½ + ½, alpha 1. It tiles seamlessly.
+pub fn bumps(w: u32, h: u32, period: u32, strength: f32) -> Result<Image, TextureError> {
+    let p = period.max(1) as f64;
+    let s = strength as f64;
+    let k = 2.0 * std::f64::consts::PI * p;
+    Image::from_fn(w, h, |x, y| {
+        let (u, v) = centre(x, y, w, h);
+        let dhdu = k * (k * u).cos() * (k * v).sin() / k;
+        let dhdv = k * (k * u).sin() * (k * v).cos() / k;
+        let n = [-s * dhdu, -s * dhdv, 1.0];
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        [(n[0] / len * 0.5 + 0.5) as f32, (n[1] / len * 0.5 + 0.5) as f32, (n[2] / len * 0.5 + 0.5) as f32, 1.0]
+    })
+}

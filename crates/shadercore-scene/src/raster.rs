@@ -1,0 +1,805 @@
+//! The rasterizer.
+//!
+//! Conventions: pixel (x, y) has its centre at (x + 0.5, y + 0.5), y points
+//! down. Clip space is glam's right-handed one with depth in [0, 1]
+//! ([`Mat4::perspective_rh`], [`Mat4::orthographic_rh`]): a point is inside
+//! the view volume when `-w ≤ x, y ≤ w` and `0 ≤ z ≤ w`; screen
+//! `x = (ndc.x + 1)/2 · W`, `y = (1 - ndc.y)/2 · H`.
+//!
+//! Per triangle:
+//!
+//! 1. The vertices are transformed by `view_proj` (glam, f32) and then
+//!    handled in f64.
+//! 2. A triangle with all three vertices outside one plane of the view
+//!    volume (or with a non-finite or out-of-range vertex) is discarded
+//!    ([`RasterStats::outside`]).
+//! 3. It is clipped against the near plane `z ≥ 0` (counted in
+//!    [`RasterStats::clipped`] when that cuts it), against `w ≥ 1e-30`, and
+//!    against a guard band 16384 pixels beyond each image edge (this keeps
+//!    the fixed-point coordinates bounded; its cuts lie far outside the image
+//!    and are not counted). The clipped polygon is split into a fan of
+//!    sub-triangles that keep the original triangle's number.
+//! 4. Screen positions are snapped to 1/4096 pixel ([`SUBPIXEL_BITS`]) and
+//!    the edge functions are evaluated exactly in i64. The polygon's signed
+//!    area decides its facing: counter-clockwise on screen (y up) is front.
+//!    Zero-area triangles, and back faces when
+//!    [`RasterOptions::cull_back_faces`], are counted in
+//!    [`RasterStats::culled`]; back faces that are not culled are rasterized
+//!    with their vertices reordered (their normals are not flipped).
+//! 5. Coverage uses the top-left fill rule: a pixel centre exactly on an
+//!    edge belongs to the triangle only if the edge is a top edge
+//!    (horizontal, interior below) or a left edge. Because the edge function
+//!    of a shared edge is the exact negation in the neighbour, every pixel
+//!    centre belongs to exactly one of two triangles sharing an edge.
+//! 6. Depth is `z/w` interpolated linearly in screen space, clamped to
+//!    `≥ 0`; samples with depth > 1 (beyond the far plane) are not covered.
+//! 7. Varyings (world position, normal — not renormalized —, uv, tangent)
+//!    are interpolated perspective-correctly by the lecture's 1/w method:
+//!    `a = (Σ bᵢ aᵢ/wᵢ) / (Σ bᵢ/wᵢ)` with the screen-space barycentrics
+//!    `bᵢ`, or with `bᵢ` directly when [`RasterOptions::affine`].
+//!
+//! Two passes implement the early depth test: [`depth_prepass`] builds the
+//! final depth buffer of all draws and remembers which `(draw, triangle)`
+//! owns each pixel; [`rasterize`] then emits, for one draw, only the
+//! fragments that own their pixel (plus helper lanes), so a hidden surface
+//! is never shaded.
+
+use crate::mesh::Mesh;
+use glam::{DVec4, Mat4, Vec2, Vec3};
+
+/// Largest image width and height.
+pub const MAX_DIMENSION: u32 = 16384;
+/// Sub-pixel precision of the snapped screen positions (bits).
+pub const SUBPIXEL_BITS: u32 = 12;
+/// Guard band in pixels beyond each image edge; geometry beyond it is clipped.
+pub const GUARD_BAND: f64 = 16384.0;
+/// Owner of a pixel no triangle covers.
+pub const NO_OWNER: (u32, u32) = (u32::MAX, u32::MAX);
+/// Tile size (pixels) of the emission order.
+pub const TILE_SIZE: u32 = 8;
+
+const ONE: i64 = 1 << SUBPIXEL_BITS;
+const HALF: i64 = ONE / 2;
+const W_EPSILON: f64 = 1e-30;
+/// 3 vertices + one per clipping plane (6).
+const MAX_POLY: usize = 9;
+/// world_pos (3), normal (3), uv (2), tangent (3).
+const NATTR: usize = 11;
+
+/// The camera: world → clip space, and the image size in pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub view_proj: Mat4,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Camera {
+    pub fn new(view_proj: Mat4, width: u32, height: u32) -> Self {
+        Camera { view_proj, width, height }
+    }
+
+    /// A perspective camera at `eye` looking at `target`:
+    /// `perspective_rh(fov_y, width/height, near, far) * look_at_rh(eye, target, up)`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn look_at(
+        eye: Vec3,
+        target: Vec3,
+        up: Vec3,
+        fov_y: f32,
+        near: f32,
+        far: f32,
+        width: u32,
+        height: u32,
+    ) -> Self {
+        let aspect = width.max(1) as f32 / height.max(1) as f32;
+        let view_proj = Mat4::perspective_rh(fov_y, aspect, near, far) * Mat4::look_at_rh(eye, target, up);
+        Camera { view_proj, width, height }
+    }
+
+    /// Check the image size (at most [`MAX_DIMENSION`] each way) and that
+    /// the matrix is finite. The rasterizer draws nothing for an invalid camera.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.width > MAX_DIMENSION || self.height > MAX_DIMENSION {
+            return Err(format!(
+                "camera: the image is {}×{}, larger than the maximum {MAX_DIMENSION}×{MAX_DIMENSION}",
+                self.width, self.height
+            ));
+        }
+        if !self.view_proj.is_finite() {
+            return Err("camera: the view-projection matrix has non-finite entries".to_string());
+        }
+        Ok(())
+    }
+
+    /// Screen position (x, y in pixels, z = depth) of a world point, or
+    /// `None` when it is not in front of the camera (w ≤ 0).
+    pub fn project(&self, p: Vec3) -> Option<Vec3> {
+        let c = self.view_proj * p.extend(1.0);
+        if !(c.w > 0.0) {
+            return None;
+        }
+        let n = c.truncate() / c.w;
+        Some(Vec3::new((n.x + 1.0) * 0.5 * self.width as f32, (1.0 - n.y) * 0.5 * self.height as f32, n.z))
+    }
+}
+
+/// Rasterizer switches.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RasterOptions {
+    /// Interpolate varyings linearly in screen space (the lecture's "Affine"
+    /// artifact) instead of perspective-correct.
+    pub affine: bool,
+    pub cull_back_faces: bool,
+}
+
+/// One fragment (lane) of a 2×2 quad.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fragment {
+    pub x: u32,
+    pub y: u32,
+    /// Depth in [0, 1] for visible fragments; extrapolated (any value) for helpers.
+    pub depth: f32,
+    /// A helper lane: outside the triangle or the image, or hidden.
+    pub helper: bool,
+    pub world_pos: Vec3,
+    /// Interpolated, not renormalized.
+    pub normal: Vec3,
+    pub uv: Vec2,
+    pub tangent: Vec3,
+    pub draw: u32,
+    pub triangle: u32,
+}
+
+/// The final depth of every pixel and the `(draw, triangle)` that owns it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DepthBuffer {
+    pub width: u32,
+    pub height: u32,
+    /// Row-major from the top-left pixel; 1.0 where nothing was drawn.
+    pub depth: Vec<f32>,
+    /// (draw, triangle) that is nearest, [`NO_OWNER`] (`u32::MAX`s) if none.
+    pub owner: Vec<(u32, u32)>,
+}
+
+impl DepthBuffer {
+    /// A cleared buffer: depth 1.0, no owners.
+    pub fn new(width: u32, height: u32) -> Self {
+        let n = width as usize * height as usize;
+        DepthBuffer { width, height, depth: vec![1.0; n], owner: vec![NO_OWNER; n] }
+    }
+
+    fn index(&self, x: u32, y: u32) -> Option<usize> {
+        (x < self.width && y < self.height).then(|| y as usize * self.width as usize + x as usize)
+    }
+
+    pub fn depth_at(&self, x: u32, y: u32) -> Option<f32> {
+        self.index(x, y).and_then(|i| self.depth.get(i).copied())
+    }
+
+    /// The owner of pixel (x, y); `None` outside the image or where nothing was drawn.
+    pub fn owner_at(&self, x: u32, y: u32) -> Option<(u32, u32)> {
+        self.index(x, y).and_then(|i| self.owner.get(i).copied()).filter(|&o| o != NO_OWNER)
+    }
+
+    fn matches(&self, camera: &Camera) -> bool {
+        let n = camera.width as usize * camera.height as usize;
+        self.width == camera.width && self.height == camera.height && self.depth.len() == n && self.owner.len() == n
+    }
+}
+
+/// Exact counts of what the rasterizer did (accumulated by [`rasterize`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RasterStats {
+    /// Complete index triples seen.
+    pub triangles: u64,
+    /// Back faces (when culling) and triangles of zero area after snapping.
+    pub culled: u64,
+    /// Triangles cut by the near plane (not discarded as outside); they are
+    /// also counted in `culled` if they are culled afterwards.
+    pub clipped: u64,
+    /// Triangles entirely outside one plane of the view volume, or with an
+    /// out-of-range index or a non-finite vertex value.
+    pub outside: u64,
+    /// Samples (pixel centres in the image) inside triangles and not beyond the far plane.
+    pub pixels_covered: u64,
+    /// Covered samples hidden by a nearer surface (or an earlier one at equal
+    /// depth): never shaded. `pixels_covered = depth_rejected + fragments`.
+    pub depth_rejected: u64,
+    /// Shaded fragments (visible).
+    pub fragments: u64,
+    /// Helper lanes of the emitted quads. `fragments + helper_lanes = 4 quads`.
+    pub helper_lanes: u64,
+    /// Emitted 2×2 quads.
+    pub quads: u64,
+}
+
+impl std::ops::AddAssign for RasterStats {
+    fn add_assign(&mut self, o: Self) {
+        self.triangles += o.triangles;
+        self.culled += o.culled;
+        self.clipped += o.clipped;
+        self.outside += o.outside;
+        self.pixels_covered += o.pixels_covered;
+        self.depth_rejected += o.depth_rejected;
+        self.fragments += o.fragments;
+        self.helper_lanes += o.helper_lanes;
+        self.quads += o.quads;
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Triangle setup: clipping, projection, snapping, edge functions.
+
+#[derive(Clone, Copy)]
+struct ClipVert {
+    c: DVec4,
+    a: [f64; NATTR],
+}
+
+impl ClipVert {
+    const ZERO: ClipVert = ClipVert { c: DVec4::ZERO, a: [0.0; NATTR] };
+
+    fn lerp(inside: &ClipVert, outside: &ClipVert, t: f64) -> ClipVert {
+        let mut a = [0.0; NATTR];
+        for (k, a) in a.iter_mut().enumerate() {
+            *a = inside.a[k] + t * (outside.a[k] - inside.a[k]);
+        }
+        ClipVert { c: inside.c + t * (outside.c - inside.c), a }
+    }
+}
+
+/// A clipping plane: inside where `dot(n, c) + k ≥ 0`.
+#[derive(Clone, Copy)]
+struct Plane {
+    n: DVec4,
+    k: f64,
+}
+
+impl Plane {
+    fn dist(&self, c: DVec4) -> f64 {
+        self.n.dot(c) + self.k
+    }
+}
+
+/// A projected polygon vertex.
+#[derive(Clone, Copy)]
+struct PVert {
+    /// Snapped screen position (fixed point, [`SUBPIXEL_BITS`]).
+    x: i64,
+    y: i64,
+    /// Unsnapped screen position (pixels).
+    sx: f64,
+    sy: f64,
+    z: f64,
+    inv_w: f64,
+    a: [f64; NATTR],
+    aw: [f64; NATTR],
+}
+
+impl PVert {
+    const ZERO: PVert = PVert { x: 0, y: 0, sx: 0.0, sy: 0.0, z: 0.0, inv_w: 0.0, a: [0.0; NATTR], aw: [0.0; NATTR] };
+}
+
+/// `E(p) = a·px + b·py + c`, positive inside; `bias` is 0 for a top or
+/// left edge and -1 otherwise, a sample is inside when `E + bias ≥ 0`.
+#[derive(Clone, Copy, Default)]
+struct Edge {
+    a: i64,
+    b: i64,
+    c: i64,
+    bias: i64,
+}
+
+impl Edge {
+    /// The edge from `p` to `q` of a triangle with positive area.
+    fn new(p: &PVert, q: &PVert) -> Edge {
+        let a = q.y - p.y;
+        let b = -(q.x - p.x);
+        let top_left = a > 0 || (a == 0 && q.x < p.x);
+        Edge { a, b, c: -(a * p.x + b * p.y), bias: if top_left { 0 } else { -1 } }
+    }
+
+    fn eval(&self, px: i64, py: i64) -> i64 {
+        self.a * px + self.b * py + self.c
+    }
+}
+
+/// The unsnapped f64 edge `p → q` for interpolation: `E(X, Y) = dy (X - px) - dx (Y - py)`.
+#[derive(Clone, Copy, Default)]
+struct EdgeF {
+    px: f64,
+    py: f64,
+    dx: f64,
+    dy: f64,
+}
+
+impl EdgeF {
+    fn new(p: &PVert, q: &PVert) -> EdgeF {
+        EdgeF { px: p.sx, py: p.sy, dx: q.sx - p.sx, dy: q.sy - p.sy }
+    }
+
+    fn eval(&self, x: f64, y: f64) -> f64 {
+        self.dy * (x - self.px) - self.dx * (y - self.py)
+    }
+}
+
+#[derive(Clone, Copy, Default)]
+struct SubTri {
+    v: [usize; 3],
+    /// Edge k is opposite vertex k, so `E_k / area` is the barycentric of vertex k.
+    e: [Edge; 3],
+    area: i64,
+    /// The same edges from the unsnapped positions: the barycentrics for
+    /// depth and varyings, unless snapping changed the triangle's area by
+    /// more than a quarter (a sliver), where the snapped ones are used.
+    ef: [EdgeF; 3],
+    area_f: f64,
+    use_f: bool,
+    /// Pixel range (inclusive) that may hold covered centres, clamped to the image.
+    x0: i64,
+    y0: i64,
+    x1: i64,
+    y1: i64,
+}
+
+impl SubTri {
+    fn inside(&self, x: i64, y: i64) -> Option<[i64; 3]> {
+        if x < self.x0 || x > self.x1 || y < self.y0 || y > self.y1 {
+            return None;
+        }
+        let (px, py) = (x * ONE + HALF, y * ONE + HALF);
+        let e = [self.e[0].eval(px, py), self.e[1].eval(px, py), self.e[2].eval(px, py)];
+        (0..3).all(|k| e[k] + self.e[k].bias >= 0).then_some(e)
+    }
+
+    fn edge_values(&self, x: i64, y: i64) -> [i64; 3] {
+        let (px, py) = (x * ONE + HALF, y * ONE + HALF);
+        [self.e[0].eval(px, py), self.e[1].eval(px, py), self.e[2].eval(px, py)]
+    }
+
+    /// Screen-space barycentrics at the centre of pixel (x, y), whose snapped
+    /// edge values are `e`.
+    fn barycentrics(&self, x: i64, y: i64, e: [i64; 3]) -> [f64; 3] {
+        if self.use_f {
+            let (cx, cy) = (x as f64 + 0.5, y as f64 + 0.5);
+            self.ef.map(|edge| edge.eval(cx, cy) / self.area_f)
+        } else {
+            let area = self.area as f64;
+            e.map(|e| e as f64 / area)
+        }
+    }
+}
+
+enum Fate {
+    Outside,
+    Culled,
+    Raster,
+}
+
+/// A triangle ready for sampling (reused between triangles, no allocation).
+struct Setup {
+    verts: [PVert; MAX_POLY],
+    subs: [SubTri; MAX_POLY - 2],
+    nsubs: usize,
+    /// The sub-triangle helper lanes outside the polygon extrapolate from.
+    reference: usize,
+    min_inv_w: f64,
+    /// Pixel range (inclusive) of all sub-triangles; empty when x0 > x1.
+    x0: i64,
+    y0: i64,
+    x1: i64,
+    y1: i64,
+    clipped: bool,
+}
+
+/// A covered sample: sub-triangle, edge values, depth.
+#[derive(Clone, Copy)]
+struct Sample {
+    sub: usize,
+    e: [i64; 3],
+    depth: f32,
+}
+
+impl Setup {
+    fn new() -> Self {
+        Setup {
+            verts: [PVert::ZERO; MAX_POLY],
+            subs: [SubTri::default(); MAX_POLY - 2],
+            nsubs: 0,
+            reference: 0,
+            min_inv_w: 0.0,
+            x0: 0,
+            y0: 0,
+            x1: -1,
+            y1: -1,
+            clipped: false,
+        }
+    }
+
+    fn prepare(&mut self, tri: &[ClipVert; 3], width: u32, height: u32, options: &RasterOptions) -> Fate {
+        self.nsubs = 0;
+        self.clipped = false;
+        let c = [tri[0].c, tri[1].c, tri[2].c];
+        let outside = |f: &dyn Fn(DVec4) -> f64| c.iter().all(|&v| f(v) < 0.0);
+        if outside(&|v| v.x + v.w)
+            || outside(&|v| v.w - v.x)
+            || outside(&|v| v.y + v.w)
+            || outside(&|v| v.w - v.y)
+            || outside(&|v| v.z)
+            || outside(&|v| v.w - v.z)
+        {
+            return Fate::Outside;
+        }
+        self.clipped = c.iter().any(|v| v.z < 0.0);
+
+        // Clip (Sutherland–Hodgman, one plane at a time).
+        let kx = 1.0 + 2.0 * GUARD_BAND / f64::from(width);
+        let ky = 1.0 + 2.0 * GUARD_BAND / f64::from(height);
+        let planes = [
+            Plane { n: DVec4::new(0.0, 0.0, 1.0, 0.0), k: 0.0 },
+            Plane { n: DVec4::new(0.0, 0.0, 0.0, 1.0), k: -W_EPSILON },
+            Plane { n: DVec4::new(1.0, 0.0, 0.0, kx), k: 0.0 },
+            Plane { n: DVec4::new(-1.0, 0.0, 0.0, kx), k: 0.0 },
+            Plane { n: DVec4::new(0.0, 1.0, 0.0, ky), k: 0.0 },
+            Plane { n: DVec4::new(0.0, -1.0, 0.0, ky), k: 0.0 },
+        ];
+        let mut poly = [ClipVert::ZERO; MAX_POLY];
+        let mut scratch = [ClipVert::ZERO; MAX_POLY];
+        poly[..3].copy_from_slice(tri);
+        let mut n = 3;
+        for plane in &planes {
+            if poly[..n].iter().all(|v| plane.dist(v.c) >= 0.0) {
+                continue;
+            }
+            let mut m = 0;
+            for i in 0..n {
+                let (cur, next) = (&poly[i], &poly[(i + 1) % n]);
+                let (dc, dn) = (plane.dist(cur.c), plane.dist(next.c));
+                if dc >= 0.0 && m < MAX_POLY {
+                    scratch[m] = *cur;
+                    m += 1;
+                }
+                if (dc >= 0.0) != (dn >= 0.0) && m < MAX_POLY {
+                    // Always interpolate from the inside vertex to the outside
+                    // one, so both triangles of a shared edge get the same point.
+                    let (inside, outside, di, dout) = if dc >= 0.0 { (cur, next, dc, dn) } else { (next, cur, dn, dc) };
+                    let t = (di / (di - dout)).clamp(0.0, 1.0);
+                    scratch[m] = ClipVert::lerp(inside, outside, t);
+                    m += 1;
+                }
+            }
+            n = m;
+            poly[..n].copy_from_slice(&scratch[..n]);
+            if n < 3 {
+                return Fate::Outside;
+            }
+        }
+
+        // Project and snap.
+        let (wf, hf) = (f64::from(width), f64::from(height));
+        self.min_inv_w = f64::INFINITY;
+        for (v, p) in self.verts.iter_mut().zip(&poly[..n]) {
+            let inv_w = 1.0 / p.c.w;
+            let sx = (p.c.x * inv_w + 1.0) * 0.5 * wf;
+            let sy = (1.0 - p.c.y * inv_w) * 0.5 * hf;
+            v.x = (sx * ONE as f64).round() as i64;
+            v.y = (sy * ONE as f64).round() as i64;
+            (v.sx, v.sy) = (sx, sy);
+            v.z = p.c.z * inv_w;
+            v.inv_w = inv_w;
+            v.a = p.a;
+            for k in 0..NATTR {
+                v.aw[k] = p.a[k] * inv_w;
+            }
+            self.min_inv_w = self.min_inv_w.min(inv_w);
+        }
+
+        // Facing from the signed area of the whole (snapped) polygon.
+        let area2 = |a: &PVert, b: &PVert, c: &PVert| (b.y - a.y) * (c.x - a.x) - (b.x - a.x) * (c.y - a.y);
+        let total: i64 = (1..n - 1).map(|i| area2(&self.verts[0], &self.verts[i], &self.verts[i + 1])).sum();
+        if total == 0 || (total < 0 && options.cull_back_faces) {
+            return Fate::Culled;
+        }
+
+        let (xmax, ymax) = (i64::from(width) - 1, i64::from(height) - 1);
+        let (mut bx0, mut by0, mut bx1, mut by1) = (i64::MAX, i64::MAX, i64::MIN, i64::MIN);
+        let mut best = 0;
+        for i in 1..n - 1 {
+            let v = if total > 0 { [0, i, i + 1] } else { [0, i + 1, i] };
+            let [p0, p1, p2] = v.map(|k| &self.verts[k]);
+            let area = area2(p0, p1, p2);
+            if area <= 0 {
+                continue; // a sliver flipped or flattened by snapping
+            }
+            let min_x = p0.x.min(p1.x).min(p2.x);
+            let max_x = p0.x.max(p1.x).max(p2.x);
+            let min_y = p0.y.min(p1.y).min(p2.y);
+            let max_y = p0.y.max(p1.y).max(p2.y);
+            let ef = [EdgeF::new(p1, p2), EdgeF::new(p2, p0), EdgeF::new(p0, p1)];
+            let area_f = ef[2].eval(p2.sx, p2.sy);
+            let area_snapped = area as f64 / (ONE * ONE) as f64;
+            let sub = SubTri {
+                v,
+                e: [Edge::new(p1, p2), Edge::new(p2, p0), Edge::new(p0, p1)],
+                area,
+                ef,
+                area_f,
+                use_f: area_f > 0.0 && (area_f - area_snapped).abs() <= 0.25 * area_snapped,
+                x0: (min_x - HALF + ONE - 1).div_euclid(ONE).max(0),
+                x1: (max_x - HALF).div_euclid(ONE).min(xmax),
+                y0: (min_y - HALF + ONE - 1).div_euclid(ONE).max(0),
+                y1: (max_y - HALF).div_euclid(ONE).min(ymax),
+            };
+            if sub.area > best {
+                best = sub.area;
+                self.reference = self.nsubs;
+            }
+            bx0 = bx0.min(sub.x0);
+            by0 = by0.min(sub.y0);
+            bx1 = bx1.max(sub.x1);
+            by1 = by1.max(sub.y1);
+            self.subs[self.nsubs] = sub;
+            self.nsubs += 1;
+        }
+        if self.nsubs == 0 {
+            return Fate::Culled;
+        }
+        (self.x0, self.y0, self.x1, self.y1) = (bx0, by0, bx1, by1);
+        Fate::Raster
+    }
+
+    /// The covered sample at pixel (x, y), if any (fill rule, far plane).
+    fn sample(&self, x: i64, y: i64) -> Option<Sample> {
+        for (s, sub) in self.subs[..self.nsubs].iter().enumerate() {
+            if let Some(e) = sub.inside(x, y) {
+                let b = sub.barycentrics(x, y, e);
+                let z = b[0] * self.verts[sub.v[0]].z + b[1] * self.verts[sub.v[1]].z + b[2] * self.verts[sub.v[2]].z;
+                let depth = (z as f32).max(0.0);
+                return (depth <= 1.0).then_some(Sample { sub: s, e, depth });
+            }
+        }
+        None
+    }
+
+    /// Depth and varyings at a pixel from the sub-triangle's edge values
+    /// (barycentrics may be outside [0, 1] for helper lanes).
+    fn varyings(&self, sub: &SubTri, x: i64, y: i64, e: [i64; 3], affine: bool) -> (f64, [f64; NATTR]) {
+        let b = sub.barycentrics(x, y, e);
+        let v = sub.v.map(|k| &self.verts[k]);
+        let depth = b[0] * v[0].z + b[1] * v[1].z + b[2] * v[2].z;
+        let mut out = [0.0; NATTR];
+        if affine {
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = b[0] * v[0].a[k] + b[1] * v[1].a[k] + b[2] * v[2].a[k];
+            }
+        } else {
+            // Inside the triangle Σ bᵢ/wᵢ ≥ min 1/wᵢ; a helper lane beyond the
+            // horizon would extrapolate it to ≤ 0, so it is clamped.
+            let den = (b[0] * v[0].inv_w + b[1] * v[1].inv_w + b[2] * v[2].inv_w).max(0.5 * self.min_inv_w);
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = (b[0] * v[0].aw[k] + b[1] * v[1].aw[k] + b[2] * v[2].aw[k]) / den;
+            }
+        }
+        (depth, out)
+    }
+}
+
+fn to_f32(x: f64) -> f32 {
+    if x.is_nan() {
+        0.0
+    } else {
+        x.clamp(-f64::from(f32::MAX), f64::from(f32::MAX)) as f32
+    }
+}
+
+/// Transform the mesh's vertices and walk its triangles, counting their fate
+/// in `stats` and calling `f(triangle, setup)` for each one to rasterize.
+fn for_each_triangle(
+    mesh: &Mesh,
+    camera: &Camera,
+    options: &RasterOptions,
+    stats: &mut RasterStats,
+    mut f: impl FnMut(u32, &Setup),
+) {
+    if camera.width == 0 || camera.height == 0 {
+        return;
+    }
+    let clip: Vec<Option<ClipVert>> = mesh
+        .vertices
+        .iter()
+        .map(|v| {
+            let c = camera.view_proj * v.position.extend(1.0);
+            let finite = c.is_finite() && v.normal.is_finite() && v.uv.is_finite() && v.tangent.is_finite();
+            finite.then(|| {
+                let (p, n, t) = (v.position, v.normal, v.tangent);
+                let a = [p.x, p.y, p.z, n.x, n.y, n.z, v.uv.x, v.uv.y, t.x, t.y, t.z].map(f64::from);
+                ClipVert { c: c.as_dvec4(), a }
+            })
+        })
+        .collect();
+    let mut setup = Setup::new();
+    let count = (mesh.indices.len() / 3).min(u32::MAX as usize - 1);
+    for t in 0..count {
+        stats.triangles += 1;
+        let idx = &mesh.indices[3 * t..3 * t + 3];
+        let vert = |i: u32| clip.get(i as usize).copied().flatten();
+        let (Some(a), Some(b), Some(c)) = (vert(idx[0]), vert(idx[1]), vert(idx[2])) else {
+            stats.outside += 1;
+            continue;
+        };
+        match setup.prepare(&[a, b, c], camera.width, camera.height, options) {
+            Fate::Outside => stats.outside += 1,
+            Fate::Culled => {
+                stats.clipped += u64::from(setup.clipped);
+                stats.culled += 1;
+            }
+            Fate::Raster => {
+                stats.clipped += u64::from(setup.clipped);
+                f(t as u32, &setup);
+            }
+        }
+    }
+}
+
+/// Pass 1: the final depth buffer (and which triangle owns each pixel) of
+/// all draws, in order (draw `d` is `draws[d]`). Meshes are already in world
+/// space. Ties: the earlier (draw, triangle) keeps the pixel. An invalid
+/// camera ([`Camera::validate`]) gives a 0×0 buffer.
+pub fn depth_prepass(draws: &[&Mesh], camera: &Camera, options: &RasterOptions) -> DepthBuffer {
+    if camera.validate().is_err() {
+        return DepthBuffer::new(0, 0);
+    }
+    let mut buffer = DepthBuffer::new(camera.width, camera.height);
+    let width = camera.width as usize;
+    let mut ignored = RasterStats::default();
+    for (d, mesh) in draws.iter().enumerate() {
+        let draw = d.min(u32::MAX as usize - 1) as u32;
+        for_each_triangle(mesh, camera, options, &mut ignored, |t, setup| {
+            for y in setup.y0..=setup.y1 {
+                for x in setup.x0..=setup.x1 {
+                    if let Some(s) = setup.sample(x, y) {
+                        let i = y as usize * width + x as usize;
+                        if buffer.owner[i] == NO_OWNER || s.depth < buffer.depth[i] {
+                            buffer.depth[i] = s.depth;
+                            buffer.owner[i] = (draw, t);
+                        }
+                    }
+                }
+            }
+        });
+    }
+    buffer
+}
+
+/// How many triangles of all draws cover each pixel centre (row-major; the
+/// overdraw before the depth test). Empty for an invalid camera.
+pub fn coverage_counts(draws: &[&Mesh], camera: &Camera, options: &RasterOptions) -> Vec<u32> {
+    if camera.validate().is_err() {
+        return Vec::new();
+    }
+    let width = camera.width as usize;
+    let mut counts = vec![0u32; width * camera.height as usize];
+    let mut ignored = RasterStats::default();
+    for mesh in draws {
+        for_each_triangle(mesh, camera, options, &mut ignored, |_, setup| {
+            for y in setup.y0..=setup.y1 {
+                for x in setup.x0..=setup.x1 {
+                    if setup.sample(x, y).is_some() {
+                        let c = &mut counts[y as usize * width + x as usize];
+                        *c = c.saturating_add(1);
+                    }
+                }
+            }
+        });
+    }
+    counts
+}
+
+/// Pass 2: the fragments of one draw that own their pixel in `depth`,
+/// grouped into 2×2 quads: 4 consecutive fragments top-left, top-right,
+/// bottom-left, bottom-right. Pixels of a quad outside the triangle, not
+/// owned by it or outside the image are helper lanes, with the varyings
+/// interpolated (extrapolated) at their pixel centre. A quad without a
+/// visible pixel is dropped. Quads are emitted triangle by triangle, and
+/// within a triangle in tile order (8×8-pixel tiles row-major; within a
+/// tile, quads row-major). Nothing is emitted (and nothing counted) when
+/// the camera is invalid or `depth` does not have the camera's size.
+pub fn rasterize(
+    mesh: &Mesh,
+    draw: u32,
+    camera: &Camera,
+    depth: &DepthBuffer,
+    options: &RasterOptions,
+    stats: &mut RasterStats,
+) -> Vec<Fragment> {
+    let mut out = Vec::new();
+    if camera.validate().is_err() || !depth.matches(camera) {
+        return out;
+    }
+    let (w, h) = (i64::from(camera.width), i64::from(camera.height));
+    let tile = i64::from(TILE_SIZE);
+    let mut quad_stats = RasterStats::default();
+    for_each_triangle(mesh, camera, options, stats, |t, setup| {
+        let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
+        for ty in setup.y0.div_euclid(tile)..=setup.y1.div_euclid(tile) {
+            for tx in setup.x0.div_euclid(tile)..=setup.x1.div_euclid(tile) {
+                let mut qy = (ty * tile).max(qy0);
+                while qy <= (ty * tile + tile - 1).min(setup.y1) {
+                    let mut qx = (tx * tile).max(qx0);
+                    while qx <= (tx * tile + tile - 1).min(setup.x1) {
+                        emit_quad(setup, qx, qy, w, h, draw, t, depth, options, &mut quad_stats, &mut out);
+                        qx += 2;
+                    }
+                    qy += 2;
+                }
+            }
+        }
+    });
+    *stats += quad_stats;
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn emit_quad(
+    setup: &Setup,
+    qx: i64,
+    qy: i64,
+    w: i64,
+    h: i64,
+    draw: u32,
+    triangle: u32,
+    depth: &DepthBuffer,
+    options: &RasterOptions,
+    stats: &mut RasterStats,
+    out: &mut Vec<Fragment>,
+) {
+    let pixels = [(qx, qy), (qx + 1, qy), (qx, qy + 1), (qx + 1, qy + 1)];
+    let mut lanes: [(Option<Sample>, bool); 4] = [(None, false); 4];
+    for (lane, &(x, y)) in lanes.iter_mut().zip(&pixels) {
+        if x >= w || y >= h || x < setup.x0 || x > setup.x1 || y < setup.y0 || y > setup.y1 {
+            continue;
+        }
+        if let Some(s) = setup.sample(x, y) {
+            stats.pixels_covered += 1;
+            let visible = depth.owner[y as usize * w as usize + x as usize] == (draw, triangle);
+            if !visible {
+                stats.depth_rejected += 1;
+            }
+            *lane = (Some(s), visible);
+        }
+    }
+    let visible = lanes.iter().filter(|l| l.1).count() as u64;
+    if visible == 0 {
+        return;
+    }
+    stats.quads += 1;
+    stats.fragments += visible;
+    stats.helper_lanes += 4 - visible;
+    for (&(sample, visible), &(x, y)) in lanes.iter().zip(&pixels) {
+        let (d, a) = match sample {
+            Some(s) => {
+                let (_, a) = setup.varyings(&setup.subs[s.sub], x, y, s.e, options.affine);
+                (s.depth, a)
+            }
+            None => {
+                let sub = &setup.subs[setup.reference];
+                let (d, a) = setup.varyings(sub, x, y, sub.edge_values(x, y), options.affine);
+                (to_f32(d), a)
+            }
+        };
+        let a = a.map(to_f32);
+        out.push(Fragment {
+            x: x as u32,
+            y: y as u32,
+            depth: d,
+            helper: !visible,
+            world_pos: Vec3::new(a[0], a[1], a[2]),
+            normal: Vec3::new(a[3], a[4], a[5]),
+            uv: Vec2::new(a[6], a[7]),
+            tangent: Vec3::new(a[8], a[9], a[10]),
+            draw,
+            triangle,
+        });
+    }
+}

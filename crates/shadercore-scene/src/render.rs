@@ -1,0 +1,391 @@
+//! Rendering a scene on the simulated core: shadow passes for the lights
+//! whose depth maps a material samples, a depth pre-pass, then one run of
+//! the core per draw with the fragments bound to the program's registers by
+//! the program's binding directives.
+
+use crate::raster::{self, Camera, DepthBuffer, Fragment, RasterOptions, RasterStats};
+use crate::scene::{LightKind, Light, Scene, TextureSource};
+use glam::{Mat4, Vec3};
+use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, Observer};
+use shadercore_core::{run_kernel, Batch, Kernel, RunConfig, Stats};
+use shadercore_isa::{BindingKind, Program, RegFile};
+use shadercore_texture::{Sampler, Texture};
+
+/// How to render.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    pub run: RunConfig,
+    /// `None` runs the core in functional mode.
+    pub cycle: Option<CycleConfig>,
+    pub raster: RasterOptions,
+}
+
+/// One draw: a mesh with its material's program and the batch of its fragments.
+pub struct Draw {
+    pub mesh: usize,
+    pub material: usize,
+    pub fragments: Vec<Fragment>,
+    pub batch: Batch,
+}
+
+/// A scene ready to shade: programs assembled, shadow maps and depth rendered,
+/// fragments rasterized and bound.
+pub struct Prepared {
+    pub programs: Vec<Option<Program>>,
+    pub shadow_maps: Vec<Option<Texture>>,
+    pub draws: Vec<Draw>,
+    pub raster: RasterStats,
+    /// What this scene made the simulator model, for the stats.
+    pub modelled: Vec<String>,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// The image and what it cost.
+pub struct Rendered {
+    /// RGBA, row-major from the top-left.
+    pub image: Vec<[f32; 4]>,
+    /// Pixels some draw shaded.
+    pub covered: Vec<bool>,
+    pub stats: Stats,
+    pub cycle: Option<CycleStats>,
+}
+
+/// The varyings a program can bind with `.in`, and how many registers each takes.
+pub const VARYINGS: [(&str, usize); 10] = [
+    ("world_pos", 3),
+    ("worldPos", 3),
+    ("position", 3),
+    ("normal", 3),
+    ("uv", 2),
+    ("texcoord", 2),
+    ("tangent", 3),
+    ("screen", 2),
+    ("screen_pos", 2),
+    ("depth", 1),
+];
+
+/// Component `k` of varying `name` of a fragment.
+#[inline]
+fn varying(f: &Fragment, name: &str, k: usize) -> f32 {
+    match name {
+        "world_pos" | "worldPos" | "position" => f.world_pos[k],
+        "normal" => f.normal[k],
+        "uv" | "texcoord" => f.uv[k],
+        "tangent" => f.tangent[k],
+        "screen" | "screen_pos" => [f.x as f32 + 0.5, f.y as f32 + 0.5][k],
+        _ => f.depth,
+    }
+}
+
+/// The camera a light's shadow map is rendered from.
+pub fn shadow_camera(light: &Light) -> Option<(Camera, Mat4)> {
+    let sm = light.shadow_map.as_ref()?;
+    let up = |d: Vec3| if d.cross(Vec3::Y).length() < 1e-3 { Vec3::Z } else { Vec3::Y };
+    let view_proj = match light.kind {
+        LightKind::Directional => {
+            let d = light.direction;
+            let eye = light.position - d * (sm.far * 0.5);
+            let view = Mat4::look_at_rh(eye, light.position, up(d));
+            let h = sm.extent / 2.0;
+            Mat4::orthographic_rh(-h, h, -h, h, sm.near, sm.far) * view
+        }
+        LightKind::Spot | LightKind::Point => {
+            let d = if light.kind == LightKind::Spot { light.cone_direction } else { light.direction };
+            let view = Mat4::look_at_rh(light.position, light.position + d, up(d));
+            Mat4::perspective_rh(sm.extent.to_radians(), 1.0, sm.near, sm.far) * view
+        }
+    };
+    Some((Camera { view_proj, width: sm.size, height: sm.size }, view_proj))
+}
+
+/// A scene property a `.const` binding may name, with the lights it refers to.
+fn scene_constant(scene: &Scene, name: &str) -> Option<(Vec<f32>, Option<usize>)> {
+    match name {
+        "ambientLight" => return Some((scene.ambient_light.to_array().to_vec(), None)),
+        "eyePosition" => return Some((scene.eye_position.to_array().to_vec(), None)),
+        _ => {}
+    }
+    let digits = name.len() - name.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+    let (prop, index) = name.split_at(name.len() - digits);
+    let k: usize = if index.is_empty() { 0 } else { index.parse().ok()? };
+    let l = scene.lights.get(k)?;
+    let v = match prop {
+        "lightDirection" => l.direction.to_array().to_vec(),
+        "lightPosition" => l.position.to_array().to_vec(),
+        "coneDirection" => l.cone_direction.to_array().to_vec(),
+        "cosInnerCone" => vec![l.cos_inner_cone],
+        "cosOuterCone" => vec![l.cos_outer_cone],
+        "diffuseLight" => l.diffuse_light.to_array().to_vec(),
+        "specularLight" => l.specular_light.to_array().to_vec(),
+        "lightViewProj" => shadow_camera(l)?.1.to_cols_array().to_vec(),
+        _ => return None,
+    };
+    Some((v, Some(k)))
+}
+
+/// Shadow maps the scene's materials sample, by light.
+fn needed_shadow_maps(scene: &Scene, programs: &[Option<Program>]) -> Vec<bool> {
+    let mut need = vec![false; scene.lights.len()];
+    for (m, p) in scene.materials.iter().zip(programs) {
+        if p.is_some() {
+            for (_, t) in &m.textures {
+                if let TextureSource::ShadowMap(k) = t {
+                    need[*k] = true;
+                }
+            }
+        }
+    }
+    need
+}
+
+/// Assembles the used programs, renders what they need, rasterizes and binds every draw.
+pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, String> {
+    let mut modelled = Vec::new();
+    // Only materials some mesh uses are compiled.
+    let mut programs: Vec<Option<Program>> = vec![None; scene.materials.len()];
+    for d in &scene.meshes {
+        if programs[d.material].is_none() {
+            let m = &scene.materials[d.material];
+            let path = m.program_path.display().to_string();
+            let src = std::fs::read_to_string(&m.program_path).map_err(|e| format!("{path}: cannot read the program: {e}"))?;
+            let a = shadercore_isa::assemble(&path, &src).map_err(|d| d.to_string())?;
+            programs[d.material] = Some(a.program);
+        }
+    }
+    let options_raster = options.raster;
+    let meshes: Vec<&crate::mesh::Mesh> = scene.meshes.iter().map(|m| &m.mesh).collect();
+    let mut shadow_maps: Vec<Option<Texture>> = vec![None; scene.lights.len()];
+    for (k, need) in needed_shadow_maps(scene, &programs).into_iter().enumerate() {
+        if !need {
+            continue;
+        }
+        let light = &scene.lights[k];
+        let Some((cam, _)) = shadow_camera(light) else {
+            return Err(format!("{}: a material samples the shadow map of light {k}, which has no \"shadow_map\"", scene.file));
+        };
+        let depth = raster::depth_prepass(&meshes, &cam, &RasterOptions { cull_back_faces: false, ..options_raster });
+        let t = Texture::depth(cam.width, cam.height, &depth.depth).map_err(|e| e.to_string())?;
+        modelled.push(format!("shadow map of light {k} ({}x{} depth pass)", cam.width, cam.height));
+        shadow_maps[k] = Some(t);
+    }
+    let camera = Camera { view_proj: scene.camera.view_proj(), width: scene.camera.width, height: scene.camera.height };
+    let depth: DepthBuffer = raster::depth_prepass(&meshes, &camera, &options_raster);
+    modelled.push(format!(
+        "rasterizer ({}x{}, {} interpolation, early depth test after a depth pre-pass)",
+        camera.width,
+        camera.height,
+        if options_raster.affine { "affine" } else { "perspective-correct" }
+    ));
+    let mut raster_stats = RasterStats::default();
+    let mut draws = Vec::new();
+    let mut lights_used = std::collections::BTreeSet::new();
+    for (i, d) in scene.meshes.iter().enumerate() {
+        let fragments = raster::rasterize(&d.mesh, i as u32, &camera, &depth, &options_raster, &mut raster_stats);
+        let program = programs[d.material].as_ref().expect("compiled above");
+        let batch = bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used)
+            .map_err(|e| format!("{}: {}: {e}", scene.file, scene.materials[d.material].path))?;
+        draws.push(Draw { mesh: i, material: d.material, fragments, batch });
+    }
+    if !lights_used.is_empty() {
+        let list: Vec<String> = lights_used.iter().map(|k| k.to_string()).collect();
+        modelled.push(format!("lights {} (of {})", list.join(", "), scene.lights.len()));
+    }
+    let mut textured = std::collections::BTreeSet::new();
+    for d in &draws {
+        for (i, t) in d.batch.textures.iter().enumerate() {
+            if let Some(t) = t {
+                textured.insert((d.material, i, t.width(), t.height(), format!("{:?}", t.kind())));
+            }
+        }
+    }
+    if textured.is_empty() {
+        modelled.push("no texture unit (no program samples)".into());
+    }
+    for (m, i, w, h, kind) in textured {
+        modelled.push(format!("texture unit: material {m} t{i} ({w}x{h} {kind})"));
+    }
+    Ok(Prepared {
+        programs,
+        shadow_maps,
+        draws,
+        raster: raster_stats,
+        modelled,
+        width: camera.width,
+        height: camera.height,
+    })
+}
+
+/// Binds one draw's fragments and its material to the program's registers.
+fn bind(
+    scene: &Scene,
+    material: usize,
+    program: &Program,
+    shadow_maps: &[Option<Texture>],
+    fragments: &[Fragment],
+    lights_used: &mut std::collections::BTreeSet<usize>,
+) -> Result<Batch, String> {
+    let mat = &scene.materials[material];
+    let pname = mat.program_path.display();
+    let mut batch = Batch::new(fragments.len());
+    batch.quad_helpers = Some(fragments.iter().map(|f| f.helper).collect());
+    // Inputs: every v the program reads must be named by an `.in`.
+    let mut bound_inputs = [false; 16];
+    for b in program.bindings.iter().filter(|b| b.kind == BindingKind::In) {
+        let Some(&(_, count)) = VARYINGS.iter().find(|(n, _)| *n == b.name) else {
+            let names: Vec<&str> = VARYINGS.iter().map(|(n, _)| *n).collect();
+            return Err(format!(
+                "{pname} binds {} to '{}', which is not a varying the rasterizer provides (it provides {})",
+                b, b.name, names.join(", ")
+            ));
+        };
+        if b.count as usize != count {
+            return Err(format!("{pname}: '{}' has {count} components, but `{b}` binds {} registers", b.name, b.count));
+        }
+        for k in 0..count {
+            let column: Vec<f32> = fragments.iter().map(|f| varying(f, &b.name, k)).collect();
+            batch.inputs[b.first as usize + k] = Some(column);
+            bound_inputs[b.first as usize + k] = true;
+        }
+    }
+    for v in program.read_inputs() {
+        if !bound_inputs[v as usize] {
+            return Err(format!("{pname} reads v{v}, but no `.in` directive binds it to a varying"));
+        }
+    }
+    // Constants: every `.const` name resolves in the material, then the scene and its lights.
+    let mut constants = vec![0.0f32; program.constants_used() as usize];
+    let mut bound = vec![false; constants.len()];
+    for b in program.bindings.iter().filter(|b| b.kind == BindingKind::Const) {
+        let values = match mat.constants.iter().find(|(n, _)| *n == b.name) {
+            Some((_, v)) => v.clone(),
+            None => match scene_constant(scene, &b.name) {
+                Some((v, light)) => {
+                    if let Some(k) = light {
+                        lights_used.insert(k);
+                    }
+                    v
+                }
+                None => {
+                    let have: Vec<&str> = mat.constants.iter().map(|(n, _)| n.as_str()).collect();
+                    return Err(format!(
+                        "{pname} binds {} to '{}', but the material has no constant '{}' (it has: {}) and no scene or light \
+                         property has that name",
+                        b.kind.register_name(b.first),
+                        b.name,
+                        b.name,
+                        if have.is_empty() { "none".to_string() } else { have.join(", ") }
+                    ));
+                }
+            },
+        };
+        if values.len() != b.count as usize {
+            return Err(format!(
+                "{pname} binds {} registers to '{}', but it has {} values",
+                b.count,
+                b.name,
+                values.len()
+            ));
+        }
+        let end = (b.first as usize + values.len()).max(constants.len());
+        constants.resize(end, 0.0);
+        bound.resize(end, false);
+        for (k, x) in values.into_iter().enumerate() {
+            constants[b.first as usize + k] = x;
+            bound[b.first as usize + k] = true;
+        }
+    }
+    if let Some(i) = (0..program.constants_used() as usize).find(|&i| !bound[i] && reads_constant(program, i)) {
+        return Err(format!("{pname} reads cb0[{i}], but no `.const` directive names it"));
+    }
+    batch.constants = constants;
+    // Textures and samplers, by binding name or by register.
+    for (t, s) in program.texture_uses() {
+        let tname = program.binding_for(BindingKind::Tex, t as u16).map(|b| b.name.clone()).unwrap_or(format!("t{t}"));
+        let source = mat
+            .textures
+            .iter()
+            .find(|(n, _)| *n == tname || *n == format!("t{t}"))
+            .map(|(_, s)| s)
+            .ok_or_else(|| format!("{pname} samples t{t} ('{tname}'), but the material has no texture '{tname}'"))?;
+        batch.textures[t as usize] = Some(match source {
+            TextureSource::Texture(tex) => tex.clone(),
+            TextureSource::ShadowMap(k) => {
+                lights_used.insert(*k);
+                shadow_maps[*k].clone().expect("rendered by prepare")
+            }
+        });
+        let sname = program.binding_for(BindingKind::Sampler, s as u16).map(|b| b.name.clone()).unwrap_or(format!("s{s}"));
+        let sampler = mat
+            .samplers
+            .iter()
+            .find(|(n, _)| *n == sname || *n == format!("s{s}"))
+            .map(|(_, s)| *s)
+            .unwrap_or_default();
+        batch.samplers[s as usize] = Some(sampler);
+    }
+    Ok(batch)
+}
+
+fn reads_constant(program: &Program, i: usize) -> bool {
+    use shadercore_isa::{Operand, OperandKind, Src, SrcBase};
+    program.instructions.iter().any(|ins| {
+        ins.opcode.operands().iter().zip(&ins.operands).any(|(k, o)| match o {
+            Operand::Src(Src { base: SrcBase::Const(c), .. }) => {
+                let w = if *k == OperandKind::Src3 { 3 } else { 1 };
+                (*c as usize..*c as usize + w).contains(&i)
+            }
+            _ => false,
+        })
+    })
+}
+
+/// Shades every draw on the core and composes the image.
+pub fn render(scene: &Scene, prepared: &Prepared, options: &RenderOptions, observer: &mut impl Observer) -> Result<Rendered, String> {
+    let (w, h) = (prepared.width as usize, prepared.height as usize);
+    let mut image = vec![scene.background; w * h];
+    let mut covered = vec![false; w * h];
+    let mut stats = Stats::empty(options.run.lanes);
+    let mut cycle: Option<CycleStats> = None;
+    for d in &prepared.draws {
+        if d.fragments.is_empty() {
+            continue;
+        }
+        let program = prepared.programs[d.material].as_ref().expect("compiled");
+        let kernel = Kernel::compile(program, &d.batch).map_err(|e| format!("{e:?}"))?;
+        let name = scene.materials[d.material].program_path.display().to_string();
+        let (outputs, s, c) = match &options.cycle {
+            None => {
+                let r = run_kernel(&kernel, &d.batch, &options.run).map_err(|e| format!("{name}: {e}"))?;
+                (r.outputs, r.stats, None)
+            }
+            Some(cfg) => {
+                let r = run_cycle(&kernel, &d.batch, &options.run, cfg, observer).map_err(|e| format!("{name}: {e}"))?;
+                (r.outputs, r.stats, Some(r.cycle))
+            }
+        };
+        stats.merge(&s);
+        if let Some(c) = c {
+            match &mut cycle {
+                None => cycle = Some(c),
+                Some(acc) => acc.merge(&c, options.run.lanes, stats.issued, stats.lane_ops),
+            }
+        }
+        let chans: Vec<Option<&[f32]>> = (0..4).map(|o| outputs.register(o)).collect();
+        for (i, f) in d.fragments.iter().enumerate() {
+            if f.helper || outputs.killed[i] {
+                continue;
+            }
+            let p = f.y as usize * w + f.x as usize;
+            for (c, ch) in chans.iter().enumerate() {
+                image[p][c] = match ch {
+                    Some(v) => v[i],
+                    None if c == 3 => 1.0,
+                    None => 0.0,
+                };
+            }
+            covered[p] = true;
+        }
+    }
+    Ok(Rendered { image, covered, stats, cycle })
+}
