@@ -85,6 +85,26 @@ enum Command {
         #[arg(long, value_name = "FILE.json")]
         trace: Option<PathBuf>,
     },
+    /// Render a scene (camera, meshes, materials, lights) with its programs on the simulated core.
+    #[command(after_help = "Examples:\n  shadercore render programs/scenes/phong.scene.json --image phong.png\n  shadercore render programs/scenes/textured.scene.json --image t.png --affine\n  shadercore render programs/scenes/phong.scene.json --image phong.png --mode functional --stats stats.json")]
+    Render {
+        /// The scene (JSON; see README.md for the format).
+        scene: PathBuf,
+        /// Write the rendered image (RGBA8 PNG).
+        #[arg(long, value_name = "FILE.png")]
+        image: Option<PathBuf>,
+        #[command(flatten)]
+        core: CoreArgs,
+        /// Write the statistics (core, rasterizer, what was modelled) as JSON.
+        #[arg(long, value_name = "FILE.json")]
+        stats: Option<PathBuf>,
+        /// Write a Chrome trace of the cycle-level runs (Perfetto, chrome://tracing).
+        #[arg(long, value_name = "FILE.json")]
+        trace: Option<PathBuf>,
+        /// Interpolate varyings linearly in screen space, to show the lecture's "Affine" artifact.
+        #[arg(long)]
+        affine: bool,
+    },
     /// Compare nearest, bilinear and trilinear filtering: error against the footprint-average
     /// ground truth beside cost (texels per fragment, cycles).
     #[command(
@@ -231,6 +251,9 @@ fn main() -> ExitCode {
         }
         Command::Trace { program, batch, core, group, cycles, trace } => {
             cmd_trace(&program, &batch, &core, group, &cycles, trace.as_deref())
+        }
+        Command::Render { scene, image, core, stats, trace, affine } => {
+            cmd_render(&scene, image.as_deref(), &core, stats.as_deref(), trace.as_deref(), affine)
         }
         Command::Filters { program, batch, core, image, json } => {
             cmd_filters(&program, &batch, &core, image.as_deref(), json.as_deref())
@@ -503,6 +526,84 @@ fn cmd_trace(
     print!("{}", trace::timeline(&rec, cycle.contexts));
     println!();
     print!("{}", stats_table(&program_path.display().to_string(), &stats, Some(&cycle)));
+    Ok(())
+}
+
+fn cmd_render(
+    scene_path: &Path,
+    image: Option<&Path>,
+    core: &CoreArgs,
+    stats_path: Option<&Path>,
+    trace_path: Option<&Path>,
+    affine: bool,
+) -> Result<(), Failure> {
+    use shadercore_scene::raster::RasterOptions;
+    use shadercore_scene::render::{prepare, render, RenderOptions};
+    let s = settings(core)?;
+    if trace_path.is_some() && s.mode == Mode::Functional {
+        return Err(Failure("--trace records cycles: it needs --mode cycle".into()));
+    }
+    let scene = shadercore_scene::scene::load_scene(scene_path)?;
+    let options = RenderOptions {
+        run: s.run,
+        cycle: (s.mode == Mode::Cycle).then_some(s.cycle),
+        raster: RasterOptions { affine, cull_back_faces: false },
+    };
+    let prepared = prepare(&scene, &options).map_err(Failure)?;
+    let mut rec = trace::Recorder::new(if trace_path.is_some() { 0..u64::MAX } else { 0..0 }, usize::MAX);
+    let rendered = render(&scene, &prepared, &options, &mut rec).map_err(Failure)?;
+    let (w, h) = (prepared.width, prepared.height);
+    let png = match image {
+        Some(_) => {
+            let rgba: Vec<u8> =
+                rendered.image.iter().flat_map(|p| p.map(shadercore_batch::image::to_u8)).collect();
+            Some(shadercore_batch::image::encode_png(w, h, &rgba)?)
+        }
+        None => None,
+    };
+    let mut stats_value = serde_json::json!(rendered.stats);
+    if let (Some(c), serde_json::Value::Object(obj)) = (&rendered.cycle, &mut stats_value) {
+        if let serde_json::Value::Object(extra) = serde_json::json!(c) {
+            obj.extend(extra);
+        }
+    }
+    let doc = serde_json::json!({
+        "stats": stats_value,
+        "raster": prepared.raster,
+        "modelled": prepared.modelled,
+    });
+    if let (Some(path), Some(bytes)) = (image, png) {
+        write_file(path, &bytes)?;
+    }
+    if let Some(path) = stats_path {
+        write_file(path, (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
+    }
+    if let Some(path) = trace_path {
+        let slots = rendered.cycle.as_ref().map_or(1, |c| c.contexts);
+        // The draws run one after another; the trace shows the first program's instructions.
+        let program = prepared.programs.iter().flatten().next().cloned().unwrap_or_default();
+        write_file(path, &chrome_bytes(&rec, &program, slots)?)?;
+    }
+    let r = &prepared.raster;
+    println!(
+        "{}: {}x{}, {} draws; {} triangles ({} clipped by the near plane, {} culled, {} outside), \
+         {} pixels covered, {} hidden by the depth test (never shaded), {} fragments shaded in {} quads with {} helper lanes",
+        scene_path.display(),
+        w,
+        h,
+        prepared.draws.len(),
+        r.triangles,
+        r.clipped,
+        r.culled,
+        r.outside,
+        r.pixels_covered,
+        r.depth_rejected,
+        r.fragments,
+        r.quads,
+        r.helper_lanes
+    );
+    println!("modelled: {}", prepared.modelled.join("; "));
+    print!("{}", stats_table(&scene_path.display().to_string(), &rendered.stats, rendered.cycle.as_ref()));
     Ok(())
 }
 

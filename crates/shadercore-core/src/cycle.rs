@@ -502,7 +502,13 @@ pub fn run_cycle(
     }
     // The run ends when the last result has landed.
     let cycles = now;
-    let stats = Stats::from_counts(&counts, n, lanes, groups, helper_lanes(&layout, batch));
+    let stats = Stats::from_counts(
+        &counts,
+        n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()),
+        lanes,
+        groups,
+        helper_lanes(&layout, batch),
+    );
     let cycle = CycleStats {
         cycles,
         contexts: resident,

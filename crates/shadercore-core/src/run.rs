@@ -191,6 +191,12 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
         }
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }
-    let stats = Stats::from_counts(&counts, n, lanes, groups, helper_lanes(&layout, batch));
+    let stats = Stats::from_counts(
+        &counts,
+        n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()),
+        lanes,
+        groups,
+        helper_lanes(&layout, batch),
+    );
     Ok(RunResult { outputs, stats })
 }

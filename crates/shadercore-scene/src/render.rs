@@ -8,8 +8,8 @@ use crate::scene::{LightKind, Light, Scene, TextureSource};
 use glam::{Mat4, Vec3};
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, Observer};
 use shadercore_core::{run_kernel, Batch, Kernel, RunConfig, Stats};
-use shadercore_isa::{BindingKind, Program, RegFile};
-use shadercore_texture::{Sampler, Texture};
+use shadercore_isa::{BindingKind, Program};
+use shadercore_texture::Texture;
 
 /// How to render.
 #[derive(Clone, Debug)]
