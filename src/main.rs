@@ -86,7 +86,9 @@ enum Command {
         trace: Option<PathBuf>,
     },
     /// Render a scene (camera, meshes, materials, lights) with its programs on the simulated core.
-    #[command(after_help = "Examples:\n  shadercore render programs/scenes/phong.scene.json --image phong.png\n  shadercore render programs/scenes/textured.scene.json --image t.png --affine\n  shadercore render programs/scenes/phong.scene.json --image phong.png --mode functional --stats stats.json")]
+    #[command(
+        after_help = "Examples:\n  shadercore render programs/scenes/phong.scene.json --image phong.png\n  shadercore render programs/scenes/textured.scene.json --image t.png --affine\n  shadercore render programs/scenes/phong.scene.json --image phong.png --mode functional --stats stats.json"
+    )]
     Render {
         /// The scene (JSON; see README.md for the format).
         scene: PathBuf,
@@ -555,8 +557,7 @@ fn cmd_render(
     let (w, h) = (prepared.width, prepared.height);
     let png = match image {
         Some(_) => {
-            let rgba: Vec<u8> =
-                rendered.image.iter().flat_map(|p| p.map(shadercore_batch::image::to_u8)).collect();
+            let rgba: Vec<u8> = rendered.image.iter().flat_map(|p| p.map(shadercore_batch::image::to_u8)).collect();
             Some(shadercore_batch::image::encode_png(w, h, &rgba)?)
         }
         None => None,

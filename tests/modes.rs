@@ -16,6 +16,11 @@ fn shipped() -> Vec<(String, shadercore_isa::Program, shadercore_core::Batch)> {
         if path.extension().is_some_and(|e| e == "sasm") {
             let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
             let batch_path = dir.join(format!("{stem}.batch.json"));
+            // The scene library (lib_*.sasm) ships scenes instead; tests/scenes.rs covers it.
+            if let Some(name) = stem.strip_prefix("lib_") {
+                assert!(dir.join(format!("scenes/{name}.scene.json")).exists(), "{stem}.sasm ships without its scene");
+                continue;
+            }
             assert!(batch_path.exists(), "{stem}.sasm ships without {stem}.batch.json");
             let src = std::fs::read_to_string(&path).unwrap();
             let program = shadercore_isa::assemble(&stem, &src).unwrap_or_else(|d| panic!("{d}")).program;

@@ -110,7 +110,13 @@ impl Layout {
     pub fn new(batch: &Batch, lanes: usize) -> Layout {
         if batch.quad_helpers.is_some() {
             let quads = batch.fragments.div_ceil(4);
-            return Layout { lanes, quads: None, quad_list: true, groups: quads.div_ceil(lanes / 4), fragments: batch.fragments };
+            return Layout {
+                lanes,
+                quads: None,
+                quad_list: true,
+                groups: quads.div_ceil(lanes / 4),
+                fragments: batch.fragments,
+            };
         }
         match batch.image_size {
             Some((w, h)) if lanes >= 4 => {

@@ -234,7 +234,8 @@ impl CycleStats {
         }
         // Utilizations of the whole sequence, from its totals.
         self.issue_utilization = if self.cycles == 0 { 0.0 } else { issued as f64 / self.cycles as f64 };
-        self.alu_utilization = if self.cycles == 0 { 0.0 } else { lane_ops as f64 / (self.cycles as f64 * lanes as f64) };
+        self.alu_utilization =
+            if self.cycles == 0 { 0.0 } else { lane_ops as f64 / (self.cycles as f64 * lanes as f64) };
     }
 }
 

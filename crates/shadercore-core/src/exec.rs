@@ -384,11 +384,13 @@ impl Context {
                         continue;
                     }
                     // Coarse derivatives, one per quad, like most GPUs.
+                    // Cube maps: every lane projected onto the top-left lane's face.
+                    let c0 = coords(regs, b);
+                    let face = shadercore_texture::cube::face_coords(c0[0], c0[1], c0[2]).0;
                     let st = |l: usize| -> (f32, f32) {
                         let c = coords(regs, l);
                         if kind == TextureKind::Cube {
-                            let (_, s, t) = shadercore_texture::cube::face_coords(c[0], c[1], c[2]);
-                            (s, t)
+                            shadercore_texture::cube::coords_on_face(face, c[0], c[1], c[2])
                         } else {
                             (c[0], c[1])
                         }

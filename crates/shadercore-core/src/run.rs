@@ -138,8 +138,8 @@ pub fn prepare_textures(kernel: &Kernel, batch: &Batch) -> Result<Vec<Option<Tex
 /// The textures a run samples: the prepared copies where mips were built, else the batch's.
 pub fn environment<'a>(batch: &'a Batch, prepared: &'a [Option<Texture>]) -> Env<'a> {
     let mut env = Env { textures: [None; 8], samplers: [Sampler::default(); 8], collect_lines: false, tile: 1 };
-    for i in 0..8 {
-        env.textures[i] = prepared[i].as_ref().or(batch.textures[i].as_ref());
+    for (i, p) in prepared.iter().enumerate().take(8) {
+        env.textures[i] = p.as_ref().or(batch.textures[i].as_ref());
         env.samplers[i] = batch.samplers[i].unwrap_or_default();
     }
     env

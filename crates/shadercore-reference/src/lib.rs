@@ -20,7 +20,7 @@ pub use glam;
 pub mod filter;
 pub mod footprint;
 pub mod interp;
+pub mod lighting;
 pub mod mip;
 pub mod shading;
 pub mod texture;
-pub mod lighting;

@@ -545,6 +545,7 @@ pub fn shadow_lit_fraction(depth: TexRef, sampler: &texture::Sampler, uv: DVec2,
 /// diffuse term multiplied by the lit fraction from the light's depth map:
 /// `clip = lightViewProj * (worldPos, 1)`, `ndc = clip.xyz / clip.w`,
 /// `uv = (ndc.x*0.5 + 0.5, 0.5 - ndc.y*0.5)`, reference `ndc.z - bias`.
+#[allow(clippy::too_many_arguments)]
 pub fn shadow_mapped(
     f: &Fragment,
     surface: &Surface,

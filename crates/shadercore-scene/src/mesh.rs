@@ -488,6 +488,8 @@ pub fn load_obj(path: &Path) -> Result<Mesh, String> {
     let name = path.display();
     let file = std::fs::File::open(path).map_err(|e| format!("{name}: cannot open the OBJ file: {e}"))?;
     let mut reader = std::io::BufReader::new(file);
+    // `..Default::default()` covers the fields tobj's optional features add.
+    #[allow(clippy::needless_update)]
     let options = tobj::LoadOptions {
         triangulate: true,
         single_index: true,

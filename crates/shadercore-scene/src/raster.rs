@@ -36,7 +36,13 @@
 //! 7. Varyings (world position, normal — not renormalized —, uv, tangent)
 //!    are interpolated perspective-correctly by the lecture's 1/w method:
 //!    `a = (Σ bᵢ aᵢ/wᵢ) / (Σ bᵢ/wᵢ)` with the screen-space barycentrics
-//!    `bᵢ`, or with `bᵢ` directly when [`RasterOptions::affine`].
+//!    `bᵢ`, or with `bᵢ` directly when [`RasterOptions::affine`]. The
+//!    barycentrics (for depth too) come from the unsnapped f64 screen
+//!    positions, so snapping only decides coverage; for slivers whose area
+//!    snapping changes by more than a quarter the snapped ones are used.
+//!    Helper lanes extrapolate; where that would reach beyond the horizon
+//!    (`Σ bᵢ/wᵢ` below half the triangle's smallest `1/w`) the denominator
+//!    is clamped so their values stay finite.
 //!
 //! Two passes implement the early depth test: [`depth_prepass`] builds the
 //! final depth buffer of all draws and remembers which `(draw, triangle)`
@@ -116,7 +122,7 @@ impl Camera {
     /// `None` when it is not in front of the camera (w ≤ 0).
     pub fn project(&self, p: Vec3) -> Option<Vec3> {
         let c = self.view_proj * p.extend(1.0);
-        if !(c.w > 0.0) {
+        if c.w.is_nan() || c.w <= 0.0 {
             return None;
         }
         let n = c.truncate() / c.w;

@@ -4,7 +4,7 @@
 //! the program's binding directives.
 
 use crate::raster::{self, Camera, DepthBuffer, Fragment, RasterOptions, RasterStats};
-use crate::scene::{LightKind, Light, Scene, TextureSource};
+use crate::scene::{Light, LightKind, Scene, TextureSource};
 use glam::{Mat4, Vec3};
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, Observer};
 use shadercore_core::{run_kernel, Batch, Kernel, RunConfig, Stats};
@@ -148,7 +148,8 @@ pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, Strin
         if programs[d.material].is_none() {
             let m = &scene.materials[d.material];
             let path = m.program_path.display().to_string();
-            let src = std::fs::read_to_string(&m.program_path).map_err(|e| format!("{path}: cannot read the program: {e}"))?;
+            let src = std::fs::read_to_string(&m.program_path)
+                .map_err(|e| format!("{path}: cannot read the program: {e}"))?;
             let a = shadercore_isa::assemble(&path, &src).map_err(|d| d.to_string())?;
             programs[d.material] = Some(a.program);
         }
@@ -162,7 +163,10 @@ pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, Strin
         }
         let light = &scene.lights[k];
         let Some((cam, _)) = shadow_camera(light) else {
-            return Err(format!("{}: a material samples the shadow map of light {k}, which has no \"shadow_map\"", scene.file));
+            return Err(format!(
+                "{}: a material samples the shadow map of light {k}, which has no \"shadow_map\"",
+                scene.file
+            ));
         };
         let depth = raster::depth_prepass(&meshes, &cam, &RasterOptions { cull_back_faces: false, ..options_raster });
         let t = Texture::depth(cam.width, cam.height, &depth.depth).map_err(|e| e.to_string())?;
@@ -236,7 +240,9 @@ fn bind(
             let names: Vec<&str> = VARYINGS.iter().map(|(n, _)| *n).collect();
             return Err(format!(
                 "{pname} binds {} to '{}', which is not a varying the rasterizer provides (it provides {})",
-                b, b.name, names.join(", ")
+                b,
+                b.name,
+                names.join(", ")
             ));
         };
         if b.count as usize != count {
@@ -302,12 +308,10 @@ fn bind(
     // Textures and samplers, by binding name or by register.
     for (t, s) in program.texture_uses() {
         let tname = program.binding_for(BindingKind::Tex, t as u16).map(|b| b.name.clone()).unwrap_or(format!("t{t}"));
-        let source = mat
-            .textures
-            .iter()
-            .find(|(n, _)| *n == tname || *n == format!("t{t}"))
-            .map(|(_, s)| s)
-            .ok_or_else(|| format!("{pname} samples t{t} ('{tname}'), but the material has no texture '{tname}'"))?;
+        let source =
+            mat.textures.iter().find(|(n, _)| *n == tname || *n == format!("t{t}")).map(|(_, s)| s).ok_or_else(
+                || format!("{pname} samples t{t} ('{tname}'), but the material has no texture '{tname}'"),
+            )?;
         batch.textures[t as usize] = Some(match source {
             TextureSource::Texture(tex) => tex.clone(),
             TextureSource::ShadowMap(k) => {
@@ -315,7 +319,8 @@ fn bind(
                 shadow_maps[*k].clone().expect("rendered by prepare")
             }
         });
-        let sname = program.binding_for(BindingKind::Sampler, s as u16).map(|b| b.name.clone()).unwrap_or(format!("s{s}"));
+        let sname =
+            program.binding_for(BindingKind::Sampler, s as u16).map(|b| b.name.clone()).unwrap_or(format!("s{s}"));
         let sampler = mat
             .samplers
             .iter()
@@ -341,7 +346,12 @@ fn reads_constant(program: &Program, i: usize) -> bool {
 }
 
 /// Shades every draw on the core and composes the image.
-pub fn render(scene: &Scene, prepared: &Prepared, options: &RenderOptions, observer: &mut impl Observer) -> Result<Rendered, String> {
+pub fn render(
+    scene: &Scene,
+    prepared: &Prepared,
+    options: &RenderOptions,
+    observer: &mut impl Observer,
+) -> Result<Rendered, String> {
     let (w, h) = (prepared.width as usize, prepared.height as usize);
     let mut image = vec![scene.background; w * h];
     let mut covered = vec![false; w * h];
@@ -360,7 +370,8 @@ pub fn render(scene: &Scene, prepared: &Prepared, options: &RenderOptions, obser
                 (r.outputs, r.stats, None)
             }
             Some(cfg) => {
-                let r = run_cycle(&kernel, &d.batch, &options.run, cfg, observer).map_err(|e| format!("{name}: {e}"))?;
+                let r =
+                    run_cycle(&kernel, &d.batch, &options.run, cfg, observer).map_err(|e| format!("{name}: {e}"))?;
                 (r.outputs, r.stats, Some(r.cycle))
             }
         };

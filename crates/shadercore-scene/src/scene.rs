@@ -144,8 +144,11 @@ fn required<'v>(at: &At, map: &'v serde_json::Map<String, Value>, key: &str) -> 
 
 pub fn load_scene(path: &Path) -> Result<Scene, JsonError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| JsonError { file: file.clone(), path: String::new(), message: format!("cannot read the scene: {e}") })?;
+    let text = std::fs::read_to_string(path).map_err(|e| JsonError {
+        file: file.clone(),
+        path: String::new(),
+        message: format!("cannot read the scene: {e}"),
+    })?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     parse_scene(&file, &text, &base)
 }
@@ -153,7 +156,8 @@ pub fn load_scene(path: &Path) -> Result<Scene, JsonError> {
 pub fn parse_scene(file: &str, text: &str, base: &Path) -> Result<Scene, JsonError> {
     let root = json::parse(file, text)?;
     let at = At::root(file);
-    let top = at.object(&root, &["camera", "background", "ambientLight", "eyePosition", "lights", "materials", "meshes"])?;
+    let top =
+        at.object(&root, &["camera", "background", "ambientLight", "eyePosition", "lights", "materials", "meshes"])?;
     let camera = parse_camera(&at.field("camera"), required(&at, top, "camera")?)?;
     let background = match top.get("background") {
         None => [0.0, 0.0, 0.0, 1.0],
@@ -167,8 +171,10 @@ pub fn parse_scene(file: &str, text: &str, base: &Path) -> Result<Scene, JsonErr
             }
         }
     };
-    let ambient_light = top.get("ambientLight").map(|v| vec3(&at.field("ambientLight"), v)).transpose()?.unwrap_or(Vec3::ZERO);
-    let eye_position = top.get("eyePosition").map(|v| vec3(&at.field("eyePosition"), v)).transpose()?.unwrap_or(camera.position);
+    let ambient_light =
+        top.get("ambientLight").map(|v| vec3(&at.field("ambientLight"), v)).transpose()?.unwrap_or(Vec3::ZERO);
+    let eye_position =
+        top.get("eyePosition").map(|v| vec3(&at.field("eyePosition"), v)).transpose()?.unwrap_or(camera.position);
     let mut lights = Vec::new();
     if let Some(v) = top.get("lights") {
         let la = at.field("lights");
@@ -190,12 +196,20 @@ pub fn parse_scene(file: &str, text: &str, base: &Path) -> Result<Scene, JsonErr
 }
 
 fn parse_camera(at: &At, v: &Value) -> Result<CameraDesc, JsonError> {
-    let m = at.object(v, &["type", "fov", "height_world", "position", "target", "up", "near", "far", "width", "height"])?;
-    let kind = m.get("type").map(|t| at.field("type").string(t, &["perspective", "orthographic"])).transpose()?.unwrap_or("perspective");
+    let m =
+        at.object(v, &["type", "fov", "height_world", "position", "target", "up", "near", "far", "width", "height"])?;
+    let kind = m
+        .get("type")
+        .map(|t| at.field("type").string(t, &["perspective", "orthographic"]))
+        .transpose()?
+        .unwrap_or("perspective");
     let projection = if kind == "perspective" {
-        Projection::Perspective { fov_y: m.get("fov").map(|f| number(&at.field("fov"), f, 1.0..=179.0)).transpose()?.unwrap_or(60.0) }
+        Projection::Perspective {
+            fov_y: m.get("fov").map(|f| number(&at.field("fov"), f, 1.0..=179.0)).transpose()?.unwrap_or(60.0),
+        }
     } else {
-        let h = m.get("height_world").map(|f| number(&at.field("height_world"), f, 1e-6..=1e6)).transpose()?.unwrap_or(2.0);
+        let h =
+            m.get("height_world").map(|f| number(&at.field("height_world"), f, 1e-6..=1e6)).transpose()?.unwrap_or(2.0);
         Projection::Orthographic { height: h }
     };
     let position = vec3(&at.field("position"), required(at, m, "position")?)?;
@@ -221,7 +235,17 @@ fn parse_camera(at: &At, v: &Value) -> Result<CameraDesc, JsonError> {
 fn parse_light(at: &At, v: &Value) -> Result<Light, JsonError> {
     let m = at.object(
         v,
-        &["type", "direction", "position", "coneDirection", "cosInnerCone", "cosOuterCone", "diffuseLight", "specularLight", "shadow_map"],
+        &[
+            "type",
+            "direction",
+            "position",
+            "coneDirection",
+            "cosInnerCone",
+            "cosOuterCone",
+            "diffuseLight",
+            "specularLight",
+            "shadow_map",
+        ],
     )?;
     let kind = match at.field("type").string(required(at, m, "type")?, &["directional", "point", "spot"])? {
         "directional" => LightKind::Directional,
@@ -230,7 +254,8 @@ fn parse_light(at: &At, v: &Value) -> Result<Light, JsonError> {
     };
     let get3 = |k: &str| m.get(k).map(|v| vec3(&at.field(k), v)).transpose();
     let direction = match kind {
-        LightKind::Directional => get3("direction")?.ok_or_else(|| at.err("missing \"direction\" (a directional light has only a direction)"))?,
+        LightKind::Directional => get3("direction")?
+            .ok_or_else(|| at.err("missing \"direction\" (a directional light has only a direction)"))?,
         _ => get3("direction")?.unwrap_or(Vec3::NEG_Y),
     };
     let position = match kind {
@@ -238,8 +263,10 @@ fn parse_light(at: &At, v: &Value) -> Result<Light, JsonError> {
         _ => get3("position")?.ok_or_else(|| at.err("missing \"position\""))?,
     };
     let cone = get3("coneDirection")?.unwrap_or(direction);
-    let cos_inner = m.get("cosInnerCone").map(|v| number(&at.field("cosInnerCone"), v, -1.0..=1.0)).transpose()?.unwrap_or(0.95);
-    let cos_outer = m.get("cosOuterCone").map(|v| number(&at.field("cosOuterCone"), v, -1.0..=1.0)).transpose()?.unwrap_or(0.9);
+    let cos_inner =
+        m.get("cosInnerCone").map(|v| number(&at.field("cosInnerCone"), v, -1.0..=1.0)).transpose()?.unwrap_or(0.95);
+    let cos_outer =
+        m.get("cosOuterCone").map(|v| number(&at.field("cosOuterCone"), v, -1.0..=1.0)).transpose()?.unwrap_or(0.9);
     if kind == LightKind::Spot && (m.get("cosInnerCone").is_none() || m.get("cosOuterCone").is_none()) {
         return Err(at.err("a spot light needs \"cosInnerCone\" and \"cosOuterCone\""));
     }
@@ -255,7 +282,10 @@ fn parse_light(at: &At, v: &Value) -> Result<Light, JsonError> {
             let sm = sa.object(s, &["size", "fov", "height_world", "near", "far"])?;
             let size = sm.get("size").map(|v| sa.field("size").uint(v, 1..=4096)).transpose()?.unwrap_or(512) as u32;
             let extent = if kind == LightKind::Directional {
-                sm.get("height_world").map(|v| number(&sa.field("height_world"), v, 1e-6..=1e6)).transpose()?.unwrap_or(10.0)
+                sm.get("height_world")
+                    .map(|v| number(&sa.field("height_world"), v, 1e-6..=1e6))
+                    .transpose()?
+                    .unwrap_or(10.0)
             } else {
                 sm.get("fov").map(|v| number(&sa.field("fov"), v, 1.0..=179.0)).transpose()?.unwrap_or(90.0)
             };
@@ -279,7 +309,8 @@ fn parse_light(at: &At, v: &Value) -> Result<Light, JsonError> {
 
 fn parse_material(at: &At, v: &Value, base: &Path, lights: usize) -> Result<Material, JsonError> {
     let m = at.object(v, &["name", "program", "constants", "textures", "samplers"])?;
-    let name = m.get("name").map(|n| at.field("name").string(n, &[]).map(str::to_string)).transpose()?.unwrap_or_default();
+    let name =
+        m.get("name").map(|n| at.field("name").string(n, &[]).map(str::to_string)).transpose()?.unwrap_or_default();
     let program = at.field("program").string(required(at, m, "program")?, &[])?;
     let program_path = base.join(program);
     if !program_path.exists() {
@@ -310,7 +341,8 @@ fn parse_material(at: &At, v: &Value, base: &Path, lights: usize) -> Result<Mate
                 }
                 textures.push((k.clone(), TextureSource::ShadowMap(i)));
             } else {
-                textures.push((k.clone(), TextureSource::Texture(shadercore_batch::parse_texture_value(&tat, v, base)?)));
+                textures
+                    .push((k.clone(), TextureSource::Texture(shadercore_batch::parse_texture_value(&tat, v, base)?)));
             }
         }
     }
@@ -345,7 +377,23 @@ fn parse_transform(at: &At, v: &Value) -> Result<Mat4, JsonError> {
 fn parse_mesh(at: &At, v: &Value, base: &Path, materials: &[Material]) -> Result<MeshDesc, JsonError> {
     let m = at.object(
         v,
-        &["shape", "obj", "material", "transform", "size", "width", "depth", "subdivisions", "radius", "segments", "rings", "height", "major", "minor", "sides"],
+        &[
+            "shape",
+            "obj",
+            "material",
+            "transform",
+            "size",
+            "width",
+            "depth",
+            "subdivisions",
+            "radius",
+            "segments",
+            "rings",
+            "height",
+            "major",
+            "minor",
+            "sides",
+        ],
     )?;
     let u = |k: &str, d: u64| -> Result<u32, JsonError> {
         m.get(k).map(|x| at.field(k).uint(x, 1..=1024)).transpose().map(|o| o.unwrap_or(d) as u32)
@@ -357,7 +405,8 @@ fn parse_mesh(at: &At, v: &Value, base: &Path, materials: &[Material]) -> Result
         let p = base.join(at.field("obj").string(o, &[])?);
         mesh::load_obj(&p).map_err(|e| at.field("obj").err(e))?
     } else {
-        let shape = at.field("shape").string(required(at, m, "shape")?, &["plane", "cube", "sphere", "cylinder", "torus"])?;
+        let shape =
+            at.field("shape").string(required(at, m, "shape")?, &["plane", "cube", "sphere", "cylinder", "torus"])?;
         let built = match shape {
             "plane" => Ok(mesh::plane(f("width", 2.0)?, f("depth", 2.0)?, u("subdivisions", 1)?)),
             "cube" => Ok(mesh::cube(f("size", 1.0)?)),
@@ -367,7 +416,8 @@ fn parse_mesh(at: &At, v: &Value, base: &Path, materials: &[Material]) -> Result
         };
         built.map_err(|e| at.err(e))?
     };
-    let transform = m.get("transform").map(|t| parse_transform(&at.field("transform"), t)).transpose()?.unwrap_or(Mat4::IDENTITY);
+    let transform =
+        m.get("transform").map(|t| parse_transform(&at.field("transform"), t)).transpose()?.unwrap_or(Mat4::IDENTITY);
     let material = match required(at, m, "material")? {
         Value::String(name) => materials
             .iter()
@@ -376,7 +426,9 @@ fn parse_mesh(at: &At, v: &Value, base: &Path, materials: &[Material]) -> Result
         other => {
             let i = at.field("material").uint(other, 0..=u32::MAX as u64)? as usize;
             if i >= materials.len() {
-                return Err(at.field("material").err(format!("there is no material {i}: the scene has {}", materials.len())));
+                return Err(at
+                    .field("material")
+                    .err(format!("there is no material {i}: the scene has {}", materials.len())));
             }
             i
         }

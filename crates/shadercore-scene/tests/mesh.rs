@@ -483,4 +483,3 @@ fn obj_errors_name_the_file_and_the_problem() {
         assert!(e.contains(what), "{file}: the message says '{what}': {e}");
     }
 }
-

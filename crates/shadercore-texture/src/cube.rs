@@ -33,3 +33,23 @@ pub fn face_coords(x: f32, y: f32, z: f32) -> (usize, f32, f32) {
     };
     (face, (sc / ma + 1.0) * 0.5, (tc / ma + 1.0) * 0.5)
 }
+
+/// (s, t) of a direction projected onto a given face (its major axis need not
+/// be that face's): what a quad's derivatives use, so that a quad straddling
+/// two faces still gets one continuous footprint.
+#[inline]
+pub fn coords_on_face(face: usize, x: f32, y: f32, z: f32) -> (f32, f32) {
+    let (sc, tc, ma) = match face {
+        0 => (-z, -y, x),
+        1 => (z, -y, -x),
+        2 => (x, z, y),
+        3 => (x, -z, -y),
+        4 => (x, -y, z),
+        _ => (-x, -y, -z),
+    };
+    if ma.is_finite() && ma > 0.0 && sc.is_finite() && tc.is_finite() {
+        ((sc / ma + 1.0) * 0.5, (tc / ma + 1.0) * 0.5)
+    } else {
+        (0.5, 0.5)
+    }
+}

@@ -92,16 +92,8 @@ struct At {
 }
 
 #[inline]
-fn nearest(
-    img: &Image,
-    at: At,
-    wu: Wrap,
-    wv: Wrap,
-    u: f32,
-    v: f32,
-    taps: Taps,
-    touch: &mut impl FnMut(usize, usize, u32, u32),
-) -> [f32; 4] {
+fn nearest(img: &Image, at: At, l: &Lookup, touch: &mut impl FnMut(usize, usize, u32, u32)) -> [f32; 4] {
+    let (wu, wv, u, v, taps) = (l.wu, l.wv, l.s, l.t, l.taps);
     // `as` saturates and maps NaN to 0, so any coordinate gives a texel.
     let x = (sanitize(u) * img.width() as f32).floor() as i64;
     let y = (sanitize(v) * img.height() as f32).floor() as i64;
@@ -113,16 +105,8 @@ fn nearest(
 /// The lecture's `b(s,t) = (1-t)((1-s)p1 + s p3) + t((1-s)p2 + s p4)`, with p1 the
 /// top-left of the four texels, p3 its right neighbour, p2 the one below p1.
 #[inline]
-fn bilinear(
-    img: &Image,
-    at: At,
-    wu: Wrap,
-    wv: Wrap,
-    u: f32,
-    v: f32,
-    taps: Taps,
-    touch: &mut impl FnMut(usize, usize, u32, u32),
-) -> [f32; 4] {
+fn bilinear(img: &Image, at: At, l: &Lookup, touch: &mut impl FnMut(usize, usize, u32, u32)) -> [f32; 4] {
+    let (wu, wv, u, v, taps) = (l.wu, l.wv, l.s, l.t, l.taps);
     let x = sanitize(u) * img.width() as f32 - 0.5;
     let y = sanitize(v) * img.height() as f32 - 0.5;
     let fx = x.floor();
@@ -175,8 +159,8 @@ fn filter_level(
     let img = tex.level(l.face, level);
     let at = At { face: l.face, level };
     match filter {
-        Filter::Nearest => nearest(img, at, l.wu, l.wv, l.s, l.t, l.taps, touch),
-        Filter::Bilinear => bilinear(img, at, l.wu, l.wv, l.s, l.t, l.taps, touch),
+        Filter::Nearest => nearest(img, at, &l, touch),
+        Filter::Bilinear => bilinear(img, at, &l, touch),
     }
 }
 
