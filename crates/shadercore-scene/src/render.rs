@@ -193,7 +193,7 @@ pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, Strin
     }
     if !lights_used.is_empty() {
         let list: Vec<String> = lights_used.iter().map(|k| k.to_string()).collect();
-        modelled.push(format!("lights {} (of {})", list.join(", "), scene.lights.len()));
+        modelled.push(format!("lights used: {} (of {} in the scene)", list.join(", "), scene.lights.len()));
     }
     let mut textured = std::collections::BTreeSet::new();
     for d in &draws {
