@@ -187,8 +187,11 @@ pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, Strin
     for (i, d) in scene.meshes.iter().enumerate() {
         let fragments = raster::rasterize(&d.mesh, i as u32, &camera, &depth, &options_raster, &mut raster_stats);
         let program = programs[d.material].as_ref().expect("compiled above");
-        let batch = bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used)
-            .map_err(|e| format!("{}: {}: {e}", scene.file, scene.materials[d.material].path))?;
+        let batch = bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used).map_err(|e| {
+            let m = &scene.materials[d.material];
+            let name = if m.name.is_empty() { String::new() } else { format!(" (\"{}\")", m.name) };
+            format!("{}: {}{name}: {e}", scene.file, m.path)
+        })?;
         draws.push(Draw { mesh: i, material: d.material, fragments, batch });
     }
     if !lights_used.is_empty() {
