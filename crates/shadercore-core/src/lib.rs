@@ -21,5 +21,5 @@ pub use cycle::{
 };
 pub use exec::{Context, Env, ExecError, Issue};
 pub use kernel::Kernel;
-pub use run::{run_functional, run_kernel, Outputs, RunConfig, RunError, RunResult, LANES};
+pub use run::{run_functional, run_kernel, Outputs, Precision, RunConfig, RunError, RunResult, LANES};
 pub use stats::{Counts, Stats};

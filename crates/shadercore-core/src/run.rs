@@ -19,6 +19,32 @@ pub struct RunConfig {
     pub lanes: usize,
     /// Issues one group may make before it is stopped.
     pub max_issues: u64,
+    /// How the ALUs round (see [`Precision`]).
+    pub precision: Precision,
+}
+
+/// The arithmetic precision of the ALUs: a speed/accuracy trade real shader
+/// hardware makes too.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// IEEE single precision, as the ISA manual specifies every opcode.
+    #[default]
+    F32,
+    /// Registers and arithmetic rounded to IEEE half after every instruction.
+    F16,
+    /// Approximate `rcp rsq sqrt exp2 log2 pow`, like GPU special-function units.
+    Fast,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F16 => "f16",
+            Precision::Fast => "fast",
+        }
+    }
 }
 
 impl RunConfig {
@@ -26,7 +52,7 @@ impl RunConfig {
         if !LANES.contains(&lanes) {
             return Err(RunError::Lanes(lanes));
         }
-        Ok(RunConfig { lanes, max_issues: DEFAULT_MAX_ISSUES })
+        Ok(RunConfig { lanes, max_issues: DEFAULT_MAX_ISSUES, precision: Precision::F32 })
     }
 }
 

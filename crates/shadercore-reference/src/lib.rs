@@ -22,5 +22,6 @@ pub mod footprint;
 pub mod interp;
 pub mod lighting;
 pub mod mip;
+pub mod scenes;
 pub mod shading;
 pub mod texture;
