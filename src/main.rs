@@ -4,6 +4,7 @@
 
 mod filters;
 mod trace;
+mod tradeoff;
 
 use clap::{Parser, Subcommand};
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, NoObserver, Observer, Scheduler, TexturePolicy};
@@ -107,6 +108,37 @@ enum Command {
         #[arg(long)]
         affine: bool,
     },
+    /// Measure speed against accuracy: every combination of fidelity mode, precision and filter on a scene.
+    #[command(
+        after_help = "Example:\n  shadercore tradeoff programs/scenes/textured_diffuse.scene.json --precisions f32,f16,fast --filters as-is,nearest,trilinear\n  shadercore tradeoff programs/scenes/phong_512.scene.json --size 1024x1024 --modes analytical,sampled,cycle\n\nTimes are the median of --reps runs of the core's work (functional execution and the\ncycle model), excluding parsing and rasterization, which every mode shares. Cycle figures\nare compared with the cycle-level run of the same precision and filter; images with the\nf64 reference renderer of the shader library."
+    )]
+    Tradeoff {
+        /// The scene (its programs must be in the shader library for the image error).
+        scene: PathBuf,
+        /// Fidelity modes to run [default: all four]
+        #[arg(long, value_enum, value_delimiter = ',', value_name = "LIST")]
+        modes: Vec<Mode>,
+        /// Precisions to run [default: f32]
+        #[arg(long, value_enum, value_delimiter = ',', value_name = "LIST")]
+        precisions: Vec<PrecisionArg>,
+        /// Filters to run: as-is (the scene's samplers), nearest, bilinear, trilinear [default: as-is]
+        #[arg(long, value_delimiter = ',', value_name = "LIST")]
+        filters: Vec<String>,
+        /// Runs per combination; the table shows the median time
+        #[arg(long, default_value_t = 3, value_name = "N")]
+        reps: usize,
+        /// Render at this size instead of the scene's, e.g. 1024x1024
+        #[arg(long, value_name = "WxH")]
+        size: Option<String>,
+        #[command(flatten)]
+        core: CoreArgs,
+        /// Write the table as JSON.
+        #[arg(long, value_name = "FILE.json")]
+        json: Option<PathBuf>,
+        /// Write the table as CSV.
+        #[arg(long, value_name = "FILE.csv")]
+        csv: Option<PathBuf>,
+    },
     /// Compare nearest, bilinear and trilinear filtering: error against the footprint-average
     /// ground truth beside cost (texels per fragment, cycles).
     #[command(
@@ -134,9 +166,25 @@ enum Command {
 #[derive(clap::Args, Clone, Debug, Default)]
 struct CoreArgs {
     /// `cycle` (default): the cycle-level core, with cycles and stall reasons;
-    /// `functional`: results and exact counts only, faster.
+    /// `functional`: results and exact counts only, faster; `analytical`: plus a
+    /// closed-form cycle estimate; `sampled`: plus cycle-level on a sample of groups
     #[arg(long, value_enum, value_name = "MODE")]
     mode: Option<Mode>,
+    /// The ALUs' arithmetic [default: f32]
+    #[arg(long, value_enum, value_name = "P")]
+    precision: Option<PrecisionArg>,
+    /// Sampled mode: the fraction of chunks of groups simulated cycle by cycle, (0, 1] [default: 0.05]
+    #[arg(long, value_name = "F")]
+    sample_rate: Option<f64>,
+    /// Sampled mode: how chunks are chosen [default: systematic]
+    #[arg(long, value_enum, value_name = "HOW")]
+    sampling: Option<Sampling>,
+    /// Sampled mode: the seed of the random sample (and of the systematic offset) [default: 1]
+    #[arg(long, value_name = "N")]
+    sample_seed: Option<u64>,
+    /// Sampled mode: groups per chunk [default: 16 x resident contexts, at least 32]
+    #[arg(long, value_name = "G")]
+    chunk_groups: Option<usize>,
     /// A JSON file of parameters (keys as the flags, with '_' for '-'); flags override it.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
@@ -230,8 +278,32 @@ enum SchedulerArg {
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 enum Mode {
+    /// Results and exact counts, no cycles.
     Functional,
+    /// Functional, plus a closed-form cycle estimate from the counts.
+    Analytical,
+    /// Functional, plus the cycle-level model on a sample of groups, extrapolated with 95% intervals.
+    Sampled,
+    /// The full cycle-level model.
     Cycle,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum PrecisionArg {
+    /// IEEE single precision.
+    F32,
+    /// Registers and arithmetic rounded to IEEE half after every instruction.
+    F16,
+    /// Approximate rcp, rsq, sqrt, exp2, log2, pow, as GPU special-function units.
+    Fast,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum Sampling {
+    /// Every k-th chunk of groups.
+    Systematic,
+    /// A seeded random sample of chunks.
+    Random,
 }
 
 /// An error already worded for the user.
@@ -257,6 +329,17 @@ fn main() -> ExitCode {
         Command::Render { scene, image, core, stats, trace, affine } => {
             cmd_render(&scene, image.as_deref(), &core, stats.as_deref(), trace.as_deref(), affine)
         }
+        Command::Tradeoff { scene, modes, precisions, filters, reps, size, core, json, csv } => cmd_tradeoff(
+            &scene,
+            &modes,
+            &precisions,
+            &filters,
+            reps,
+            size.as_deref(),
+            &core,
+            json.as_deref(),
+            csv.as_deref(),
+        ),
         Command::Filters { program, batch, core, image, json } => {
             cmd_filters(&program, &batch, &core, image.as_deref(), json.as_deref())
         }
@@ -320,6 +403,7 @@ struct Settings {
     mode: Mode,
     run: RunConfig,
     cycle: CycleConfig,
+    sample: shadercore_core::fidelity::SampleConfig,
 }
 
 fn settings(args: &CoreArgs) -> Result<Settings, Failure> {
@@ -334,8 +418,12 @@ fn settings_with(args: &CoreArgs, d: CycleConfig) -> Result<Settings, Failure> {
     };
     let mode = match args.mode {
         Some(m) => m,
-        None if file.mode.as_deref() == Some("functional") => Mode::Functional,
-        None => Mode::Cycle,
+        None => match file.mode.as_deref() {
+            Some("functional") => Mode::Functional,
+            Some("analytical") => Mode::Analytical,
+            Some("sampled") => Mode::Sampled,
+            _ => Mode::Cycle,
+        },
     };
     let lanes = args.lanes.or(file.lanes).unwrap_or(8) as usize;
     let mut run = RunConfig::new(lanes)?;
@@ -387,7 +475,22 @@ fn settings_with(args: &CoreArgs, d: CycleConfig) -> Result<Settings, Failure> {
         },
     };
     cycle.validate()?;
-    Ok(Settings { mode, run, cycle })
+    run.precision = match args.precision {
+        None | Some(PrecisionArg::F32) => shadercore_core::Precision::F32,
+        Some(PrecisionArg::F16) => shadercore_core::Precision::F16,
+        Some(PrecisionArg::Fast) => shadercore_core::Precision::Fast,
+    };
+    let mut sample = shadercore_core::fidelity::SampleConfig::default();
+    if let Some(r) = args.sample_rate {
+        if !(r > 0.0 && r <= 1.0) {
+            return Err(Failure(format!("--sample-rate must be in (0, 1], found {r}")));
+        }
+        sample.rate = r;
+    }
+    sample.random = args.sampling == Some(Sampling::Random);
+    sample.seed = args.sample_seed.unwrap_or(1);
+    sample.chunk_groups = args.chunk_groups.unwrap_or(0);
+    Ok(Settings { mode, run, cycle, sample })
 }
 
 /// Loads and compiles a program against a batch.
@@ -403,22 +506,38 @@ fn prepare(program_path: &Path, batch_path: &Path) -> Result<(Program, Batch, Ke
 }
 
 /// Runs in the chosen mode; cycle statistics only in cycle mode.
+/// What a run produced: outputs, exact counts, and cycle figures measured or estimated.
+struct Executed {
+    outputs: Outputs,
+    stats: Stats,
+    cycle: Option<CycleStats>,
+    estimate: Option<shadercore_core::fidelity::CycleEstimate>,
+}
+
 fn execute(
     kernel: &Kernel,
     batch: &Batch,
     s: &Settings,
     observer: &mut impl Observer,
     program_path: &Path,
-) -> Result<(Outputs, Stats, Option<CycleStats>), Failure> {
+) -> Result<Executed, Failure> {
     let fail = |e: shadercore_core::RunError| Failure(format!("{}: {e}", program_path.display()));
     match s.mode {
-        Mode::Functional => {
+        Mode::Functional | Mode::Analytical | Mode::Sampled => {
             let r = run_kernel(kernel, batch, &s.run).map_err(fail)?;
-            Ok((r.outputs, r.stats, None))
+            let estimate = match s.mode {
+                Mode::Analytical => Some(shadercore_core::fidelity::analytical(kernel, &r.stats, &s.cycle)),
+                Mode::Sampled => Some(
+                    shadercore_core::fidelity::sampled(kernel, batch, &r.stats, &s.run, &s.cycle, &s.sample)
+                        .map_err(fail)?,
+                ),
+                _ => None,
+            };
+            Ok(Executed { outputs: r.outputs, stats: r.stats, cycle: None, estimate })
         }
         Mode::Cycle => {
             let r = run_cycle(kernel, batch, &s.run, &s.cycle, observer).map_err(fail)?;
-            Ok((r.outputs, r.stats, Some(r.cycle)))
+            Ok(Executed { outputs: r.outputs, stats: r.stats, cycle: Some(r.cycle), estimate: None })
         }
     }
 }
@@ -446,7 +565,7 @@ fn cmd_run(
     trace_path: Option<&Path>,
 ) -> Result<(), Failure> {
     let s = settings(core)?;
-    if trace_path.is_some() && s.mode == Mode::Functional {
+    if trace_path.is_some() && s.mode != Mode::Cycle {
         return Err(Failure("--trace records cycles: it needs --mode cycle".into()));
     }
     let (program, batch, kernel) = prepare(program_path, batch_path)?;
@@ -456,10 +575,10 @@ fn cmd_run(
             batch_path.display()
         )));
     }
-    let (outputs, stats, cycle) = if trace_path.is_some() {
+    let Executed { outputs, stats, cycle, estimate } = if trace_path.is_some() {
         let mut rec = trace::Recorder::new(0..u64::MAX, usize::MAX);
         let r = execute(&kernel, &batch, &s, &mut rec, program_path)?;
-        let slots = r.2.as_ref().map_or(1, |c| c.contexts);
+        let slots = r.cycle.as_ref().map_or(1, |c| c.contexts);
         if let Some(path) = trace_path {
             write_file(path, &chrome_bytes(&rec, &program, slots)?)?;
         }
@@ -487,7 +606,28 @@ fn cmd_run(
         write_file(path, &bytes)?;
     }
     print!("{}", stats_table(&program_path.display().to_string(), &stats, cycle.as_ref()));
+    if let Some(e) = &estimate {
+        print!("{}", estimate_table(e));
+    }
     Ok(())
+}
+
+fn estimate_table(e: &shadercore_core::fidelity::CycleEstimate) -> String {
+    use std::fmt::Write;
+    let mut t = String::new();
+    let iv = |x: &shadercore_core::fidelity::Estimate| {
+        if x.low == x.high {
+            format!("{:.0}", x.value)
+        } else {
+            format!("{:.0} (95% interval {:.0}..{:.0})", x.value, x.low, x.high)
+        }
+    };
+    let _ = writeln!(t, "  {} estimate: {}", e.method, e.how);
+    let _ = writeln!(t, "  cycles (est.)    {}", iv(&e.cycles));
+    let _ = writeln!(t, "  issue util. est. {:.1}%", e.issue_utilization.value * 100.0);
+    let stalls: Vec<String> = e.stall_cycles.iter().map(|(k, v)| format!("{k} {}", iv(v))).collect();
+    let _ = writeln!(t, "  stalls (est.)    {}", stalls.join(", "));
+    t
 }
 
 fn cmd_trace(
@@ -517,7 +657,7 @@ fn cmd_trace(
     }
     let record_all = trace_path.is_some();
     let mut rec = trace::Recorder::new(if record_all { 0..u64::MAX } else { window.clone() }, group);
-    let (_, stats, cycle) = execute(&kernel, &batch, &s, &mut rec, program_path)?;
+    let Executed { stats, cycle, .. } = execute(&kernel, &batch, &s, &mut rec, program_path)?;
     let cycle = cycle.expect("trace runs in cycle mode");
     if let Some(path) = trace_path {
         write_file(path, &chrome_bytes(&rec, &program, cycle.contexts)?)?;
@@ -542,6 +682,11 @@ fn cmd_render(
     use shadercore_scene::raster::RasterOptions;
     use shadercore_scene::render::{prepare, render, RenderOptions};
     let s = settings(core)?;
+    if matches!(s.mode, Mode::Analytical | Mode::Sampled) {
+        return Err(Failure(
+            "render runs --mode functional or cycle; use `tradeoff` to compare the other modes".into(),
+        ));
+    }
     if trace_path.is_some() && s.mode == Mode::Functional {
         return Err(Failure("--trace records cycles: it needs --mode cycle".into()));
     }
@@ -605,6 +750,96 @@ fn cmd_render(
     );
     println!("modelled: {}", prepared.modelled.join("; "));
     print!("{}", stats_table(&scene_path.display().to_string(), &rendered.stats, rendered.cycle.as_ref()));
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_tradeoff(
+    scene_path: &Path,
+    modes: &[Mode],
+    precisions: &[PrecisionArg],
+    filters: &[String],
+    reps: usize,
+    size: Option<&str>,
+    core: &CoreArgs,
+    json: Option<&Path>,
+    csv: Option<&Path>,
+) -> Result<(), Failure> {
+    use tradeoff::{FilterChoice, ModeName, Request};
+    let s = settings(core)?;
+    let mut scene = shadercore_scene::scene::load_scene(scene_path)?;
+    if let Some(sz) = size {
+        let parsed = sz.split_once('x').and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)));
+        match parsed {
+            Some((w, h)) if (1..=8192).contains(&w) && (1..=8192).contains(&h) => {
+                scene.camera.width = w;
+                scene.camera.height = h;
+            }
+            _ => {
+                return Err(Failure(format!(
+                    "--size: expected WxH with sides 1..=8192, such as 1024x1024, found '{sz}'"
+                )))
+            }
+        }
+    }
+    let modes: Vec<ModeName> = if modes.is_empty() {
+        vec![ModeName::Functional, ModeName::Analytical, ModeName::Sampled, ModeName::Cycle]
+    } else {
+        modes
+            .iter()
+            .map(|m| match m {
+                Mode::Functional => ModeName::Functional,
+                Mode::Analytical => ModeName::Analytical,
+                Mode::Sampled => ModeName::Sampled,
+                Mode::Cycle => ModeName::Cycle,
+            })
+            .collect()
+    };
+    let precisions: Vec<shadercore_core::Precision> = if precisions.is_empty() {
+        vec![shadercore_core::Precision::F32]
+    } else {
+        precisions
+            .iter()
+            .map(|p| match p {
+                PrecisionArg::F32 => shadercore_core::Precision::F32,
+                PrecisionArg::F16 => shadercore_core::Precision::F16,
+                PrecisionArg::Fast => shadercore_core::Precision::Fast,
+            })
+            .collect()
+    };
+    let mut fs = Vec::new();
+    for f in if filters.is_empty() { vec!["as-is".to_string()] } else { filters.to_vec() } {
+        fs.push(match f.as_str() {
+            "as-is" => FilterChoice::AsIs,
+            "nearest" => FilterChoice::Nearest,
+            "bilinear" => FilterChoice::Bilinear,
+            "trilinear" => FilterChoice::Trilinear,
+            other => {
+                return Err(Failure(format!(
+                    "--filters: '{other}' is not a filter: expected as-is, nearest, bilinear or trilinear"
+                )))
+            }
+        });
+    }
+    let req = Request { modes, precisions, filters: fs, reps };
+    let rows = tradeoff::tradeoff_scene(&scene, &req, s.run, s.cycle, s.sample).map_err(Failure)?;
+    let json_text = serde_json::to_string_pretty(&rows)? + "\n";
+    if let Some(p) = json {
+        write_file(p, json_text.as_bytes())?;
+    }
+    if let Some(p) = csv {
+        write_file(p, tradeoff::csv(&rows).as_bytes())?;
+    }
+    println!(
+        "{}: {}x{}, {} lanes, {} contexts, texture latency {}; baseline: cycle mode, f32, the scene's filters",
+        scene_path.display(),
+        scene.camera.width,
+        scene.camera.height,
+        s.run.lanes,
+        s.cycle.contexts,
+        s.cycle.tex_latency
+    );
+    print!("{}", tradeoff::table(&rows));
     Ok(())
 }
 

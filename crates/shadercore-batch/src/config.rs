@@ -70,7 +70,7 @@ pub fn parse_core_config(file: &str, text: &str) -> Result<CoreFile, JsonError> 
     c.alu_latency = uint("alu_latency", limits::ALU_LATENCY)?;
     c.max_issues = uint("max_issues", 1..=u64::MAX)?;
     if let Some(v) = map.get("mode") {
-        c.mode = Some(at.field("mode").string(v, &["functional", "cycle"])?.to_string());
+        c.mode = Some(at.field("mode").string(v, &["functional", "analytical", "sampled", "cycle"])?.to_string());
     }
     if let Some(v) = map.get("tex_rate") {
         let a = at.field("tex_rate");

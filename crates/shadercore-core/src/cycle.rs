@@ -344,6 +344,20 @@ pub fn run_cycle(
     config: &CycleConfig,
     observer: &mut impl Observer,
 ) -> Result<CycleResult, RunError> {
+    run_cycle_groups(kernel, batch, run, config, observer, None)
+}
+
+/// [`run_cycle`] over groups `range` only (all groups for `None`), as if the
+/// batch held just those: the sampled fidelity mode simulates chunks this way.
+/// Outputs are written only for the fragments of those groups.
+pub fn run_cycle_groups(
+    kernel: &Kernel,
+    batch: &Batch,
+    run: &RunConfig,
+    config: &CycleConfig,
+    observer: &mut impl Observer,
+    range: Option<std::ops::Range<usize>>,
+) -> Result<CycleResult, RunError> {
     config.validate().map_err(RunError::Config)?;
     let prepared = prepare_textures(kernel, batch)?;
     let mut env = environment(batch, &prepared);
@@ -355,7 +369,8 @@ pub fn run_cycle(
     let lanes = run.lanes;
     let n = batch.fragments;
     let layout = Layout::new(batch, lanes);
-    let groups = layout.groups;
+    let range = range.unwrap_or(0..layout.groups);
+    let groups = range.end.min(layout.groups);
     let resident = config.resident_contexts(kernel);
     if resident == 0 {
         return Err(RunError::Config(format!(
@@ -391,7 +406,7 @@ pub fn run_cycle(
         })
         .collect();
 
-    let mut next_group = 0usize;
+    let mut next_group = range.start;
     let load = |slot: &mut Slot,
                 slot_index: usize,
                 group: usize,
@@ -503,12 +518,13 @@ pub fn run_cycle(
     }
     // The run ends when the last result has landed.
     let cycles = now;
+    let whole = range.start == 0 && groups == layout.groups;
     let stats = Stats::from_counts(
         &counts,
-        n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()),
+        if whole { n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()) } else { 0 },
         lanes,
-        groups,
-        helper_lanes(&layout, batch),
+        groups - range.start.min(groups),
+        if whole { helper_lanes(&layout, batch) } else { 0 },
     );
     let cycle = CycleStats {
         cycles,

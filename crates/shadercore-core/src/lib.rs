@@ -10,6 +10,7 @@
 pub mod batch;
 pub mod cycle;
 pub mod exec;
+pub mod fidelity;
 pub mod kernel;
 pub use shadercore_math as math;
 pub mod run;

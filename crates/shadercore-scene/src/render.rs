@@ -403,3 +403,34 @@ pub fn render(
     }
     Ok(Rendered { image, covered, stats, cycle })
 }
+
+/// Composes an image from each draw's outputs (`outputs[k]` for draw k; `None`
+/// for a draw with no fragments), as [`render`] does.
+pub fn compose(
+    scene: &Scene,
+    prepared: &Prepared,
+    outputs: &[Option<shadercore_core::Outputs>],
+) -> (Vec<[f32; 4]>, Vec<bool>) {
+    let (w, h) = (prepared.width as usize, prepared.height as usize);
+    let mut image = vec![scene.background; w * h];
+    let mut covered = vec![false; w * h];
+    for (d, o) in prepared.draws.iter().zip(outputs) {
+        let Some(outputs) = o else { continue };
+        let chans: Vec<Option<&[f32]>> = (0..4).map(|r| outputs.register(r)).collect();
+        for (i, f) in d.fragments.iter().enumerate() {
+            if f.helper || outputs.killed[i] {
+                continue;
+            }
+            let p = f.y as usize * w + f.x as usize;
+            for (c, ch) in chans.iter().enumerate() {
+                image[p][c] = match ch {
+                    Some(v) => v[i],
+                    None if c == 3 => 1.0,
+                    None => 0.0,
+                };
+            }
+            covered[p] = true;
+        }
+    }
+    (image, covered)
+}
