@@ -126,3 +126,32 @@ fn eight_paths_on_eight_lanes_run_at_one_eighth() {
     let body_efficiency = (groups * 8 * 3) as f64 / ((groups * 8 * 3) as f64 * 8.0);
     assert_eq!(body_efficiency, 1.0 / 8.0);
 }
+
+#[test]
+fn analytical_and_sampled_estimates_track_the_cycle_count() {
+    use shadercore_core::fidelity::{analytical, sampled, SampleConfig};
+    for (name, program, batch) in shipped() {
+        for config in [
+            CycleConfig::default(),
+            CycleConfig { contexts: 16, tex_latency: 400, ..CycleConfig::default() },
+            CycleConfig { contexts: 8, scheduler: Scheduler::Lrr, tex_rate: Some(8), ..CycleConfig::default() },
+        ] {
+            let run = RunConfig::new(8).unwrap();
+            let kernel = Kernel::compile(&program, &batch).unwrap();
+            let truth = run_cycle(&kernel, &batch, &run, &config, &mut NoObserver).unwrap();
+            let functional = run_kernel(&kernel, &batch, &run).unwrap();
+            let t = truth.cycle.cycles as f64;
+            let a = analytical(&kernel, &functional.stats, &config);
+            // The closed form is a model: its error is reported, and bounded here loosely.
+            let err = (a.cycles.value - t).abs() / t;
+            assert!(err < 0.25, "{name} {config:?}: analytical {} vs {t} ({:.1}% off)", a.cycles.value, err * 100.0);
+            for sample in [SampleConfig::default(), SampleConfig { rate: 0.3, random: true, seed: 7, chunk_groups: 32 }]
+            {
+                let s = sampled(&kernel, &batch, &functional.stats, &run, &config, &sample).unwrap();
+                let err = (s.cycles.value - t).abs() / t;
+                assert!(err < 0.05, "{name} {config:?} {sample:?}: sampled {:?} vs {t}", s.cycles);
+                assert!(s.cycles.covers(t), "{name} {config:?} {sample:?}: the interval {:?} misses {t}", s.cycles);
+            }
+        }
+    }
+}

@@ -349,7 +349,7 @@ pub fn run_cycle(
 
 /// [`run_cycle`] over groups `range` only (all groups for `None`), as if the
 /// batch held just those: the sampled fidelity mode simulates chunks this way.
-/// Outputs are written only for the fragments of those groups.
+/// A run over a range is for timing: it stores no outputs (they are empty).
 pub fn run_cycle_groups(
     kernel: &Kernel,
     batch: &Batch,
@@ -358,9 +358,23 @@ pub fn run_cycle_groups(
     observer: &mut impl Observer,
     range: Option<std::ops::Range<usize>>,
 ) -> Result<CycleResult, RunError> {
-    config.validate().map_err(RunError::Config)?;
     let prepared = prepare_textures(kernel, batch)?;
-    let mut env = environment(batch, &prepared);
+    run_cycle_prepared(kernel, batch, &prepared, run, config, observer, range)
+}
+
+/// [`run_cycle_groups`] with the textures already prepared ([`prepare_textures`]),
+/// so that many runs over parts of one batch build the mip chains once.
+pub fn run_cycle_prepared(
+    kernel: &Kernel,
+    batch: &Batch,
+    prepared: &[Option<shadercore_texture::Texture>],
+    run: &RunConfig,
+    config: &CycleConfig,
+    observer: &mut impl Observer,
+    range: Option<std::ops::Range<usize>>,
+) -> Result<CycleResult, RunError> {
+    config.validate().map_err(RunError::Config)?;
+    let mut env = environment(batch, prepared);
     let mut cache = config.cache.map(Cache::new);
     if let Some(c) = &config.cache {
         env.collect_lines = true;
@@ -369,6 +383,8 @@ pub fn run_cycle_groups(
     let lanes = run.lanes;
     let n = batch.fragments;
     let layout = Layout::new(batch, lanes);
+    // A partial run (a sample's chunk) is for timing only: it stores no outputs.
+    let store = range.is_none();
     let range = range.unwrap_or(0..layout.groups);
     let groups = range.end.min(layout.groups);
     let resident = config.resident_contexts(kernel);
@@ -379,10 +395,11 @@ pub fn run_cycle_groups(
             config.register_file
         )));
     }
+    let kept = if store { n } else { 0 };
     let mut outputs = Outputs {
         registers: kernel.outputs.clone(),
-        values: vec![vec![0.0; n]; kernel.outputs.len()],
-        killed: vec![false; n],
+        values: vec![vec![0.0; kept]; kernel.outputs.len()],
+        killed: vec![false; kept],
     };
     let mut counts = Counts::new(lanes);
     let mut stalls = StallCycles::default();
@@ -390,7 +407,7 @@ pub fn run_cycle_groups(
     let nslots = kernel.slots();
     let mut slots: Vec<Slot> = (0..resident)
         .map(|_| Slot {
-            ctx: Context::new(kernel, lanes, run.max_issues),
+            ctx: Context::with_precision(kernel, lanes, run.max_issues, run.precision),
             state: SlotState::Empty,
             reg_ready: vec![0; nslots],
             reg_unqueued: vec![0; nslots],
@@ -504,7 +521,9 @@ pub fn run_cycle_groups(
         }
         last = Some(i);
         if slot.ctx.finished() {
-            slot.ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
+            if store {
+                slot.ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
+            }
             let free_at = (now + 1).max(slot.pending_until());
             observer.finish(i, group, free_at);
             slot.state = SlotState::Draining { free_at };

@@ -6,7 +6,7 @@
 //! identical in every mode; only how the cycle statistics are obtained differs.
 
 use crate::batch::{Batch, Layout};
-use crate::cycle::{run_cycle_groups, CycleConfig, NoObserver, Scheduler};
+use crate::cycle::{run_cycle_prepared, CycleConfig, NoObserver, Scheduler};
 use crate::kernel::Kernel;
 use crate::run::{RunConfig, RunError};
 use crate::stats::Stats;
@@ -108,9 +108,12 @@ pub fn analytical(kernel: &Kernel, stats: &Stats, config: &CycleConfig) -> Cycle
     let l = config.tex_latency as f64 + unit_cycles - 1.0;
     let (i, q) = (issued / g, q_total / g);
     let launch = config.launch_cost as f64;
-    let t_latency = match config.scheduler {
-        Scheduler::Gto => (g / n) * (i + q * l + launch),
-        Scheduler::Lrr => issued + (g / n) * (q * (l + 1.0 - n).max(0.0) + launch),
+    // Round robin stays in lockstep only while the texture unit does not
+    // serialize the requests (the timing theory tests show a finite rate
+    // staggers the contexts as greedy-then-oldest does).
+    let t_latency = match (config.scheduler, config.tex_rate) {
+        (Scheduler::Lrr, None) => issued + (g / n) * (q * (l + 1.0 - n).max(0.0) + launch),
+        _ => (g / n) * (i + q * l + launch),
     };
     let switches = match config.scheduler {
         Scheduler::Gto => q_total + g,
@@ -176,10 +179,10 @@ fn splitmix(state: &mut u64) -> u64 {
 }
 
 /// The sampled estimate: chunks of consecutive groups simulated cycle by
-/// cycle, each from a cold start; a chunk's cycles less its drain are its
-/// steady-state cost, extrapolated to all groups by a ratio estimator with a
-/// 95% interval (Student's t, finite-population correction); one mean drain
-/// is added for the end of the run.
+/// cycle, each warm (started `warm` groups earlier, the warm-up's own cost,
+/// simulated alone, subtracted); the chunks' costs are extrapolated to all
+/// groups by a ratio estimator with a 95% interval (Student's t,
+/// finite-population correction); one mean drain is added for the end of the run.
 pub fn sampled(
     kernel: &Kernel,
     batch: &Batch,
@@ -196,7 +199,8 @@ pub fn sampled(
     let n_ctx = config.resident_contexts(kernel).max(1);
     let k = if sample.chunk_groups > 0 { sample.chunk_groups } else { (16 * n_ctx).max(32) };
     let chunks = groups.div_ceil(k).max(1);
-    let want = ((chunks as f64 * sample.rate).ceil() as usize).clamp(1, chunks);
+    // At least three chunks (or all there are), so that an interval can be estimated.
+    let want = ((chunks as f64 * sample.rate).ceil() as usize).max(3).min(chunks);
     let picked: Vec<usize> = if sample.random {
         // A seeded partial Fisher-Yates shuffle.
         let mut ids: Vec<usize> = (0..chunks).collect();
@@ -221,15 +225,31 @@ pub fn sampled(
     let mut per_reason: Vec<Vec<f64>> = vec![Vec::new(); reasons.len()];
     let mut drains = Vec::new();
     let mut simulated = 0;
+    // Each chunk is measured warm: the simulation starts `warm` groups earlier,
+    // and the cost of the warm-up alone (simulated separately) is subtracted,
+    // so neither the cold start nor the warm-up's drain biases the chunk.
+    let warm = (k / 2).max(n_ctx);
+    let prepared = crate::run::prepare_textures(kernel, batch)?;
+    let stall_vector =
+        |s: &crate::cycle::StallCycles| [s.texture_wait, s.texture_queue, s.alu_wait, s.launch, s.switch];
     for &c in &picked {
         let range = c * k..((c + 1) * k).min(groups);
-        simulated += range.len();
-        let r = run_cycle_groups(kernel, batch, run, config, &mut NoObserver, Some(range.clone()))?;
-        let s = r.cycle.stall_cycles;
-        ys.push((r.cycle.cycles - s.drain) as f64);
+        let from = range.start.saturating_sub(warm);
+        simulated += range.end - from;
+        let whole = run_cycle_prepared(kernel, batch, &prepared, run, config, &mut NoObserver, Some(from..range.end))?;
+        let (pre_cycles, pre_stalls, pre_drain) = if from < range.start {
+            simulated += range.start - from;
+            let pre =
+                run_cycle_prepared(kernel, batch, &prepared, run, config, &mut NoObserver, Some(from..range.start))?;
+            (pre.cycle.cycles, stall_vector(&pre.cycle.stall_cycles), pre.cycle.stall_cycles.drain)
+        } else {
+            (0, [0; 5], 0)
+        };
+        let s = whole.cycle.stall_cycles;
+        ys.push((whole.cycle.cycles - s.drain) as f64 - (pre_cycles - pre_drain) as f64);
         gs.push(range.len() as f64);
-        for (v, x) in per_reason.iter_mut().zip([s.texture_wait, s.texture_queue, s.alu_wait, s.launch, s.switch]) {
-            v.push(x as f64);
+        for ((v, x), p) in per_reason.iter_mut().zip(stall_vector(&s)).zip(pre_stalls) {
+            v.push(x as f64 - p as f64);
         }
         drains.push(s.drain as f64);
     }
@@ -252,8 +272,16 @@ pub fn sampled(
     };
     let drain_mean = drains.iter().sum::<f64>() / n as f64;
     let steady = ratio_estimate(&ys);
-    let cycles =
-        Estimate { value: steady.value + drain_mean, low: steady.low + drain_mean, high: steady.high + drain_mean };
+    // Beyond the sampling error, the run's start and end are modelled, not
+    // sampled: widen the interval by one group's unoverlapped time (its issues
+    // plus its texture latencies), a bound on how much they can be off.
+    let gcount = stats.groups.max(1) as f64;
+    let end_effect = stats.issued as f64 / gcount + stats.texture_requests as f64 / gcount * config.tex_latency as f64;
+    let cycles = Estimate {
+        value: steady.value + drain_mean,
+        low: steady.low + drain_mean - end_effect,
+        high: steady.high + drain_mean + end_effect,
+    };
     let mut stalls = BTreeMap::new();
     for (name, v) in reasons.iter().zip(&per_reason) {
         stalls.insert(name.to_string(), ratio_estimate(v));
@@ -263,8 +291,9 @@ pub fn sampled(
     Ok(CycleEstimate {
         method: "sampled",
         how: format!(
-            "cycle-level on {n} of {chunks} chunks of {k} groups ({} sampling, rate {}), each from a cold start; \
-             steady cycles extrapolated by a ratio estimator with a 95% interval, plus the mean drain",
+            "cycle-level on {n} of {chunks} chunks of {k} groups ({} sampling, rate {}), each after a warm-up of {warm} \
+             groups whose own cost is subtracted; extrapolated by a ratio estimator with a 95% interval (widened by one group's unoverlapped time for the \
+             run's ends), plus the mean drain",
             if sample.random { "random" } else { "systematic" },
             sample.rate
         ),
