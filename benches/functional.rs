@@ -158,6 +158,24 @@ fn functional(c: &mut Criterion) {
     bench_program(c, "diffuse", "diffuse.sasm", &diffuse, native_diffuse);
     let blinn = blinn_batch(&mut rng);
     bench_program(c, "blinn_phong_point", "blinn_phong_point.sasm", &blinn, native_blinn);
+    unused_texture(c, &blinn, &mut rng);
+}
+
+/// A run models only what the program uses: the same ALU-only program with
+/// and without a (large, mip-mapped) texture in the batch that it never samples.
+fn unused_texture(c: &mut Criterion, b: &Batch, rng: &mut Lcg) {
+    let mut group = c.benchmark_group("unused_texture");
+    group.throughput(Throughput::Elements(FRAGMENTS as u64));
+    group.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
+    let kernel = Kernel::compile(&program("blinn_phong_point.sasm"), b).unwrap();
+    let mut with = b.clone();
+    let texels = (0..1024 * 1024).map(|_| [rng.next(), rng.next(), rng.next(), 1.0]).collect();
+    with.textures[0] = Some(Texture::new(1024, 1024, texels).unwrap());
+    with.samplers[0] = Some(Sampler::trilinear(Wrap::Repeat));
+    let config = RunConfig::new(16).unwrap();
+    group.bench_function("without", |bench| bench.iter(|| black_box(run_kernel(&kernel, b, &config).unwrap())));
+    group.bench_function("with", |bench| bench.iter(|| black_box(run_kernel(&kernel, &with, &config).unwrap())));
+    group.finish();
 }
 
 criterion_group!(benches, functional);

@@ -589,7 +589,22 @@ fn cmd_run(
     // Build every output in memory first, so a failure leaves no file behind.
     let json_bytes = match out {
         Some(_) => {
-            Some(serde_json::to_string(&shadercore_batch::output_json(&outputs, &stats, cycle.as_ref()))? + "\n")
+            let mut doc = shadercore_batch::output_json(&outputs, &stats, cycle.as_ref());
+            let modelled = shadercore_core::run::modelled(&kernel, &batch, (s.mode == Mode::Cycle).then_some(&s.cycle));
+            if let Some(obj) = doc["stats"].as_object_mut() {
+                obj.insert("modelled".into(), serde_json::json!(modelled));
+                if let Some(e) = &estimate {
+                    obj.insert("mode".into(), serde_json::json!(e.method));
+                    obj.insert("estimate".into(), serde_json::json!(e));
+                    obj.insert(
+                        "exact".into(),
+                        serde_json::json!(
+                            "every count (issued, lane_ops, texels, ...) is exact, from functional execution"
+                        ),
+                    );
+                }
+            }
+            Some(serde_json::to_string(&doc)? + "\n")
         }
         None => None,
     };

@@ -208,7 +208,7 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
         killed: vec![false; n],
     };
     let mut counts = Counts::new(lanes);
-    let mut ctx = Context::new(kernel, lanes, config.max_issues);
+    let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
     let groups = layout.groups;
     for g in 0..groups {
         ctx.load(kernel, batch, &layout, g);
@@ -225,4 +225,39 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
         helper_lanes(&layout, batch),
     );
     Ok(RunResult { outputs, stats })
+}
+
+/// What a run of `kernel` on `batch` models, in words, for the statistics:
+/// only the units the program uses are built.
+pub fn modelled(kernel: &Kernel, batch: &Batch, cycle: Option<&crate::cycle::CycleConfig>) -> Vec<String> {
+    let mut out = vec![match cycle {
+        Some(c) => format!("cycle-level core ({} context slots, {:?} scheduler)", c.contexts, c.scheduler),
+        None => "functional core (no timing)".to_string(),
+    }];
+    if kernel.texture_uses.is_empty() {
+        out.push("no texture unit (the program does not sample)".into());
+    }
+    for &(t, s) in &kernel.texture_uses {
+        if let (Some(tex), Some(sm)) = (&batch.textures[t as usize], &batch.samplers[s as usize]) {
+            out.push(format!(
+                "texture unit: t{t} ({}x{} {:?}{}) with s{s} ({})",
+                tex.width(),
+                tex.height(),
+                tex.kind(),
+                if sm.uses_mips() { ", mip chain built" } else { ", no mip chain" },
+                sm.kind_name()
+            ));
+        }
+    }
+    let unused: Vec<String> = (0..8)
+        .filter(|&t| batch.textures[t].is_some() && !kernel.texture_uses.iter().any(|u| u.0 as usize == t))
+        .map(|t| format!("t{t}"))
+        .collect();
+    if !unused.is_empty() {
+        out.push(format!("not built: {} (in the batch, never sampled)", unused.join(", ")));
+    }
+    if let Some(c) = cycle.and_then(|c| c.cache.as_ref()) {
+        out.push(format!("texture cache ({} sets x {} ways of {}x{} texels)", c.sets, c.ways, c.tile, c.tile));
+    }
+    out
 }
