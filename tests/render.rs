@@ -87,3 +87,54 @@ fn scene_errors_name_the_file_and_path() {
     assert!(!std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("never.png").exists());
     insta::assert_snapshot!(rendered.join(""));
 }
+
+#[test]
+fn tradeoff_runs_every_combination_and_compares() {
+    let dir = std::env::temp_dir().join(format!("shadercore-tradeoff-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("t.json");
+    let csv = dir.join("t.csv");
+    let (code, stdout, stderr) = shadercore(&[
+        "tradeoff",
+        "programs/scenes/textured_diffuse.scene.json",
+        "--modes",
+        "functional,analytical,sampled,cycle",
+        "--filters",
+        "as-is,nearest",
+        "--reps",
+        "1",
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("speed-up"), "{stdout}");
+    let rows: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    // The baseline and 4 modes x 2 filters (the baseline is one of them).
+    assert_eq!(rows.len(), 8);
+    assert_eq!(rows[0]["mode"], "cycle");
+    assert_eq!(rows[0]["speedup_vs_cycle_f32"], 1.0);
+    for r in rows {
+        let mode = r["mode"].as_str().unwrap();
+        if mode == "cycle" {
+            assert_eq!(r["cycle_error"], 0.0, "{r}");
+        }
+        if mode == "functional" {
+            assert!(r["cycles"].is_null());
+        }
+        if mode == "sampled" {
+            assert_eq!(r["interval_covers"], true, "{r}");
+        }
+        // The scene's own filter matches the reference; nearest does not.
+        let px = r["pixels_off"].as_u64().unwrap();
+        if r["filter"] == "as-is" {
+            assert_eq!(px, 0, "{r}");
+        } else {
+            assert!(px > 0, "{r}");
+        }
+    }
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 9);
+    std::fs::remove_dir_all(&dir).ok();
+}
