@@ -241,6 +241,8 @@ pub fn tradeoff_scene(
         let prepared = prepare(&s, &RenderOptions { run: r, cycle: Some(cycle), raster: Default::default() })?;
         let mut times = Vec::new();
         let mut last = None;
+        // One unmeasured run first, so caches and allocations are warm for every row alike.
+        run_once(&s, &prepared, m, &r, &cycle, &sample)?;
         for _ in 0..req.reps.max(1) {
             let o = run_once(&s, &prepared, m, &r, &cycle, &sample)?;
             times.push(o.seconds);
