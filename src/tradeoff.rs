@@ -198,6 +198,9 @@ fn run_once(
     })
 }
 
+/// The cycle-level run's cycles, utilization and stalls, the truth other modes are compared with.
+type Truth = (u64, f64, Vec<(String, f64)>);
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
@@ -234,7 +237,7 @@ pub fn tradeoff_scene(
             }
         }
     }
-    let mut truths: Vec<((Precision, FilterChoice), (u64, f64, Vec<(String, f64)>))> = Vec::new();
+    let mut truths: Vec<((Precision, FilterChoice), Truth)> = Vec::new();
     for (m, p, f) in combos {
         let s = with_filter(scene, f);
         let r = RunConfig { precision: p, ..run };

@@ -374,6 +374,23 @@ pub fn run_cycle_prepared(
     range: Option<std::ops::Range<usize>>,
 ) -> Result<CycleResult, RunError> {
     config.validate().map_err(RunError::Config)?;
+    if kernel.ops.is_empty() {
+        // Nothing to issue: no cycles pass (the outputs are the functional ones, all zero).
+        let r = crate::run::run_kernel(kernel, batch, run)?;
+        let resident = config.resident_contexts(kernel).max(1);
+        let cycle = CycleStats {
+            cycles: 0,
+            contexts: resident,
+            registers_per_context: CycleConfig::registers_per_context(kernel),
+            issue_utilization: 0.0,
+            alu_utilization: 0.0,
+            stall_cycles: StallCycles::default(),
+            context_issued: vec![0; resident],
+            cache: config.cache.map(|_| CacheStats::default()),
+            config: *config,
+        };
+        return Ok(CycleResult { outputs: r.outputs, stats: r.stats, cycle });
+    }
     let mut env = environment(batch, prepared);
     let mut cache = config.cache.map(Cache::new);
     if let Some(c) = &config.cache {

@@ -9,6 +9,8 @@
 use crate::batch::{Batch, LaneSource, Layout};
 use crate::kernel::{Kernel, MicroOp, SrcRef, ABS, NEG};
 use crate::math::vector as m;
+use crate::math::{f16, fast};
+use crate::run::Precision;
 use crate::stats::Counts;
 use shadercore_isa::Opcode;
 use shadercore_texture::cache::Line;
@@ -17,6 +19,23 @@ use wide::f32x8;
 
 /// Lanes per vector chunk.
 pub const CHUNK: usize = 8;
+
+/// [`Precision`] as a const generic parameter of [`Context::step_as`], so
+/// that each precision gets its own copy of the instruction dispatch and the
+/// f32 copy is the code from before precisions existed, without a test.
+const P_F32: u8 = 0;
+const P_F16: u8 = 1;
+const P_FAST: u8 = 2;
+
+/// The rounding every written value gets: to f16 and back under `P_F16`.
+#[inline(always)]
+fn finish<const P: u8>(v: f32x8) -> f32x8 {
+    if P == P_F16 {
+        f16::vector::round(v)
+    } else {
+        v
+    }
+}
 
 const fn lane_mask_table() -> [[u32; 8]; 256] {
     let mut t = [[0u32; 8]; 256];
@@ -108,15 +127,24 @@ pub struct Context {
     sources: Vec<LaneSource>,
     /// Cache lines the last `sample` touched, when the environment asks.
     lines: Vec<Line>,
+    precision: Precision,
 }
 
 impl Context {
     /// A context for `kernel` on `lanes` ALUs; `budget` caps the issues of one group.
     pub fn new(kernel: &Kernel, lanes: usize, budget: u64) -> Context {
+        Context::with_precision(kernel, lanes, budget, Precision::F32)
+    }
+
+    /// A context whose ALUs compute in `precision`. Under [`Precision::F16`]
+    /// the uniform slots (constants and immediates) are rounded to f16 here,
+    /// once, and the inputs as each group is loaded.
+    pub fn with_precision(kernel: &Kernel, lanes: usize, budget: u64, precision: Precision) -> Context {
         let chunks = lanes.div_ceil(CHUNK);
         let mut regs = vec![f32x8::splat(0.0); kernel.slots() * chunks];
         let base = kernel.uniform_base() as usize;
         for (i, &u) in kernel.uniforms.iter().enumerate() {
+            let u = if precision == Precision::F16 { f16::scalar::round(u) } else { u };
             for c in 0..chunks {
                 regs[(base + i) * chunks + c] = f32x8::splat(u);
             }
@@ -144,7 +172,13 @@ impl Context {
             helper_mask: 0,
             sources: Vec::with_capacity(lanes),
             lines: Vec::new(),
+            precision,
         }
+    }
+
+    /// How the ALUs round.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     pub fn finished(&self) -> bool {
@@ -239,6 +273,14 @@ impl Context {
                 dst[self.lanes..].fill(0.0);
             }
         }
+        if self.precision == Precision::F16 {
+            for &v in &kernel.inputs {
+                let at = v as usize * self.chunks;
+                for x in &mut self.regs[at..at + self.chunks] {
+                    *x = f16::vector::round(*x);
+                }
+            }
+        }
     }
 
     /// Writes the outputs of the group's fragments: `values[k]` is output
@@ -289,18 +331,19 @@ impl Context {
         SrcRef { slot: s.slot + k, mods: s.mods }
     }
 
-    /// Computes `f` for every chunk and writes it to `dst` on the active lanes.
+    /// Computes `f` for every chunk and writes it to `dst` on the active lanes
+    /// (rounded to f16 first under `P_F16`, so masked-off lanes keep their values).
     #[inline(always)]
-    fn alu(&mut self, dst: u16, f: impl Fn(&Context, usize) -> f32x8) {
+    fn alu<const P: u8>(&mut self, dst: u16, f: impl Fn(&Context, usize) -> f32x8) {
         let base = dst as usize * self.chunks;
         if self.full {
             for c in 0..self.chunks {
-                let v = f(self, c);
+                let v = finish::<P>(f(self, c));
                 self.regs[base + c] = v;
             }
         } else {
             for c in 0..self.chunks {
-                let v = f(self, c);
+                let v = finish::<P>(f(self, c));
                 let mask = self.lane_masks[c];
                 self.regs[base + c] = mask.select(v, self.regs[base + c]);
             }
@@ -308,15 +351,15 @@ impl Context {
     }
 
     #[inline(always)]
-    fn unary(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
+    fn unary<const P: u8>(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
         let a = op.src[0];
-        self.alu(op.dst, |s, c| f(s.fetch(a, c)));
+        self.alu::<P>(op.dst, |s, c| f(s.fetch(a, c)));
     }
 
     #[inline(always)]
-    fn binary(&mut self, op: &MicroOp, f: impl Fn(f32x8, f32x8) -> f32x8) {
+    fn binary<const P: u8>(&mut self, op: &MicroOp, f: impl Fn(f32x8, f32x8) -> f32x8) {
         let [a, b, _] = op.src;
-        self.alu(op.dst, |s, c| f(s.fetch(a, c), s.fetch(b, c)));
+        self.alu::<P>(op.dst, |s, c| f(s.fetch(a, c), s.fetch(b, c)));
     }
 
     /// The lanes where source `a` is not zero (NaN counts as not zero).
@@ -343,8 +386,9 @@ impl Context {
     }
 
     /// `sample`, `sample_l`, `sample_b`: the LOD per lane, then one filtered
-    /// lookup per active lane (inactive lanes fetch nothing).
-    fn sample(&mut self, op: &MicroOp, env: &Env, counts: &mut Counts) -> u64 {
+    /// lookup per active lane (inactive lanes fetch nothing); `round` rounds
+    /// the results to f16.
+    fn sample(&mut self, op: &MicroOp, env: &Env, counts: &mut Counts, round: bool) -> u64 {
         let Some(tex) = env.textures[op.tex as usize] else {
             unreachable!("textures are checked before the run starts")
         };
@@ -423,7 +467,7 @@ impl Context {
                 shadercore_texture::sample_texture(tex, &sampler, c, lambda[l])
             };
             for (k, value) in r.rgba.into_iter().enumerate() {
-                regs[d_at + k * stride + l] = value;
+                regs[d_at + k * stride + l] = if round { f16::scalar::round(value) } else { value };
             }
             texels += r.taps as u64;
             counts.record_sample(kind_index, r.minified, r.lod);
@@ -435,14 +479,14 @@ impl Context {
 
     /// `ddx`/`ddy`: within each quad, the difference right − left (top row) or
     /// bottom − top (left column), the same for the quad's four lanes.
-    fn derivative(&mut self, op: &MicroOp, vertical: bool) {
+    fn derivative<const P: u8>(&mut self, op: &MicroOp, vertical: bool) {
         let a = op.src[0];
         if !self.quads {
-            self.alu(op.dst, |_, _| f32x8::splat(0.0));
+            self.alu::<P>(op.dst, |_, _| f32x8::splat(0.0));
             return;
         }
         let other = if vertical { 2 } else { 1 };
-        self.alu(op.dst, |s, c| {
+        self.alu::<P>(op.dst, |s, c| {
             let x = s.fetch(a, c).to_array();
             let mut out = [0.0f32; 8];
             for q in 0..2 {
@@ -465,6 +509,28 @@ impl Context {
     /// Issues the instruction at the program counter.
     #[inline]
     pub fn step(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
+        // One well-predicted branch per issue; the f32 path is the same code as
+        // before precisions existed, the others are out-of-line copies.
+        match self.precision {
+            Precision::F32 => self.step_as::<P_F32>(kernel, env, counts),
+            Precision::F16 => self.step_f16(kernel, env, counts),
+            Precision::Fast => self.step_fast(kernel, env, counts),
+        }
+    }
+
+    #[inline(never)]
+    fn step_f16(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
+        self.step_as::<P_F16>(kernel, env, counts)
+    }
+
+    #[inline(never)]
+    fn step_fast(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
+        self.step_as::<P_FAST>(kernel, env, counts)
+    }
+
+    /// [`Context::step`] in precision `P`.
+    #[inline(always)]
+    fn step_as<const P: u8>(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
         let pc = self.pc;
         let op = kernel.ops[pc];
         self.issued_in_group += 1;
@@ -474,46 +540,54 @@ impl Context {
         let mut issue = Issue { pc: pc as u32, mask: self.exec, texels: 0 };
         let mut next = pc + 1;
         match op.opcode {
-            Opcode::Mov => self.unary(&op, |a| a),
-            Opcode::Add => self.binary(&op, |a, b| a + b),
-            Opcode::Sub => self.binary(&op, |a, b| a - b),
-            Opcode::Mul => self.binary(&op, |a, b| a * b),
+            Opcode::Mov => self.unary::<P>(&op, |a| a),
+            Opcode::Add => self.binary::<P>(&op, |a, b| a + b),
+            Opcode::Sub => self.binary::<P>(&op, |a, b| a - b),
+            Opcode::Mul => self.binary::<P>(&op, |a, b| a * b),
             Opcode::Madd => {
                 let [a, b, c3] = op.src;
-                self.alu(op.dst, |s, c| s.fetch(a, c) * s.fetch(b, c) + s.fetch(c3, c));
+                self.alu::<P>(op.dst, |s, c| s.fetch(a, c) * s.fetch(b, c) + s.fetch(c3, c));
             }
-            Opcode::Min => self.binary(&op, m::min),
-            Opcode::Max => self.binary(&op, m::max),
+            Opcode::Min => self.binary::<P>(&op, m::min),
+            Opcode::Max => self.binary::<P>(&op, m::max),
             Opcode::Clmp => {
                 let [a, lo, hi] = op.src;
-                self.alu(op.dst, |s, c| m::min(m::max(s.fetch(a, c), s.fetch(lo, c)), s.fetch(hi, c)));
+                self.alu::<P>(op.dst, |s, c| m::min(m::max(s.fetch(a, c), s.fetch(lo, c)), s.fetch(hi, c)));
             }
-            Opcode::Rcp => self.unary(&op, |a| f32x8::splat(1.0) / a),
-            Opcode::Rsq => self.unary(&op, m::rsq),
-            Opcode::Sqrt => self.unary(&op, |a| a.sqrt()),
-            Opcode::Exp2 => self.unary(&op, m::exp2),
-            Opcode::Log2 => self.unary(&op, m::log2),
-            Opcode::Pow => self.binary(&op, m::pow),
+            Opcode::Rcp if P == P_FAST => self.unary::<P>(&op, fast::vector::rcp),
+            Opcode::Rsq if P == P_FAST => self.unary::<P>(&op, fast::vector::rsq),
+            Opcode::Sqrt if P == P_FAST => self.unary::<P>(&op, fast::vector::sqrt),
+            Opcode::Exp2 if P == P_FAST => self.unary::<P>(&op, fast::vector::exp2),
+            Opcode::Log2 if P == P_FAST => self.unary::<P>(&op, fast::vector::log2),
+            Opcode::Pow if P == P_FAST => self.binary::<P>(&op, fast::vector::pow),
+            Opcode::Rcp => self.unary::<P>(&op, |a| f32x8::splat(1.0) / a),
+            Opcode::Rsq => self.unary::<P>(&op, m::rsq),
+            Opcode::Sqrt => self.unary::<P>(&op, |a| a.sqrt()),
+            Opcode::Exp2 => self.unary::<P>(&op, m::exp2),
+            Opcode::Log2 => self.unary::<P>(&op, m::log2),
+            Opcode::Pow => self.binary::<P>(&op, m::pow),
             Opcode::Dp3 => {
                 let [a, b, _] = op.src;
-                self.alu(op.dst, |s, c| {
+                self.alu::<P>(op.dst, |s, c| {
                     let x = s.fetch(a, c) * s.fetch(b, c);
                     let y = s.fetch(Self::component(a, 1), c) * s.fetch(Self::component(b, 1), c);
                     let z = s.fetch(Self::component(a, 2), c) * s.fetch(Self::component(b, 2), c);
                     (x + y) + z
                 });
             }
-            Opcode::Floor => self.unary(&op, m::floor),
-            Opcode::Fract => self.unary(&op, m::fract),
-            Opcode::Slt => self.binary(&op, |a, b| m::bool(a.simd_lt(b))),
-            Opcode::Sge => self.binary(&op, |a, b| m::bool(a.simd_ge(b))),
-            Opcode::Sgt => self.binary(&op, |a, b| m::bool(a.simd_gt(b))),
-            Opcode::Sle => self.binary(&op, |a, b| m::bool(a.simd_le(b))),
-            Opcode::Seq => self.binary(&op, |a, b| m::bool(a.simd_eq(b))),
-            Opcode::Sne => self.binary(&op, |a, b| m::bool(a.simd_ne(b))),
-            Opcode::Sample | Opcode::SampleL | Opcode::SampleB => issue.texels = self.sample(&op, env, counts),
-            Opcode::Ddx => self.derivative(&op, false),
-            Opcode::Ddy => self.derivative(&op, true),
+            Opcode::Floor => self.unary::<P>(&op, m::floor),
+            Opcode::Fract => self.unary::<P>(&op, m::fract),
+            Opcode::Slt => self.binary::<P>(&op, |a, b| m::bool(a.simd_lt(b))),
+            Opcode::Sge => self.binary::<P>(&op, |a, b| m::bool(a.simd_ge(b))),
+            Opcode::Sgt => self.binary::<P>(&op, |a, b| m::bool(a.simd_gt(b))),
+            Opcode::Sle => self.binary::<P>(&op, |a, b| m::bool(a.simd_le(b))),
+            Opcode::Seq => self.binary::<P>(&op, |a, b| m::bool(a.simd_eq(b))),
+            Opcode::Sne => self.binary::<P>(&op, |a, b| m::bool(a.simd_ne(b))),
+            Opcode::Sample | Opcode::SampleL | Opcode::SampleB => {
+                issue.texels = self.sample(&op, env, counts, P == P_F16)
+            }
+            Opcode::Ddx => self.derivative::<P>(&op, false),
+            Opcode::Ddy => self.derivative::<P>(&op, true),
             Opcode::If => {
                 let taken = self.nonzero_lanes(op.src[0]) & self.exec;
                 Self::branch_stat(counts, taken, self.exec);

@@ -291,3 +291,12 @@ fn skipping_idle_stretches_makes_cost_follow_issues_not_cycles() {
     assert_eq!(short.stats.issued, long.stats.issued);
     assert!(long.cycle.cycles > 500 * short.cycle.cycles / 2);
 }
+
+#[test]
+fn an_empty_program_takes_no_cycles() {
+    let batch = texture_batch(20);
+    let program = assemble("empty.sasm", "; nothing\n").unwrap().program;
+    let kernel = Kernel::compile(&program, &batch).unwrap();
+    let r = run_cycle(&kernel, &batch, &RunConfig::new(8).unwrap(), &CycleConfig::default(), &mut NoObserver).unwrap();
+    assert_eq!((r.cycle.cycles, r.stats.issued), (0, 0));
+}

@@ -291,3 +291,393 @@ pub mod vector {
         mask & splat(1.0)
     }
 }
+
+/// Rounding to IEEE binary16 (`half`), for the core's 16-bit ALU precision: the
+/// value goes to the nearest f16 (ties to even; overflow to ±Inf, underflow
+/// gradually through the f16 denormals to ±0; NaN stays NaN) and back to f32,
+/// which holds every f16 exactly. The conversion is the `half` crate's, an
+/// IEEE conversion and so the same on every platform (F16C hardware where the
+/// CPU has it, the crate's software rounding elsewhere: they agree bit for bit).
+pub mod f16 {
+    /// The largest finite f16.
+    pub const MAX: f32 = 65_504.0;
+    /// The smallest positive normal f16, 2^-14.
+    pub const MIN_POSITIVE: f32 = 6.103_515_6e-5;
+    /// The smallest positive f16 denormal, 2^-24.
+    pub const MIN_DENORMAL: f32 = 5.960_464_5e-8;
+
+    /// The scalar form, for the interpreter.
+    pub mod scalar {
+        #[inline]
+        pub fn round(x: f32) -> f32 {
+            ::half::f16::from_f32(x).to_f32()
+        }
+    }
+
+    /// Eight lanes at once.
+    pub mod vector {
+        use super::{MAX, MIN_POSITIVE};
+        use ::half::slice::HalfFloatSliceExt;
+        use wide::{f32x8, u32x8};
+
+        #[inline(always)]
+        fn cast<A: wide::bytemuck::Pod, B: wide::bytemuck::Pod>(a: A) -> B {
+            wide::bytemuck::cast(a)
+        }
+
+        /// [`super::scalar::round`] on eight lanes, in `wide` integer and float
+        /// operations that inline into the executor's loop. Equal bit for bit
+        /// to [`round_via_half`] (and so to the `half` crate) for every one of
+        /// the 2^32 f32 inputs, NaN payloads included (tested exhaustively).
+        ///
+        /// Normal f16 range: the f32 mantissa rounded to 10 bits, to nearest
+        /// even, by adding 0xfff plus the lowest kept bit and clearing the 13
+        /// dropped bits (a carry moves into the exponent, so 65520 becomes
+        /// 65536, beyond [`MAX`], hence Inf). Below 2^-14 the f16 quantum is
+        /// 2^-24, and `(a + 0.5) - 0.5` rounds a to it (0.5 has ulp 2^-24).
+        #[inline(always)]
+        pub fn round(x: f32x8) -> f32x8 {
+            let b: u32x8 = cast(x);
+            let sign = b & u32x8::splat(0x8000_0000);
+            let ab = b & u32x8::splat(0x7fff_ffff);
+            let a: f32x8 = cast(ab);
+            let normal: f32x8 =
+                cast((ab + u32x8::splat(0xfff) + ((ab >> 13) & u32x8::splat(1))) & u32x8::splat(!0x1fff));
+            let denormal = (a + f32x8::splat(0.5)) - f32x8::splat(0.5);
+            let r = a.simd_lt(f32x8::splat(MIN_POSITIVE)).select(denormal, normal);
+            let r = r.simd_gt(f32x8::splat(MAX)).select(f32x8::splat(f32::INFINITY), r);
+            let r: f32x8 = cast(cast::<f32x8, u32x8>(r) | sign);
+            // A NaN keeps its sign and the top 10 bits of its payload, and becomes quiet.
+            let nan: f32x8 = cast((b & u32x8::splat(0xffff_e000)) | u32x8::splat(0x0040_0000));
+            x.simd_ne(x).select(nan, r)
+        }
+
+        /// The same through the `half` crate's slice conversion (F16C where
+        /// the CPU has it): the definition [`round`] is tested against.
+        #[inline]
+        pub fn round_via_half(x: f32x8) -> f32x8 {
+            let mut h = [::half::f16::ZERO; 8];
+            h.convert_from_f32_slice(x.as_array());
+            let mut out = [0.0f32; 8];
+            h.convert_to_f32_slice(&mut out);
+            f32x8::from(out)
+        }
+    }
+}
+
+/// Approximate special functions, as a GPU's special-function unit computes
+/// them: a bit-level first guess refined by Newton steps (`rcp`, `rsq`, and
+/// `sqrt` = a·rsq(a)) or a short polynomial (`exp2`, `log2`; `pow` is
+/// exp2(b·log2 a) of those). Only plain f32 `+ - *`, compares and integer bit
+/// operations, no division, no FMA and no hardware estimate (`rcpps`/`rsqrtps`
+/// differ between CPU vendors), so the results are the same on every machine,
+/// and [`fast::vector`](vector) equals [`fast::scalar`](scalar) bit for bit.
+///
+/// Maximum relative errors, measured against f64 by exhaustive sweeps over
+/// every normal f32 (`cargo test --release -p shadercore-core --test precision
+/// -- --ignored --nocapture`; the ISA manual's Precision section has the
+/// table): `rcp` 6.7e-6 (normal results), `rsq` and `sqrt` 6.6e-4 (denormal
+/// inputs too), `exp2` 4.4e-4 (arguments in [-126, 128)), `log2` 5.1e-5, and
+/// `pow` within 4.4e-4 + 3.6e-5·|b·log2 a| (a dense grid).
+///
+/// Special values are those of the f32 functions ([`crate::scalar`]):
+/// `rcp(±0) = ±Inf`, `rcp(±Inf) = ±0`, `|a| ≤ 2^-128` gives ±Inf, denormal
+/// results are kept; `rsq(+0) = +Inf`, `rsq(-0) = -Inf`, `rsq(+Inf) = +0`,
+/// negative → NaN; `sqrt(±0) = ±0`, `sqrt(+Inf) = +Inf`; `exp2` and `log2`
+/// keep every special value and threshold of the f32 versions (`exp2(-Inf) =
+/// 0`, `exp2(a ≥ 128) = +Inf`, `log2(0) = -Inf`, `exp2(k) = 2^k` and `log2(2^k)
+/// = k` exactly for integers k); `pow` follows the f32 `pow`'s rules; NaN in
+/// gives NaN out everywhere.
+pub mod fast {
+    /// The first guess of 1/a: `RCP_MAGIC - bits(a)`.
+    pub const RCP_MAGIC: u32 = 0x7ef3_1210;
+    /// The first guess of 1/√a: `RSQ_MAGIC - (bits(a) >> 1)`, then one Newton
+    /// step with tuned constants, `y·(RSQ_K1·(RSQ_K2 - a·y·y))` (Moroz,
+    /// Walczyk, Hrynchyshyn, Holimath and Cieśliński, "Fast calculation of
+    /// inverse square root with the use of magic constant – analytical
+    /// approach", 2018).
+    pub const RSQ_MAGIC: u32 = 0x5f1f_fff9;
+    pub const RSQ_K1: f32 = 0.703_952_25;
+    pub const RSQ_K2: f32 = 2.389_244_6;
+    /// `2^f ≈ 1 + f·(c1 + f·(c2 + f·c3))` on [-½, ½] (minimax in relative error, 1 exactly at 0).
+    pub const EXP2_P: [f32; 3] = [0.041_698_75, 0.242_030_52, 0.695_766_8];
+    /// `log2(1 + u) ≈ u·q(u)` on [√½ - 1, √2 - 1], q of degree 4 (minimax in relative error).
+    pub const LOG2_Q: [f32; 5] = [0.254_751_86, -0.390_892_45, 0.485_306_5, -0.720_554_95, 1.442_646_3];
+    /// 2^24, 2^12, 2^64 and 2^-64: exact rescalings into the range where the bit tricks work.
+    const TWO_24: f32 = 16_777_216.0;
+    const TWO_12: f32 = 4_096.0;
+    const TWO_64: f32 = f32::from_bits(0x5f80_0000);
+    const TWO_M64: f32 = f32::from_bits(0x1f80_0000);
+    /// rcp overflows to ±Inf at or below this magnitude (2^-128, a denormal), as the f32 division does.
+    const RCP_OVERFLOW: f32 = f32::from_bits(0x0020_0000);
+
+    /// Scalar definitions: the specification, used by the scalar interpreter.
+    pub mod scalar {
+        use super::*;
+        use crate::SQRT_HALF;
+
+        fn pow2i(k: i32) -> f32 {
+            f32::from_bits(((k + 127) as u32) << 23)
+        }
+
+        /// 1/a of a positive a in [2^-64, 2^64].
+        #[inline]
+        fn rcp_core(a: f32) -> f32 {
+            let y = f32::from_bits(RCP_MAGIC.wrapping_sub(a.to_bits()));
+            let y = y * (2.0 - a * y);
+            y * (2.0 - a * y)
+        }
+
+        pub fn rcp(x: f32) -> f32 {
+            let a = x.abs();
+            if x.is_nan() {
+                return x;
+            }
+            let r = if a <= RCP_OVERFLOW {
+                f32::INFINITY
+            } else if a == f32::INFINITY {
+                0.0
+            } else if a < TWO_M64 {
+                rcp_core(a * TWO_64) * TWO_64
+            } else if a > TWO_64 {
+                rcp_core(a * TWO_M64) * TWO_M64
+            } else {
+                rcp_core(a)
+            };
+            if x.is_sign_negative() {
+                -r
+            } else {
+                r
+            }
+        }
+
+        /// 1/√a of a positive normal a.
+        #[inline]
+        fn rsq_core(a: f32) -> f32 {
+            let y = f32::from_bits(RSQ_MAGIC - (a.to_bits() >> 1));
+            y * (RSQ_K1 * (RSQ_K2 - a * y * y))
+        }
+
+        pub fn rsq(x: f32) -> f32 {
+            if x.is_nan() || x < 0.0 {
+                f32::NAN
+            } else if x == 0.0 {
+                1.0 / x
+            } else if x == f32::INFINITY {
+                0.0
+            } else if x < f32::MIN_POSITIVE {
+                rsq_core(x * TWO_24) * TWO_12
+            } else {
+                rsq_core(x)
+            }
+        }
+
+        pub fn sqrt(x: f32) -> f32 {
+            if x.is_nan() || x < 0.0 {
+                f32::NAN
+            } else if x == 0.0 || x == f32::INFINITY {
+                x
+            } else {
+                x * rsq(x)
+            }
+        }
+
+        pub fn exp2(x: f32) -> f32 {
+            if x.is_nan() {
+                return x;
+            }
+            if x >= 128.0 {
+                return f32::INFINITY;
+            }
+            if x < -150.0 {
+                return 0.0;
+            }
+            let n = (x + 0.5).floor();
+            let f = x - n;
+            let mut p = EXP2_P[0];
+            for &c in &EXP2_P[1..] {
+                p = p * f + c;
+            }
+            let p = 1.0 + p * f;
+            let n = n as i32;
+            let n1 = n >> 1;
+            let n2 = n - n1;
+            p * pow2i(n1) * pow2i(n2)
+        }
+
+        pub fn log2(x: f32) -> f32 {
+            if x.is_nan() || x < 0.0 {
+                return f32::NAN;
+            }
+            if x == 0.0 {
+                return f32::NEG_INFINITY;
+            }
+            if x == f32::INFINITY {
+                return x;
+            }
+            let (x, adj) = if x < f32::MIN_POSITIVE { (x * 8_388_608.0, -23) } else { (x, 0) };
+            let bits = x.to_bits();
+            let mut e = ((bits >> 23) & 0xff) as i32 - 126 + adj;
+            let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f00_0000);
+            let u = if m < SQRT_HALF {
+                e -= 1;
+                m + m - 1.0
+            } else {
+                m - 1.0
+            };
+            let mut q = LOG2_Q[0];
+            for &c in &LOG2_Q[1..] {
+                q = q * u + c;
+            }
+            u * q + e as f32
+        }
+
+        pub fn pow(a: f32, b: f32) -> f32 {
+            if b == 0.0 || a == 1.0 {
+                1.0
+            } else {
+                let r = exp2(b * log2(a));
+                if r.is_nan() {
+                    f32::NAN
+                } else {
+                    r
+                }
+            }
+        }
+    }
+
+    /// The same functions over eight lanes, bit-identical to [`scalar`].
+    pub mod vector {
+        use super::*;
+        use crate::SQRT_HALF;
+        use wide::{f32x8, i32x8, u32x8};
+
+        #[inline(always)]
+        fn splat(x: f32) -> f32x8 {
+            f32x8::splat(x)
+        }
+
+        #[inline(always)]
+        fn cast<A: wide::bytemuck::Pod, B: wide::bytemuck::Pod>(a: A) -> B {
+            wide::bytemuck::cast(a)
+        }
+
+        #[inline(always)]
+        fn pow2i(k: i32x8) -> f32x8 {
+            cast((k + i32x8::splat(127)) << 23)
+        }
+
+        #[inline(always)]
+        fn sign(x: f32x8) -> f32x8 {
+            x & splat(-0.0)
+        }
+
+        #[inline(always)]
+        fn rcp_core(a: f32x8) -> f32x8 {
+            let y: f32x8 = cast(u32x8::splat(RCP_MAGIC) - cast::<f32x8, u32x8>(a));
+            let y = y * (splat(2.0) - a * y);
+            y * (splat(2.0) - a * y)
+        }
+
+        #[inline(always)]
+        pub fn rcp(x: f32x8) -> f32x8 {
+            let a = crate::vector::abs(x);
+            let nan = x.simd_ne(x);
+            let small = a.simd_lt(splat(TWO_M64));
+            let big = a.simd_gt(splat(TWO_64));
+            let scale = small.select(splat(TWO_64), big.select(splat(TWO_M64), splat(1.0)));
+            // Keep the core's input in its range on the lanes replaced below.
+            let s = (a * scale).max(splat(TWO_M64)).min(splat(TWO_64));
+            let r = rcp_core(s) * scale;
+            let r = a.simd_le(splat(RCP_OVERFLOW)).select(splat(f32::INFINITY), r);
+            let r = a.simd_eq(splat(f32::INFINITY)).select(splat(0.0), r);
+            nan.select(x, r | sign(x))
+        }
+
+        #[inline(always)]
+        fn rsq_core(a: f32x8) -> f32x8 {
+            let y: f32x8 = cast(u32x8::splat(RSQ_MAGIC) - (cast::<f32x8, u32x8>(a) >> 1));
+            y * (splat(RSQ_K1) * (splat(RSQ_K2) - a * y * y))
+        }
+
+        #[inline(always)]
+        pub fn rsq(x: f32x8) -> f32x8 {
+            let invalid = x.simd_ne(x) | x.simd_lt(splat(0.0));
+            let zero = x.simd_eq(splat(0.0));
+            let inf = x.simd_eq(splat(f32::INFINITY));
+            let denormal = x.simd_lt(splat(f32::MIN_POSITIVE));
+            let s = denormal.select(x * splat(TWO_24), x);
+            // Lanes replaced below compute on 1.0.
+            let s = (invalid | zero | inf).select(splat(1.0), s);
+            let r = rsq_core(s) * denormal.select(splat(TWO_12), splat(1.0));
+            let r = zero.select(splat(f32::INFINITY) | sign(x), r);
+            let r = inf.select(splat(0.0), r);
+            invalid.select(splat(f32::NAN), r)
+        }
+
+        #[inline(always)]
+        pub fn sqrt(x: f32x8) -> f32x8 {
+            let invalid = x.simd_ne(x) | x.simd_lt(splat(0.0));
+            let keep = x.simd_eq(splat(0.0)) | x.simd_eq(splat(f32::INFINITY));
+            let r = x * rsq(x);
+            let r = keep.select(x, r);
+            invalid.select(splat(f32::NAN), r)
+        }
+
+        #[inline(always)]
+        pub fn exp2(x: f32x8) -> f32x8 {
+            let nan = x.simd_ne(x);
+            let big = x.simd_ge(splat(128.0));
+            let tiny = x.simd_lt(splat(-150.0));
+            let xc = nan.select(splat(0.0), x);
+            let xc = xc.max(splat(-150.0)).min(splat(128.0));
+            let n = (xc + splat(0.5)).floor();
+            let f = xc - n;
+            let mut p = splat(EXP2_P[0]);
+            for &c in &EXP2_P[1..] {
+                p = p * f + splat(c);
+            }
+            let p = splat(1.0) + p * f;
+            let ni = n.trunc_int();
+            let n1 = ni >> 1;
+            let n2 = ni - n1;
+            let r = p * pow2i(n1) * pow2i(n2);
+            let r = big.select(splat(f32::INFINITY), r);
+            let r = tiny.select(splat(0.0), r);
+            nan.select(x, r)
+        }
+
+        #[inline(always)]
+        pub fn log2(x: f32x8) -> f32x8 {
+            let invalid = x.simd_ne(x) | x.simd_lt(splat(0.0));
+            let zero = x.simd_eq(splat(0.0));
+            let inf = x.simd_eq(splat(f32::INFINITY));
+            let denormal = x.simd_lt(splat(f32::MIN_POSITIVE));
+            let xs = denormal.select(x * splat(8_388_608.0), x);
+            let adj: i32x8 = cast(denormal & cast::<i32x8, f32x8>(i32x8::splat(-23)));
+            let b: u32x8 = cast(xs);
+            let e_bits: i32x8 = cast((b >> 23) & u32x8::splat(0xff));
+            let e = e_bits - i32x8::splat(126) + adj;
+            let m: f32x8 = cast((b & u32x8::splat(0x007f_ffff)) | u32x8::splat(0x3f00_0000));
+            let low = m.simd_lt(splat(SQRT_HALF));
+            let e = e - cast::<f32x8, i32x8>(low & cast::<i32x8, f32x8>(i32x8::splat(1)));
+            let u = low.select(m + m - splat(1.0), m - splat(1.0));
+            let mut q = splat(LOG2_Q[0]);
+            for &c in &LOG2_Q[1..] {
+                q = q * u + splat(c);
+            }
+            let r = u * q + f32x8::from_i32x8(e);
+            let r = zero.select(splat(f32::NEG_INFINITY), r);
+            let r = inf.select(x, r);
+            invalid.select(splat(f32::NAN), r)
+        }
+
+        #[inline(always)]
+        pub fn pow(a: f32x8, b: f32x8) -> f32x8 {
+            let one = b.simd_eq(splat(0.0)) | a.simd_eq(splat(1.0));
+            let r = exp2(b * log2(a));
+            let r = r.simd_ne(r).select(splat(f32::NAN), r);
+            one.select(splat(1.0), r)
+        }
+    }
+}

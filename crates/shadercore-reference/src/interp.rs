@@ -16,9 +16,18 @@
 //!
 //! Arithmetic uses the scalar specification in [`shadercore_core::math::scalar`]
 //! and plain f32 operations otherwise; `sample` calls [`shadercore_texture::sample`].
+//!
+//! The [`Precision`] of [`Interpreter::with_precision`] is applied the way the
+//! ISA manual's Precision section defines it, here per scalar value:
+//! [`Precision::F16`] rounds every input, constant and immediate as it is
+//! read and every value an instruction writes (samples included) to the
+//! nearest f16 with the `half` crate ([`shadercore_core::math::f16::scalar`]);
+//! [`Precision::Fast`] takes `rcp rsq sqrt exp2 log2 pow` from
+//! [`shadercore_core::math::fast::scalar`].
 
 use shadercore_core::math::scalar as spec;
-use shadercore_core::{Batch, Stats};
+use shadercore_core::math::{f16, fast};
+use shadercore_core::{Batch, Precision, Stats};
 use shadercore_isa::{
     Instruction, Opcode, Operand, Program, Reg, RegFile, Src, SrcBase, INPUT_REGISTERS, OUTPUT_REGISTERS,
     TEMP_REGISTERS,
@@ -278,11 +287,13 @@ impl Lane {
 
     /// Component `k` of source `s` (k > 0 only for dp3's three-wide sources),
     /// with its modifiers: the absolute value first, then the negation.
-    fn read(&self, s: &Src, k: u8, env: &Env, pc: usize) -> Result<f32, InterpError> {
+    /// `half` rounds constants and immediates to f16 (registers already are).
+    fn read(&self, s: &Src, k: u8, env: &Env, pc: usize, half: bool) -> Result<f32, InterpError> {
+        let uniform = |x: f32| if half { f16::scalar::round(x) } else { x };
         let raw = match s.base {
             SrcBase::Reg(reg) => self.get(reg.offset(k), pc)?,
-            SrcBase::Const(c) => env.constants.get(c as usize + k as usize).copied().unwrap_or(0.0),
-            SrcBase::Imm(x) => x,
+            SrcBase::Const(c) => uniform(env.constants.get(c as usize + k as usize).copied().unwrap_or(0.0)),
+            SrcBase::Imm(x) => uniform(x),
         };
         let x = if s.abs { raw.abs() } else { raw };
         Ok(if s.negate { -x } else { x })
@@ -311,33 +322,63 @@ fn dst_of(instr: &Instruction, pc: usize) -> Result<Reg, InterpError> {
 pub struct Interpreter<'p> {
     program: &'p Program,
     tree: Vec<Node>,
+    precision: Precision,
 }
 
 impl<'p> Interpreter<'p> {
-    /// Parses the program's blocks.
+    /// Parses the program's blocks; the arithmetic is f32.
     pub fn new(program: &'p Program) -> Result<Interpreter<'p>, InterpError> {
+        Interpreter::with_precision(program, Precision::F32)
+    }
+
+    /// Parses the program's blocks, to run them in `precision`.
+    pub fn with_precision(program: &'p Program, precision: Precision) -> Result<Interpreter<'p>, InterpError> {
         let mut parser = Parser { code: &program.instructions, pos: 0, loops: 0 };
         let (tree, closer) = parser.block()?;
         if let Some((pc, op)) = closer {
             return Err(Parser::error(pc, format!("{op} closes nothing")));
         }
-        Ok(Interpreter { program, tree })
+        Ok(Interpreter { program, tree, precision })
+    }
+
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     fn instr(&self, pc: usize) -> &Instruction {
         &self.program.instructions[pc]
     }
 
+    fn half(&self) -> bool {
+        self.precision == Precision::F16
+    }
+
+    /// A value as the precision stores it in a register.
+    fn store(&self, x: f32) -> f32 {
+        if self.half() {
+            f16::scalar::round(x)
+        } else {
+            x
+        }
+    }
+
+    /// A lane with `inputs` loaded into v0..v15 (rounded under F16).
+    fn lane(&self, inputs: [f32; INPUT_REGISTERS as usize]) -> Lane {
+        Lane::new(inputs.map(|x| self.store(x)))
+    }
+
     /// Whether source 0 of the instruction at `pc` is not zero (NaN is not zero).
     fn condition(&self, pc: usize, lane: &Lane, env: &Env) -> Result<bool, InterpError> {
-        let x = lane.read(src_at(self.instr(pc), 0, pc)?, 0, env, pc)?;
+        let x = lane.read(src_at(self.instr(pc), 0, pc)?, 0, env, pc, self.half())?;
         Ok(x != 0.0)
     }
 
     /// Executes an ALU instruction or `sample` on one lane.
     fn simple(&self, pc: usize, lane: &mut Lane, env: &Env) -> Result<(), InterpError> {
         let instr = self.instr(pc);
-        let a = |i: usize| -> Result<f32, InterpError> { lane.read(src_at(instr, i, pc)?, 0, env, pc) };
+        let half = self.half();
+        let fast = self.precision == Precision::Fast;
+        let a = |i: usize| -> Result<f32, InterpError> { lane.read(src_at(instr, i, pc)?, 0, env, pc, half) };
         let b2 = |f: fn(f32, f32) -> f32| -> Result<f32, InterpError> { Ok(f(a(1)?, a(2)?)) };
         let cmp = |f: fn(f32, f32) -> bool| -> Result<f32, InterpError> { Ok(spec::bool(f(a(1)?, a(2)?))) };
         let value = match instr.opcode {
@@ -352,6 +393,12 @@ impl<'p> Interpreter<'p> {
             Opcode::Min => b2(spec::min)?,
             Opcode::Max => b2(spec::max)?,
             Opcode::Clmp => spec::clmp(a(1)?, a(2)?, a(3)?),
+            Opcode::Rcp if fast => fast::scalar::rcp(a(1)?),
+            Opcode::Rsq if fast => fast::scalar::rsq(a(1)?),
+            Opcode::Sqrt if fast => fast::scalar::sqrt(a(1)?),
+            Opcode::Exp2 if fast => fast::scalar::exp2(a(1)?),
+            Opcode::Log2 if fast => fast::scalar::log2(a(1)?),
+            Opcode::Pow if fast => b2(fast::scalar::pow)?,
             Opcode::Rcp => 1.0 / a(1)?,
             Opcode::Rsq => spec::rsq(a(1)?),
             Opcode::Sqrt => a(1)?.sqrt(),
@@ -360,8 +407,9 @@ impl<'p> Interpreter<'p> {
             Opcode::Pow => b2(spec::pow)?,
             Opcode::Dp3 => {
                 let (x, y) = (src_at(instr, 1, pc)?, src_at(instr, 2, pc)?);
-                let term =
-                    |k: u8| -> Result<f32, InterpError> { Ok(lane.read(x, k, env, pc)? * lane.read(y, k, env, pc)?) };
+                let term = |k: u8| -> Result<f32, InterpError> {
+                    Ok(lane.read(x, k, env, pc, half)? * lane.read(y, k, env, pc, half)?)
+                };
                 let (t0, t1, t2) = (term(0)?, term(1)?, term(2)?);
                 (t0 + t1) + t2
             }
@@ -392,13 +440,13 @@ impl<'p> Interpreter<'p> {
                 let texel = shadercore_texture::sample(tex, sampler, u, v);
                 let d = dst_of(instr, pc)?;
                 for (k, x) in texel.into_iter().enumerate() {
-                    lane.set(d.offset(k as u8), x, pc)?;
+                    lane.set(d.offset(k as u8), self.store(x), pc)?;
                 }
                 return Ok(());
             }
             op => return Err(operand_error(pc, &format!("{op} is not an ALU instruction"))),
         };
-        lane.set(dst_of(instr, pc)?, value, pc)
+        lane.set(dst_of(instr, pc)?, self.store(value), pc)
     }
 
     /// Runs one fragment alone. `budget` caps the instructions it may execute
@@ -409,7 +457,7 @@ impl<'p> Interpreter<'p> {
         env: &Env,
         budget: u64,
     ) -> Result<Fragment, InterpError> {
-        let mut lane = Lane::new(inputs);
+        let mut lane = self.lane(inputs);
         let mut steps = 0u64;
         let exit = self.scalar_block(&self.tree, &mut lane, env, &mut steps, budget)?;
         Ok(Fragment { outputs: lane.o, killed: exit == Exit::Kill, executed: steps })
@@ -515,7 +563,7 @@ impl<'p> Interpreter<'p> {
             let mut group = Group {
                 interp: self,
                 env: &env,
-                lanes: (first..first + count).map(|f| Lane::new(inputs_of(batch, f))).collect(),
+                lanes: (first..first + count).map(|f| self.lane(inputs_of(batch, f))).collect(),
                 alive: 0,
                 counts: &mut counts,
                 issued: 0,
