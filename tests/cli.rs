@@ -1,21 +1,10 @@
 //! The command line, end to end: exit statuses and the exact messages a
 //! person sees for bad input (snapshots), and the files `run` writes.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
+use common::shadercore;
 
-fn shadercore(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shadercore"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
+use std::path::Path;
 
 /// Runs a failing command and renders what the user sees.
 fn failure(args: &[&str]) -> String {

@@ -1,20 +1,8 @@
 //! `shadercore render` end to end: the files it writes, and the messages for
 //! malformed scenes (snapshots).
 
-use std::process::Command;
-
-fn shadercore(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shadercore"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
+mod common;
+use common::shadercore;
 
 #[test]
 fn render_writes_image_and_stats() {

@@ -2,28 +2,17 @@
 //! texture kind and sampler field of the batch format, their errors, the
 //! cache model, and the filter comparison.
 
+mod common;
+use common::shadercore;
+
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
 use shadercore_core::{run_kernel, Kernel, RunConfig};
 use shadercore_texture::cache::CacheConfig;
 use shadercore_texture::{Compare, Filter, MipMode, TextureKind, Wrap};
 use std::path::Path;
-use std::process::Command;
 
 fn load(path: &str) -> shadercore_core::Batch {
     shadercore_batch::load_batch(&Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).unwrap()
-}
-
-fn shadercore(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shadercore"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
 }
 
 #[test]

@@ -1,22 +1,11 @@
 //! Traces: the Chrome Trace Event file parses back and agrees with the run's
 //! statistics; the terminal views are pinned as snapshots.
 
+mod common;
+use common::shadercore;
+
 use serde_json::Value;
 use std::collections::HashMap;
-use std::process::Command;
-
-fn shadercore(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shadercore"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
 
 #[test]
 fn chrome_trace_agrees_with_the_stats() {

@@ -355,13 +355,12 @@ pub fn render(
     options: &RenderOptions,
     observer: &mut impl Observer,
 ) -> Result<Rendered, String> {
-    let (w, h) = (prepared.width as usize, prepared.height as usize);
-    let mut image = vec![scene.background; w * h];
-    let mut covered = vec![false; w * h];
     let mut stats = Stats::empty(options.run.lanes);
     let mut cycle: Option<CycleStats> = None;
+    let mut all_outputs = Vec::with_capacity(prepared.draws.len());
     for d in &prepared.draws {
         if d.fragments.is_empty() {
+            all_outputs.push(None);
             continue;
         }
         let program = prepared.programs[d.material].as_ref().expect("compiled");
@@ -385,22 +384,9 @@ pub fn render(
                 Some(acc) => acc.merge(&c, options.run.lanes, stats.issued, stats.lane_ops),
             }
         }
-        let chans: Vec<Option<&[f32]>> = (0..4).map(|o| outputs.register(o)).collect();
-        for (i, f) in d.fragments.iter().enumerate() {
-            if f.helper || outputs.killed[i] {
-                continue;
-            }
-            let p = f.y as usize * w + f.x as usize;
-            for (c, ch) in chans.iter().enumerate() {
-                image[p][c] = match ch {
-                    Some(v) => v[i],
-                    None if c == 3 => 1.0,
-                    None => 0.0,
-                };
-            }
-            covered[p] = true;
-        }
+        all_outputs.push(Some(outputs));
     }
+    let (image, covered) = compose(scene, prepared, &all_outputs);
     Ok(Rendered { image, covered, stats, cycle })
 }
 
