@@ -66,7 +66,7 @@ enum Command {
     },
     /// Watch the core: one group's issues with their lane masks, and a timeline of the contexts.
     #[command(
-        after_help = "Examples:\n  shadercore trace programs/branchy.sasm --batch programs/branchy.batch.json --lanes 8\n  shadercore trace programs/latency.sasm --batch programs/latency.batch.json --contexts 4 --tex-latency 20 --cycles 0..120\n\nIn the timeline each column is a cycle: I issues, T waits on a texture result,\nQ waits behind the texture unit's queue, A waits on an ALU result, . is ready\nbut another context issues, L launches a group, S the fetcher switches, blank: no group."
+        after_help = "Examples:\n  shadercore trace programs/branchy.sasm --batch programs/branchy.batch.json --lanes 8 --group 0\n  shadercore trace programs/latency.sasm --batch programs/latency.batch.json --contexts 4 --tex-latency 20 --cycles 0..120\n\nIn the timeline each column is a cycle: I issues, T waits on a texture result,\nQ waits behind the texture unit's queue, A waits on an ALU result, . is ready\nbut another context issues, L launches a group, S the fetcher switches, blank: no group."
     )]
     Trace {
         /// The program: assembly text (.sasm) or the assembled JSON form.
@@ -76,7 +76,8 @@ enum Command {
         batch: PathBuf,
         #[command(flatten)]
         core: CoreArgs,
-        /// The group whose issues are listed with their lane masks.
+        /// The group whose issues are listed with their lane masks (image batches run as
+        /// 2x2 quads: group 0 holds the first W/4 quads of the image).
         #[arg(long, default_value_t = 0, value_name = "G")]
         group: usize,
         /// The window of cycles the timeline shows, A..B (at most 400 cycles).
@@ -677,7 +678,8 @@ fn cmd_trace(
     if let Some(path) = trace_path {
         write_file(path, &chrome_bytes(&rec, &program, cycle.contexts)?)?;
     }
-    print!("{}", trace::group_listing(&rec, &program, s.run.lanes, batch.fragments));
+    let quads = shadercore_core::batch::Layout::new(&batch, s.run.lanes).has_quads();
+    print!("{}", trace::group_listing(&rec, &program, s.run.lanes, batch.fragments, quads));
     println!();
     rec.window = window;
     print!("{}", trace::timeline(&rec, cycle.contexts));

@@ -132,16 +132,23 @@ fn lane_marks(mask: u64, lanes: usize, count: usize) -> String {
 }
 
 /// Part (a): every issue of one group, with its lane mask as T/F per ALU.
-pub fn group_listing(rec: &Recorder, program: &Program, lanes: usize, fragments: usize) -> String {
+pub fn group_listing(rec: &Recorder, program: &Program, lanes: usize, fragments: usize, quads: bool) -> String {
     let mut out = String::new();
-    let first = rec.group * lanes;
-    let count = lanes.min(fragments.saturating_sub(first));
+    let (first, count) = if quads {
+        (0, lanes / 4 * 4)
+    } else {
+        let first = rec.group * lanes;
+        (first, lanes.min(fragments.saturating_sub(first)))
+    };
+    let which = if quads {
+        format!("{} 2x2 quads of the image", lanes / 4)
+    } else {
+        format!("fragments {}..{}", first, first + count)
+    };
     let _ = writeln!(
         out,
-        "group {}: fragments {}..{} on {lanes} ALUs sharing one fetcher (T: lane active, F: masked off, -: no fragment)",
-        rec.group,
-        first,
-        first + count
+        "group {}: {which} on {lanes} ALUs sharing one fetcher (T: lane active, F: masked off, -: no fragment)",
+        rec.group
     );
     let header: String = if lanes <= 16 {
         (1..=lanes).map(|l| format!("{}", l % 10)).collect::<Vec<_>>().join(" ")
