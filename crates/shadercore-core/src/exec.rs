@@ -429,8 +429,12 @@ impl Context {
                     }
                     // Coarse derivatives, one per quad, like most GPUs.
                     // Cube maps: every lane projected onto the top-left lane's face.
-                    let c0 = coords(regs, b);
-                    let face = shadercore_texture::cube::face_coords(c0[0], c0[1], c0[2]).0;
+                    let face = if kind == TextureKind::Cube {
+                        let c0 = coords(regs, b);
+                        shadercore_texture::cube::face_coords(c0[0], c0[1], c0[2]).0
+                    } else {
+                        0
+                    };
                     let st = |l: usize| -> (f32, f32) {
                         let c = coords(regs, l);
                         if kind == TextureKind::Cube {

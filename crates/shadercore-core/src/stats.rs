@@ -79,12 +79,8 @@ impl Counts {
 
     /// The [`SAMPLE_KINDS`] index of a sampler on a texture.
     pub fn sample_kind(sampler: &shadercore_texture::Sampler, kind: shadercore_texture::TextureKind) -> usize {
-        let filter = match sampler.kind_name() {
-            "nearest" => 0,
-            "bilinear" => 1,
-            "trilinear" => 2,
-            _ => 3,
-        };
+        // SAMPLE_KINDS lists the filter kinds in declaration order, per texture kind.
+        let filter = sampler.filter_kind() as usize;
         let texture = if kind == shadercore_texture::TextureKind::Cube {
             1
         } else if sampler.compare.is_some() {

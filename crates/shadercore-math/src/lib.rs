@@ -34,6 +34,12 @@ pub mod scalar {
     }
 
     pub fn exp2(x: f32) -> f32 {
+        exp2_with(x, &EXP2_P)
+    }
+
+    /// exp2 with the polynomial `poly` for 2^f on [-½, ½] (Horner, then 1 + p·f):
+    /// the range reduction and the special values every precision shares.
+    pub(crate) fn exp2_with(x: f32, poly: &[f32]) -> f32 {
         if x.is_nan() {
             return x;
         }
@@ -45,8 +51,8 @@ pub mod scalar {
         }
         let n = (x + 0.5).floor();
         let f = x - n;
-        let mut p = EXP2_P[0];
-        for &c in &EXP2_P[1..] {
+        let mut p = poly[0];
+        for &c in &poly[1..] {
             p = p * f + c;
         }
         let p = 1.0 + p * f;
@@ -56,25 +62,35 @@ pub mod scalar {
         p * pow2i(n1) * pow2i(n2)
     }
 
-    pub fn log2(x: f32) -> f32 {
+    /// log2's range reduction, shared by every precision: x = 2^e·(1 + u) with
+    /// u in [√½ − 1, √2 − 1), or the special value for NaN, negatives, 0 and +Inf.
+    pub(crate) fn log2_reduce(x: f32) -> Result<(f32, i32), f32> {
         if x.is_nan() || x < 0.0 {
-            return f32::NAN;
+            return Err(f32::NAN);
         }
         if x == 0.0 {
-            return f32::NEG_INFINITY;
+            return Err(f32::NEG_INFINITY);
         }
         if x == f32::INFINITY {
-            return x;
+            return Err(x);
         }
         let (x, adj) = if x < f32::MIN_POSITIVE { (x * 8_388_608.0, -23) } else { (x, 0) };
         let bits = x.to_bits();
         let mut e = ((bits >> 23) & 0xff) as i32 - 126 + adj;
         let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f00_0000);
-        let m = if m < SQRT_HALF {
+        let u = if m < SQRT_HALF {
             e -= 1;
             m + m - 1.0
         } else {
             m - 1.0
+        };
+        Ok((u, e))
+    }
+
+    pub fn log2(x: f32) -> f32 {
+        let (m, e) = match log2_reduce(x) {
+            Ok(r) => r,
+            Err(special) => return special,
         };
         let z = m * m;
         let mut p = LOG2_P[0];
@@ -90,11 +106,16 @@ pub mod scalar {
     }
 
     pub fn pow(a: f32, b: f32) -> f32 {
+        pow_with(a, b, exp2, log2)
+    }
+
+    /// pow as exp2(b·log2(a)) with the given exp2 and log2, and its rules:
+    /// pow(a, 0) = pow(1, b) = 1, and one NaN for every NaN result (which
+    /// payload b·log2(a) keeps depends on the compiler's operand order).
+    pub(crate) fn pow_with(a: f32, b: f32, exp2: fn(f32) -> f32, log2: fn(f32) -> f32) -> f32 {
         if b == 0.0 || a == 1.0 {
             1.0
         } else {
-            // One NaN for every NaN result: which payload b·log2(a) keeps depends
-            // on the compiler's operand order.
             let r = exp2(b * log2(a));
             if r.is_nan() {
                 f32::NAN
@@ -196,6 +217,12 @@ pub mod vector {
 
     #[inline(always)]
     pub fn exp2(x: f32x8) -> f32x8 {
+        exp2_with(x, &EXP2_P)
+    }
+
+    /// [`scalar::exp2_with`](super::scalar) over eight lanes.
+    #[inline(always)]
+    pub(crate) fn exp2_with(x: f32x8, poly: &[f32]) -> f32x8 {
         let nan = x.simd_ne(x);
         let big = x.simd_ge(splat(128.0));
         let tiny = x.simd_lt(splat(-150.0));
@@ -203,8 +230,8 @@ pub mod vector {
         let xc = xc.max(splat(-150.0)).min(splat(128.0));
         let n = floor(xc + splat(0.5));
         let f = xc - n;
-        let mut p = splat(EXP2_P[0]);
-        for &c in &EXP2_P[1..] {
+        let mut p = splat(poly[0]);
+        for &c in &poly[1..] {
             p = p * f + splat(c);
         }
         let p = splat(1.0) + p * f;
@@ -217,11 +244,10 @@ pub mod vector {
         nan.select(x, r)
     }
 
+    /// [`scalar::log2_reduce`](super::scalar) over eight lanes: (u, e); the
+    /// special values are applied afterwards by [`log2_specials`].
     #[inline(always)]
-    pub fn log2(x: f32x8) -> f32x8 {
-        let invalid = x.simd_ne(x) | x.simd_lt(splat(0.0));
-        let zero = x.simd_eq(splat(0.0));
-        let inf = x.simd_eq(splat(f32::INFINITY));
+    pub(crate) fn log2_reduce(x: f32x8) -> (f32x8, i32x8) {
         let denormal = x.simd_lt(splat(f32::MIN_POSITIVE));
         let xs = denormal.select(x * splat(8_388_608.0), x);
         let adj: i32x8 = bytemuck_cast(denormal & bytemuck_cast::<i32x8, f32x8>(i32x8::splat(-23)));
@@ -231,7 +257,21 @@ pub mod vector {
         let m: f32x8 = bytemuck_cast((b & u32x8::splat(0x007f_ffff)) | u32x8::splat(0x3f00_0000));
         let low = m.simd_lt(splat(SQRT_HALF));
         let e = e - bytemuck_cast::<f32x8, i32x8>(low & bytemuck_cast::<i32x8, f32x8>(i32x8::splat(1)));
-        let m = low.select(m + m - splat(1.0), m - splat(1.0));
+        (low.select(m + m - splat(1.0), m - splat(1.0)), e)
+    }
+
+    /// log2's results for NaN, negatives (NaN), 0 (−Inf) and +Inf (+Inf), over `r`.
+    #[inline(always)]
+    pub(crate) fn log2_specials(x: f32x8, r: f32x8) -> f32x8 {
+        let invalid = x.simd_ne(x) | x.simd_lt(splat(0.0));
+        let r = x.simd_eq(splat(0.0)).select(splat(f32::NEG_INFINITY), r);
+        let r = x.simd_eq(splat(f32::INFINITY)).select(x, r);
+        invalid.select(splat(f32::NAN), r)
+    }
+
+    #[inline(always)]
+    pub fn log2(x: f32x8) -> f32x8 {
+        let (m, e) = log2_reduce(x);
         let z = m * m;
         let mut p = splat(LOG2_P[0]);
         for &c in &LOG2_P[1..] {
@@ -242,14 +282,17 @@ pub mod vector {
         r += m * splat(LOG2EA);
         r += y;
         r += m;
-        let r = r + f32x8::from_i32x8(e);
-        let r = zero.select(splat(f32::NEG_INFINITY), r);
-        let r = inf.select(x, r);
-        invalid.select(splat(f32::NAN), r)
+        log2_specials(x, r + f32x8::from_i32x8(e))
     }
 
     #[inline(always)]
     pub fn pow(a: f32x8, b: f32x8) -> f32x8 {
+        pow_with(a, b, exp2, log2)
+    }
+
+    /// [`scalar::pow_with`](super::scalar) over eight lanes.
+    #[inline(always)]
+    pub(crate) fn pow_with(a: f32x8, b: f32x8, exp2: impl Fn(f32x8) -> f32x8, log2: impl Fn(f32x8) -> f32x8) -> f32x8 {
         let one = b.simd_eq(splat(0.0)) | a.simd_eq(splat(1.0));
         let r = exp2(b * log2(a));
         let r = r.simd_ne(r).select(splat(f32::NAN), r);
@@ -414,11 +457,6 @@ pub mod fast {
     /// Scalar definitions: the specification, used by the scalar interpreter.
     pub mod scalar {
         use super::*;
-        use crate::SQRT_HALF;
-
-        fn pow2i(k: i32) -> f32 {
-            f32::from_bits(((k + 127) as u32) << 23)
-        }
 
         /// 1/a of a positive a in [2^-64, 2^64].
         #[inline]
@@ -483,47 +521,13 @@ pub mod fast {
         }
 
         pub fn exp2(x: f32) -> f32 {
-            if x.is_nan() {
-                return x;
-            }
-            if x >= 128.0 {
-                return f32::INFINITY;
-            }
-            if x < -150.0 {
-                return 0.0;
-            }
-            let n = (x + 0.5).floor();
-            let f = x - n;
-            let mut p = EXP2_P[0];
-            for &c in &EXP2_P[1..] {
-                p = p * f + c;
-            }
-            let p = 1.0 + p * f;
-            let n = n as i32;
-            let n1 = n >> 1;
-            let n2 = n - n1;
-            p * pow2i(n1) * pow2i(n2)
+            crate::scalar::exp2_with(x, &EXP2_P)
         }
 
         pub fn log2(x: f32) -> f32 {
-            if x.is_nan() || x < 0.0 {
-                return f32::NAN;
-            }
-            if x == 0.0 {
-                return f32::NEG_INFINITY;
-            }
-            if x == f32::INFINITY {
-                return x;
-            }
-            let (x, adj) = if x < f32::MIN_POSITIVE { (x * 8_388_608.0, -23) } else { (x, 0) };
-            let bits = x.to_bits();
-            let mut e = ((bits >> 23) & 0xff) as i32 - 126 + adj;
-            let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f00_0000);
-            let u = if m < SQRT_HALF {
-                e -= 1;
-                m + m - 1.0
-            } else {
-                m - 1.0
+            let (u, e) = match crate::scalar::log2_reduce(x) {
+                Ok(r) => r,
+                Err(special) => return special,
             };
             let mut q = LOG2_Q[0];
             for &c in &LOG2_Q[1..] {
@@ -533,24 +537,14 @@ pub mod fast {
         }
 
         pub fn pow(a: f32, b: f32) -> f32 {
-            if b == 0.0 || a == 1.0 {
-                1.0
-            } else {
-                let r = exp2(b * log2(a));
-                if r.is_nan() {
-                    f32::NAN
-                } else {
-                    r
-                }
-            }
+            crate::scalar::pow_with(a, b, exp2, log2)
         }
     }
 
     /// The same functions over eight lanes, bit-identical to [`scalar`].
     pub mod vector {
         use super::*;
-        use crate::SQRT_HALF;
-        use wide::{f32x8, i32x8, u32x8};
+        use wide::{f32x8, u32x8};
 
         #[inline(always)]
         fn splat(x: f32) -> f32x8 {
@@ -560,11 +554,6 @@ pub mod fast {
         #[inline(always)]
         fn cast<A: wide::bytemuck::Pod, B: wide::bytemuck::Pod>(a: A) -> B {
             wide::bytemuck::cast(a)
-        }
-
-        #[inline(always)]
-        fn pow2i(k: i32x8) -> f32x8 {
-            cast((k + i32x8::splat(127)) << 23)
         }
 
         #[inline(always)]
@@ -626,58 +615,22 @@ pub mod fast {
 
         #[inline(always)]
         pub fn exp2(x: f32x8) -> f32x8 {
-            let nan = x.simd_ne(x);
-            let big = x.simd_ge(splat(128.0));
-            let tiny = x.simd_lt(splat(-150.0));
-            let xc = nan.select(splat(0.0), x);
-            let xc = xc.max(splat(-150.0)).min(splat(128.0));
-            let n = (xc + splat(0.5)).floor();
-            let f = xc - n;
-            let mut p = splat(EXP2_P[0]);
-            for &c in &EXP2_P[1..] {
-                p = p * f + splat(c);
-            }
-            let p = splat(1.0) + p * f;
-            let ni = n.trunc_int();
-            let n1 = ni >> 1;
-            let n2 = ni - n1;
-            let r = p * pow2i(n1) * pow2i(n2);
-            let r = big.select(splat(f32::INFINITY), r);
-            let r = tiny.select(splat(0.0), r);
-            nan.select(x, r)
+            crate::vector::exp2_with(x, &EXP2_P)
         }
 
         #[inline(always)]
         pub fn log2(x: f32x8) -> f32x8 {
-            let invalid = x.simd_ne(x) | x.simd_lt(splat(0.0));
-            let zero = x.simd_eq(splat(0.0));
-            let inf = x.simd_eq(splat(f32::INFINITY));
-            let denormal = x.simd_lt(splat(f32::MIN_POSITIVE));
-            let xs = denormal.select(x * splat(8_388_608.0), x);
-            let adj: i32x8 = cast(denormal & cast::<i32x8, f32x8>(i32x8::splat(-23)));
-            let b: u32x8 = cast(xs);
-            let e_bits: i32x8 = cast((b >> 23) & u32x8::splat(0xff));
-            let e = e_bits - i32x8::splat(126) + adj;
-            let m: f32x8 = cast((b & u32x8::splat(0x007f_ffff)) | u32x8::splat(0x3f00_0000));
-            let low = m.simd_lt(splat(SQRT_HALF));
-            let e = e - cast::<f32x8, i32x8>(low & cast::<i32x8, f32x8>(i32x8::splat(1)));
-            let u = low.select(m + m - splat(1.0), m - splat(1.0));
+            let (u, e) = crate::vector::log2_reduce(x);
             let mut q = splat(LOG2_Q[0]);
             for &c in &LOG2_Q[1..] {
                 q = q * u + splat(c);
             }
-            let r = u * q + f32x8::from_i32x8(e);
-            let r = zero.select(splat(f32::NEG_INFINITY), r);
-            let r = inf.select(x, r);
-            invalid.select(splat(f32::NAN), r)
+            crate::vector::log2_specials(x, u * q + f32x8::from_i32x8(e))
         }
 
         #[inline(always)]
         pub fn pow(a: f32x8, b: f32x8) -> f32x8 {
-            let one = b.simd_eq(splat(0.0)) | a.simd_eq(splat(1.0));
-            let r = exp2(b * log2(a));
-            let r = r.simd_ne(r).select(splat(f32::NAN), r);
-            one.select(splat(1.0), r)
+            crate::vector::pow_with(a, b, exp2, log2)
         }
     }
 }

@@ -36,7 +36,7 @@
 
 use crate::filter::{Filter, TexRef, Wrap};
 use crate::mip;
-use crate::texture::{self, Compare};
+use crate::texture::{self, Compare, CompareF64};
 use glam::{DMat4, DVec2, DVec3, DVec4};
 
 /// A shadow-map tap is in doubt when the reference depth is within this of the stored depth.
@@ -532,7 +532,7 @@ pub fn shadow_lit_fraction(depth: TexRef, sampler: &texture::Sampler, uv: DVec2,
             let doubtful = !matches!(op, Compare::Never | Compare::Always) && (reference - d).abs() <= SHADOW_DOUBT;
             if doubtful {
                 hi += w;
-            } else if op.passes(reference, d) {
+            } else if op.holds(reference, d) {
                 lo += w;
                 hi += w;
             }

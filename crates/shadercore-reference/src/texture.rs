@@ -38,23 +38,21 @@
 pub use crate::filter::{Filter, Wrap};
 use crate::mip::{self, Level, Mip, Rgba};
 
-/// A comparison `reference OP depth`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Compare {
-    Never,
-    Less,
-    LessEqual,
-    Equal,
-    NotEqual,
-    GreaterEqual,
-    Greater,
-    Always,
-}
+/// The comparison ops are the texture crate's; the reference evaluates them
+/// in f64 on its own, through [`CompareF64`].
+pub use shadercore_texture::Compare;
 
-impl Compare {
+/// The f64 evaluation of a [`Compare`], written independently of the texture crate's f32 one.
+pub trait CompareF64 {
     /// Whether `reference OP depth` holds. Any comparison with a NaN is false,
     /// except `NotEqual` (and `Always`).
-    pub fn passes(self, reference: f64, depth: f64) -> bool {
+    fn holds(self, reference: f64, depth: f64) -> bool;
+    /// Whether the outcome can change when `depth` moves by up to `slack`.
+    fn doubtful(self, reference: f64, depth: f64, slack: f64) -> bool;
+}
+
+impl CompareF64 for Compare {
+    fn holds(self, reference: f64, depth: f64) -> bool {
         use std::cmp::Ordering::*;
         let o = reference.partial_cmp(&depth);
         match self {
@@ -69,25 +67,8 @@ impl Compare {
         }
     }
 
-    /// Whether the outcome can change when `depth` moves by up to `slack`.
     fn doubtful(self, reference: f64, depth: f64, slack: f64) -> bool {
         !matches!(self, Compare::Never | Compare::Always) && slack > 0.0 && (reference - depth).abs() <= slack
-    }
-}
-
-impl From<shadercore_texture::Compare> for Compare {
-    fn from(c: shadercore_texture::Compare) -> Compare {
-        use shadercore_texture::Compare as C;
-        match c {
-            C::Never => Compare::Never,
-            C::Less => Compare::Less,
-            C::LessEqual => Compare::LessEqual,
-            C::Equal => Compare::Equal,
-            C::NotEqual => Compare::NotEqual,
-            C::GreaterEqual => Compare::GreaterEqual,
-            C::Greater => Compare::Greater,
-            C::Always => Compare::Always,
-        }
     }
 }
 
@@ -116,7 +97,7 @@ impl From<&shadercore_texture::Sampler> for Sampler {
             lod_bias: s.lod_bias as f64,
             min_lod: s.min_lod as f64,
             max_lod: s.max_lod as f64,
-            compare: s.compare.map(Compare::from),
+            compare: s.compare,
         }
     }
 }
@@ -379,7 +360,7 @@ fn evaluate(tex: &Texture, l: &Lookup, taps: &[(usize, u32, u32, f64)], slack: &
         let (a, b) = match l.compare {
             None => (texel, texel),
             Some((op, reference)) => {
-                let p = if op.passes(reference, texel[0]) { 1.0 } else { 0.0 };
+                let p = if op.holds(reference, texel[0]) { 1.0 } else { 0.0 };
                 if op.doubtful(reference, texel[0], level as f64 * slack.depth_per_level) {
                     ([0.0, 0.0, 0.0, 1.0], [1.0, 1.0, 1.0, 1.0])
                 } else {
@@ -486,11 +467,11 @@ mod tests {
 
     #[test]
     fn comparisons() {
-        assert!(Compare::Less.passes(0.25, 0.5));
-        assert!(!Compare::Less.passes(0.5, 0.5));
-        assert!(Compare::LessEqual.passes(0.5, 0.5));
-        assert!(Compare::NotEqual.passes(f64::NAN, 0.5));
-        assert!(!Compare::GreaterEqual.passes(f64::NAN, 0.5));
+        assert!(Compare::Less.holds(0.25, 0.5));
+        assert!(!Compare::Less.holds(0.5, 0.5));
+        assert!(Compare::LessEqual.holds(0.5, 0.5));
+        assert!(Compare::NotEqual.holds(f64::NAN, 0.5));
+        assert!(!Compare::GreaterEqual.holds(f64::NAN, 0.5));
     }
 
     #[test]

@@ -18,7 +18,7 @@ pub use filter::{
     SampleResult,
 };
 pub use image::{Image, TextureError, MAX_TEXTURE_SIZE};
-pub use sampler::{Compare, Filter, MipMode, Sampler, Wrap};
+pub use sampler::{Compare, Filter, FilterKind, MipMode, Sampler, Wrap};
 
 /// The largest number of mip levels (a 16384-texel side has 15).
 pub const MAX_MIP_LEVELS: usize = 15;

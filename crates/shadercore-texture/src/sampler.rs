@@ -148,13 +148,39 @@ impl Sampler {
         self.mip != MipMode::None
     }
 
-    /// The name of the common filter combinations, for statistics.
-    pub fn kind_name(&self) -> &'static str {
+    /// The common filter combination this sampler is, for statistics.
+    pub fn filter_kind(&self) -> FilterKind {
         match (self.mag, self.min, self.mip) {
-            (Filter::Nearest, Filter::Nearest, MipMode::None) => "nearest",
-            (Filter::Bilinear, Filter::Bilinear, MipMode::None) => "bilinear",
-            (Filter::Bilinear, Filter::Bilinear, MipMode::Linear) => "trilinear",
-            _ => "mixed",
+            (Filter::Nearest, Filter::Nearest, MipMode::None) => FilterKind::Nearest,
+            (Filter::Bilinear, Filter::Bilinear, MipMode::None) => FilterKind::Bilinear,
+            (Filter::Bilinear, Filter::Bilinear, MipMode::Linear) => FilterKind::Trilinear,
+            _ => FilterKind::Mixed,
+        }
+    }
+
+    /// The name of [`Sampler::filter_kind`].
+    pub fn kind_name(&self) -> &'static str {
+        self.filter_kind().name()
+    }
+}
+
+/// The filter combinations the statistics count separately.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FilterKind {
+    Nearest,
+    Bilinear,
+    Trilinear,
+    /// Any other combination of mag, min and mip.
+    Mixed,
+}
+
+impl FilterKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            FilterKind::Nearest => "nearest",
+            FilterKind::Bilinear => "bilinear",
+            FilterKind::Trilinear => "trilinear",
+            FilterKind::Mixed => "mixed",
         }
     }
 }
