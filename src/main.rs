@@ -140,6 +140,31 @@ enum Command {
         #[arg(long, value_name = "FILE.csv")]
         csv: Option<PathBuf>,
     },
+    /// Shade screen-space triangles streaming, tile by tile, as a GPU (or Mesa's llvmpipe) does:
+    /// generate the fragments, shade them, write the framebuffer.
+    #[command(
+        after_help = "Examples:\n  shadercore screen programs/peer/blinn_phong_spot.sasm programs/peer/blinn_phong_spot.screen.json --lanes 64 --image fb.png\n  shadercore screen programs/peer/diffuse_tex.sasm programs/peer/diffuse_tex.screen.json --lanes 64 --frames 20 --threads 1\n\nThe time printed covers rasterization, shading and the framebuffer writes of --frames frames;\nit excludes reading the files and encoding the PNG. Statistics are those of one frame."
+    )]
+    Screen {
+        /// The program (.sasm or assembled .json).
+        program: PathBuf,
+        /// The screen file: triangles with per-vertex inputs, and the uniforms (see README.md).
+        screen: PathBuf,
+        #[command(flatten)]
+        core: CoreArgs,
+        /// Write the framebuffer (RGBA8 PNG, top row first).
+        #[arg(long, value_name = "FILE.png")]
+        image: Option<PathBuf>,
+        /// Write the statistics and the timing as JSON.
+        #[arg(long, value_name = "FILE.json")]
+        stats: Option<PathBuf>,
+        /// Frames to render (for timing); every frame is the same.
+        #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=100_000))]
+        frames: u64,
+        /// Threads that shade bands of the screen in parallel [default: all cores]
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+        threads: Option<u64>,
+    },
     /// Compare nearest, bilinear and trilinear filtering: error against the footprint-average
     /// ground truth beside cost (texels per fragment, cycles).
     #[command(
@@ -320,6 +345,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Asm { program, json } => cmd_asm(&program, json.as_deref()),
+        Command::Screen { program, screen, core, image, stats, frames, threads } => {
+            cmd_screen(&program, &screen, &core, image.as_deref(), stats.as_deref(), frames, threads)
+        }
         Command::Disasm { program } => cmd_disasm(&program),
         Command::Run { program, batch, core, out, image, trace } => {
             cmd_run(&program, &batch, &core, out.as_deref(), image.as_deref(), trace.as_deref())
@@ -625,6 +653,78 @@ fn cmd_run(
     if let Some(e) = &estimate {
         print!("{}", estimate_table(e));
     }
+    Ok(())
+}
+
+fn cmd_screen(
+    program_path: &Path,
+    screen_path: &Path,
+    core: &CoreArgs,
+    image: Option<&Path>,
+    stats_path: Option<&Path>,
+    frames: u64,
+    threads: Option<u64>,
+) -> Result<(), Failure> {
+    let s = settings(core)?;
+    if s.mode != Mode::Functional {
+        return Err(Failure("screen runs in --mode functional only (for now)".into()));
+    }
+    let program = load_program(program_path)?;
+    let screen = shadercore_scene::screen::load_screen(screen_path)?;
+    let kernel = Kernel::compile(&program, &screen.uniforms).map_err(|errors| {
+        let list: Vec<String> = errors.iter().map(|e| format!("{}: {e}", program_path.display())).collect();
+        Failure(list.join("\n"))
+    })?;
+    let fail = |e: shadercore_core::RunError| Failure(format!("{}: {e}", program_path.display()));
+    let prepared = shadercore_core::run::prepare_textures(&kernel, &screen.uniforms).map_err(fail)?;
+    let threads = match threads {
+        Some(n) => n as usize,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = (threads > 1).then_some(&pool);
+    let start = std::time::Instant::now();
+    let mut run = shadercore_scene::screen::render_screen(&kernel, &screen, &prepared, &s.run, pool).map_err(fail)?;
+    for _ in 1..frames {
+        run = shadercore_scene::screen::render_screen(&kernel, &screen, &prepared, &s.run, pool).map_err(fail)?;
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let pixels = screen.width as f64 * screen.height as f64;
+    let per_second = run.stats.fragments as f64 * frames as f64 / seconds;
+    let png = match image {
+        Some(_) => Some(shadercore_batch::image::encode_png(screen.width, screen.height, &run.rgba)?),
+        None => None,
+    };
+    let stats_bytes = match stats_path {
+        Some(_) => {
+            let mut doc = serde_json::json!({ "stats": serde_json::to_value(&run.stats)? });
+            doc["timing"] = serde_json::json!({
+                "frames": frames,
+                "seconds": seconds,
+                "threads": threads,
+                "fragments_per_frame": run.stats.fragments,
+                "fragments_per_second": per_second,
+                "covers": "rasterization, shading and framebuffer writes; not file parsing or PNG encoding",
+            });
+            Some(serde_json::to_string_pretty(&doc)? + "\n")
+        }
+        None => None,
+    };
+    if let (Some(path), Some(bytes)) = (image, png) {
+        write_file(path, &bytes)?;
+    }
+    if let (Some(path), Some(bytes)) = (stats_path, stats_bytes) {
+        write_file(path, bytes.as_bytes())?;
+    }
+    print!("{}", stats_table(&program_path.display().to_string(), &run.stats, None));
+    println!(
+        "  {}x{}: {} fragments ({:.1}% of the pixels) per frame, {frames} frame(s) in {seconds:.3} s on {threads} thread(s)",
+        screen.width,
+        screen.height,
+        run.stats.fragments,
+        100.0 * run.stats.fragments as f64 / pixels
+    );
+    println!("fragments/s: {per_second:.0}");
     Ok(())
 }
 

@@ -85,6 +85,14 @@ pub fn parse_batch(file: &str, text: &str, base: &Path) -> Result<Batch, JsonErr
             batch.inputs[i] = Some(at.field(key).f32_array(column, Some(fragments))?);
         }
     }
+    parse_uniforms(&at, top, base, &mut batch)?;
+    Ok(batch)
+}
+
+/// Parses the uniform state of `top` (its "constants", "textures" and
+/// "samplers") into `batch`: the part a batch shares with other inputs that
+/// carry fragments in another form (a screen file's triangles).
+pub fn parse_uniforms(at: &At, top: &Map<String, Value>, base: &Path, batch: &mut Batch) -> Result<(), JsonError> {
     if let Some(v) = top.get("constants") {
         let at = at.field("constants");
         let map = at.object(v, &["cb0"])?;
@@ -121,7 +129,7 @@ pub fn parse_batch(file: &str, text: &str, base: &Path) -> Result<Batch, JsonErr
             batch.samplers[i] = Some(parse_sampler(&at.field(key), s)?);
         }
     }
-    Ok(batch)
+    Ok(())
 }
 
 const TEXTURE_FIELDS: [&str; 16] = [

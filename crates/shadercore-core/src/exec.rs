@@ -239,9 +239,9 @@ impl Context {
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
         // Temporaries and outputs start at 0 in every group, so results never
         // depend on which fragments shared a context before.
-        let clear_from = crate::kernel::TEMP_BASE as usize * stride;
-        let clear_to = kernel.uniform_base() as usize * stride;
-        regs[clear_from..clear_to].fill(0.0);
+        for &slot in &kernel.cleared {
+            regs[slot as usize * stride..(slot as usize + 1) * stride].fill(0.0);
+        }
         let contiguous = !self.quads;
         for &v in &kernel.inputs {
             let dst = &mut regs[v as usize * stride..(v as usize + 1) * stride];
@@ -281,6 +281,69 @@ impl Context {
                 }
             }
         }
+    }
+
+    /// Loads group `group` with inputs the caller computes: a rasterizer that
+    /// streams fragments writes each input register's lanes straight into the
+    /// register file, with no batch in between. `active` are the lanes that
+    /// run (fragments and helpers), `helpers` the helper lanes among them;
+    /// `fill(register, lanes)` gets `chunks × 8` values to write (lanes past
+    /// `active` are padding), once per input the kernel reads.
+    pub fn load_direct(
+        &mut self,
+        kernel: &Kernel,
+        group: usize,
+        first_fragment: usize,
+        active: u64,
+        helpers: u64,
+        quads: bool,
+        mut fill: impl FnMut(u8, &mut [f32]),
+    ) {
+        self.group = group;
+        self.first = first_fragment;
+        self.pc = 0;
+        self.issued_in_group = 0;
+        self.quads = quads;
+        self.sources.clear();
+        let lanes_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
+        self.group_mask = active & lanes_mask;
+        self.helper_mask = helpers & self.group_mask;
+        self.cond = u64::MAX;
+        self.loop_mask = u64::MAX;
+        self.alive = self.group_mask;
+        self.cond_stack.clear();
+        self.loop_stack.clear();
+        self.update_exec();
+        let stride = self.chunks * CHUNK;
+        let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
+        for &slot in &kernel.cleared {
+            regs[slot as usize * stride..(slot as usize + 1) * stride].fill(0.0);
+        }
+        for &v in &kernel.inputs {
+            fill(v, &mut regs[v as usize * stride..(v as usize + 1) * stride]);
+        }
+        if self.precision == Precision::F16 {
+            for &v in &kernel.inputs {
+                let at = v as usize * self.chunks;
+                for x in &mut self.regs[at..at + self.chunks] {
+                    *x = f16::vector::round(*x);
+                }
+            }
+        }
+    }
+
+    /// The lanes of output `kernel.outputs[k]` after the group has run
+    /// (`chunks × 8` values; read the lanes of [`Context::alive_mask`]).
+    pub fn output_lanes(&self, kernel: &Kernel, k: usize) -> &[f32] {
+        let stride = self.chunks * CHUNK;
+        let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
+        let slot = (kernel.output_base() + kernel.outputs[k] as u16) as usize;
+        &regs[slot * stride..(slot + 1) * stride]
+    }
+
+    /// The lanes not killed (helper lanes included).
+    pub fn alive_mask(&self) -> u64 {
+        self.alive
     }
 
     /// Writes the outputs of the group's fragments: `values[k]` is output
@@ -331,35 +394,71 @@ impl Context {
         SrcRef { slot: s.slot + k, mods: s.mods }
     }
 
-    /// Computes `f` for every chunk and writes it to `dst` on the active lanes
-    /// (rounded to f16 first under `P_F16`, so masked-off lanes keep their values).
+    /// Computes `f` of the `K` sources for every chunk and writes it to `dst`
+    /// on the active lanes (rounded to f16 first under `P_F16`, so masked-off
+    /// lanes keep their values). `N` is the chunk count when known at compile
+    /// time (0: read it from the context), so the common widths get straight-line code.
     #[inline(always)]
-    fn alu<const P: u8>(&mut self, dst: u16, f: impl Fn(&Context, usize) -> f32x8) {
-        let base = dst as usize * self.chunks;
-        if self.full {
-            for c in 0..self.chunks {
-                let v = finish::<P>(f(self, c));
-                self.regs[base + c] = v;
-            }
+    fn alu<const P: u8, const N: usize, const K: usize>(
+        &mut self,
+        dst: u16,
+        srcs: [SrcRef; K],
+        f: impl Fn([f32x8; K]) -> f32x8,
+    ) {
+        if srcs.iter().all(|s| s.mods == 0) {
+            self.alu_with::<P, N, K, false>(dst, srcs, f)
         } else {
-            for c in 0..self.chunks {
-                let v = finish::<P>(f(self, c));
-                let mask = self.lane_masks[c];
-                self.regs[base + c] = mask.select(v, self.regs[base + c]);
-            }
+            self.alu_with::<P, N, K, true>(dst, srcs, f)
         }
     }
 
     #[inline(always)]
-    fn unary<const P: u8>(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
-        let a = op.src[0];
-        self.alu::<P>(op.dst, |s, c| f(s.fetch(a, c)));
+    fn alu_with<const P: u8, const N: usize, const K: usize, const MODS: bool>(
+        &mut self,
+        dst: u16,
+        srcs: [SrcRef; K],
+        f: impl Fn([f32x8; K]) -> f32x8,
+    ) {
+        let n = if N == 0 { self.chunks } else { N };
+        // Plain loops, not array maps: those are not always inlined.
+        let d = dst as usize * n;
+        let mut at = [0usize; K];
+        let mut highest = d;
+        // Modifiers as bit masks: |x| clears the sign, −x flips it.
+        let mut and = [f32x8::splat(0.0); K];
+        let mut xor = [f32x8::splat(0.0); K];
+        for k in 0..K {
+            at[k] = srcs[k].slot as usize * n;
+            highest = highest.max(at[k]);
+            if MODS {
+                let m = srcs[k].mods;
+                and[k] = f32x8::splat(f32::from_bits(if m & ABS != 0 { 0x7fff_ffff } else { u32::MAX }));
+                xor[k] = f32x8::splat(f32::from_bits(if m & NEG != 0 { 0x8000_0000 } else { 0 }));
+            }
+        }
+        let regs = &mut self.regs[..];
+        // One check here lets the compiler drop the per-chunk bounds checks.
+        assert!(highest + n <= regs.len());
+        let full = self.full;
+        for c in 0..n {
+            let mut x = [f32x8::splat(0.0); K];
+            for k in 0..K {
+                let v = regs[at[k] + c];
+                x[k] = if MODS { (v & and[k]) ^ xor[k] } else { v };
+            }
+            let v = finish::<P>(f(x));
+            regs[d + c] = if full { v } else { self.lane_masks[c].select(v, regs[d + c]) };
+        }
     }
 
     #[inline(always)]
-    fn binary<const P: u8>(&mut self, op: &MicroOp, f: impl Fn(f32x8, f32x8) -> f32x8) {
-        let [a, b, _] = op.src;
-        self.alu::<P>(op.dst, |s, c| f(s.fetch(a, c), s.fetch(b, c)));
+    fn unary<const P: u8, const N: usize>(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
+        self.alu::<P, N, 1>(op.dst, [op.src[0]], |[a]| f(a));
+    }
+
+    #[inline(always)]
+    fn binary<const P: u8, const N: usize>(&mut self, op: &MicroOp, f: impl Fn(f32x8, f32x8) -> f32x8) {
+        self.alu::<P, N, 2>(op.dst, [op.src[0], op.src[1]], |[a, b]| f(a, b));
     }
 
     /// The lanes where source `a` is not zero (NaN counts as not zero).
@@ -483,15 +582,15 @@ impl Context {
 
     /// `ddx`/`ddy`: within each quad, the difference right − left (top row) or
     /// bottom − top (left column), the same for the quad's four lanes.
-    fn derivative<const P: u8>(&mut self, op: &MicroOp, vertical: bool) {
+    fn derivative<const P: u8, const N: usize>(&mut self, op: &MicroOp, vertical: bool) {
         let a = op.src[0];
         if !self.quads {
-            self.alu::<P>(op.dst, |_, _| f32x8::splat(0.0));
+            self.alu::<P, N, 1>(op.dst, [a], |_| f32x8::splat(0.0));
             return;
         }
         let other = if vertical { 2 } else { 1 };
-        self.alu::<P>(op.dst, |s, c| {
-            let x = s.fetch(a, c).to_array();
+        self.alu::<P, N, 1>(op.dst, [a], |[v]| {
+            let x = v.to_array();
             let mut out = [0.0f32; 8];
             for q in 0..2 {
                 let d = x[4 * q + other] - x[4 * q];
@@ -513,30 +612,70 @@ impl Context {
     /// Issues the instruction at the program counter.
     #[inline]
     pub fn step(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
-        // One well-predicted branch per issue; the f32 path is the same code as
-        // before precisions existed, the others are out-of-line copies.
-        match self.precision {
-            Precision::F32 => self.step_as::<P_F32>(kernel, env, counts),
-            Precision::F16 => self.step_f16(kernel, env, counts),
-            Precision::Fast => self.step_fast(kernel, env, counts),
+        // One well-predicted branch per issue into a copy of the dispatch made
+        // for the precision and, for the common widths, the chunk count.
+        match (self.precision, self.chunks) {
+            (Precision::F32, 1) => self.step_n::<P_F32, 1>(kernel, env, counts),
+            (Precision::F32, 2) => self.step_n::<P_F32, 2>(kernel, env, counts),
+            (Precision::F32, 4) => self.step_n::<P_F32, 4>(kernel, env, counts),
+            (Precision::F32, 8) => self.step_n::<P_F32, 8>(kernel, env, counts),
+            (Precision::F32, _) => self.step_n::<P_F32, 0>(kernel, env, counts),
+            (Precision::F16, _) => self.step_n::<P_F16, 0>(kernel, env, counts),
+            (Precision::Fast, 1) => self.step_n::<P_FAST, 1>(kernel, env, counts),
+            (Precision::Fast, 8) => self.step_n::<P_FAST, 8>(kernel, env, counts),
+            (Precision::Fast, _) => self.step_n::<P_FAST, 0>(kernel, env, counts),
+        }
+    }
+
+    /// Runs the loaded group to its end: [`Context::step`] until
+    /// [`Context::finished`], with the dispatch chosen once per group.
+    pub fn run_group(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<(), ExecError> {
+        match (self.precision, self.chunks) {
+            (Precision::F32, 1) => self.run_n::<P_F32, 1>(kernel, env, counts),
+            (Precision::F32, 2) => self.run_n::<P_F32, 2>(kernel, env, counts),
+            (Precision::F32, 4) => self.run_n::<P_F32, 4>(kernel, env, counts),
+            (Precision::F32, 8) => self.run_n::<P_F32, 8>(kernel, env, counts),
+            (Precision::F32, _) => self.run_n::<P_F32, 0>(kernel, env, counts),
+            (Precision::F16, _) => self.run_n::<P_F16, 0>(kernel, env, counts),
+            (Precision::Fast, 1) => self.run_n::<P_FAST, 1>(kernel, env, counts),
+            (Precision::Fast, 8) => self.run_n::<P_FAST, 8>(kernel, env, counts),
+            (Precision::Fast, _) => self.run_n::<P_FAST, 0>(kernel, env, counts),
         }
     }
 
     #[inline(never)]
-    fn step_f16(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
-        self.step_as::<P_F16>(kernel, env, counts)
+    fn step_n<const P: u8, const N: usize>(
+        &mut self,
+        kernel: &Kernel,
+        env: &Env,
+        counts: &mut Counts,
+    ) -> Result<Issue, ExecError> {
+        self.step_as::<P, N>(kernel, env, counts)
     }
 
     #[inline(never)]
-    fn step_fast(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
-        self.step_as::<P_FAST>(kernel, env, counts)
+    fn run_n<const P: u8, const N: usize>(
+        &mut self,
+        kernel: &Kernel,
+        env: &Env,
+        counts: &mut Counts,
+    ) -> Result<(), ExecError> {
+        while self.pc < self.n_ops {
+            self.step_as::<P, N>(kernel, env, counts)?;
+        }
+        Ok(())
     }
 
     /// [`Context::step`] in precision `P`.
     #[inline(always)]
-    fn step_as<const P: u8>(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
+    fn step_as<const P: u8, const N: usize>(
+        &mut self,
+        kernel: &Kernel,
+        env: &Env,
+        counts: &mut Counts,
+    ) -> Result<Issue, ExecError> {
         let pc = self.pc;
-        let op = kernel.ops[pc];
+        let op = &kernel.ops[pc];
         self.issued_in_group += 1;
         if self.issued_in_group > self.budget {
             return Err(ExecError::Budget { group: self.group, first_fragment: self.first, pc, budget: self.budget });
@@ -544,54 +683,51 @@ impl Context {
         let mut issue = Issue { pc: pc as u32, mask: self.exec, texels: 0 };
         let mut next = pc + 1;
         match op.opcode {
-            Opcode::Mov => self.unary::<P>(&op, |a| a),
-            Opcode::Add => self.binary::<P>(&op, |a, b| a + b),
-            Opcode::Sub => self.binary::<P>(&op, |a, b| a - b),
-            Opcode::Mul => self.binary::<P>(&op, |a, b| a * b),
+            Opcode::Mov => self.unary::<P, N>(op, |a| a),
+            Opcode::Add => self.binary::<P, N>(op, |a, b| a + b),
+            Opcode::Sub => self.binary::<P, N>(op, |a, b| a - b),
+            Opcode::Mul => self.binary::<P, N>(op, |a, b| a * b),
             Opcode::Madd => {
-                let [a, b, c3] = op.src;
-                self.alu::<P>(op.dst, |s, c| s.fetch(a, c) * s.fetch(b, c) + s.fetch(c3, c));
+                self.alu::<P, N, 3>(op.dst, op.src, |[a, b, c]| a * b + c);
             }
-            Opcode::Min => self.binary::<P>(&op, m::min),
-            Opcode::Max => self.binary::<P>(&op, m::max),
+            Opcode::Min => self.binary::<P, N>(op, m::min),
+            Opcode::Max => self.binary::<P, N>(op, m::max),
             Opcode::Clmp => {
-                let [a, lo, hi] = op.src;
-                self.alu::<P>(op.dst, |s, c| m::min(m::max(s.fetch(a, c), s.fetch(lo, c)), s.fetch(hi, c)));
+                self.alu::<P, N, 3>(op.dst, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi));
             }
-            Opcode::Rcp if P == P_FAST => self.unary::<P>(&op, fast::vector::rcp),
-            Opcode::Rsq if P == P_FAST => self.unary::<P>(&op, fast::vector::rsq),
-            Opcode::Sqrt if P == P_FAST => self.unary::<P>(&op, fast::vector::sqrt),
-            Opcode::Exp2 if P == P_FAST => self.unary::<P>(&op, fast::vector::exp2),
-            Opcode::Log2 if P == P_FAST => self.unary::<P>(&op, fast::vector::log2),
-            Opcode::Pow if P == P_FAST => self.binary::<P>(&op, fast::vector::pow),
-            Opcode::Rcp => self.unary::<P>(&op, |a| f32x8::splat(1.0) / a),
-            Opcode::Rsq => self.unary::<P>(&op, m::rsq),
-            Opcode::Sqrt => self.unary::<P>(&op, |a| a.sqrt()),
-            Opcode::Exp2 => self.unary::<P>(&op, m::exp2),
-            Opcode::Log2 => self.unary::<P>(&op, m::log2),
-            Opcode::Pow => self.binary::<P>(&op, m::pow),
+            Opcode::Rcp if P == P_FAST => self.unary::<P, N>(op, fast::vector::rcp),
+            Opcode::Rsq if P == P_FAST => self.unary::<P, N>(op, fast::vector::rsq),
+            Opcode::Sqrt if P == P_FAST => self.unary::<P, N>(op, fast::vector::sqrt),
+            Opcode::Exp2 if P == P_FAST => self.unary::<P, N>(op, fast::vector::exp2),
+            Opcode::Log2 if P == P_FAST => self.unary::<P, N>(op, fast::vector::log2),
+            Opcode::Pow if P == P_FAST => self.binary::<P, N>(op, fast::vector::pow),
+            Opcode::Rcp => self.unary::<P, N>(op, |a| f32x8::splat(1.0) / a),
+            Opcode::Rsq => self.unary::<P, N>(op, m::rsq),
+            Opcode::Sqrt => self.unary::<P, N>(op, |a| a.sqrt()),
+            Opcode::Exp2 => self.unary::<P, N>(op, m::exp2),
+            Opcode::Log2 => self.unary::<P, N>(op, m::log2),
+            Opcode::Pow => self.binary::<P, N>(op, m::pow),
             Opcode::Dp3 => {
                 let [a, b, _] = op.src;
-                self.alu::<P>(op.dst, |s, c| {
-                    let x = s.fetch(a, c) * s.fetch(b, c);
-                    let y = s.fetch(Self::component(a, 1), c) * s.fetch(Self::component(b, 1), c);
-                    let z = s.fetch(Self::component(a, 2), c) * s.fetch(Self::component(b, 2), c);
-                    (x + y) + z
+                let (a1, a2) = (Self::component(a, 1), Self::component(a, 2));
+                let (b1, b2) = (Self::component(b, 1), Self::component(b, 2));
+                self.alu::<P, N, 6>(op.dst, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
+                    (x0 * y0 + x1 * y1) + x2 * y2
                 });
             }
-            Opcode::Floor => self.unary::<P>(&op, m::floor),
-            Opcode::Fract => self.unary::<P>(&op, m::fract),
-            Opcode::Slt => self.binary::<P>(&op, |a, b| m::bool(a.simd_lt(b))),
-            Opcode::Sge => self.binary::<P>(&op, |a, b| m::bool(a.simd_ge(b))),
-            Opcode::Sgt => self.binary::<P>(&op, |a, b| m::bool(a.simd_gt(b))),
-            Opcode::Sle => self.binary::<P>(&op, |a, b| m::bool(a.simd_le(b))),
-            Opcode::Seq => self.binary::<P>(&op, |a, b| m::bool(a.simd_eq(b))),
-            Opcode::Sne => self.binary::<P>(&op, |a, b| m::bool(a.simd_ne(b))),
+            Opcode::Floor => self.unary::<P, N>(op, m::floor),
+            Opcode::Fract => self.unary::<P, N>(op, m::fract),
+            Opcode::Slt => self.binary::<P, N>(op, |a, b| m::bool(a.simd_lt(b))),
+            Opcode::Sge => self.binary::<P, N>(op, |a, b| m::bool(a.simd_ge(b))),
+            Opcode::Sgt => self.binary::<P, N>(op, |a, b| m::bool(a.simd_gt(b))),
+            Opcode::Sle => self.binary::<P, N>(op, |a, b| m::bool(a.simd_le(b))),
+            Opcode::Seq => self.binary::<P, N>(op, |a, b| m::bool(a.simd_eq(b))),
+            Opcode::Sne => self.binary::<P, N>(op, |a, b| m::bool(a.simd_ne(b))),
             Opcode::Sample | Opcode::SampleL | Opcode::SampleB => {
-                issue.texels = self.sample(&op, env, counts, P == P_F16)
+                issue.texels = self.sample(op, env, counts, P == P_F16)
             }
-            Opcode::Ddx => self.derivative::<P>(&op, false),
-            Opcode::Ddy => self.derivative::<P>(&op, true),
+            Opcode::Ddx => self.derivative::<P, N>(op, false),
+            Opcode::Ddy => self.derivative::<P, N>(op, true),
             Opcode::If => {
                 let taken = self.nonzero_lanes(op.src[0]) & self.exec;
                 Self::branch_stat(counts, taken, self.exec);

@@ -64,6 +64,12 @@ pub struct Kernel {
     pub texture_uses: Vec<(u8, u8)>,
     /// Per instruction, the registers a scoreboard checks.
     pub deps: Vec<Deps>,
+    /// The temporary and output slots a group must find at 0: those some path
+    /// may read (or store) before writing. A slot whose first mention in the
+    /// program is a write outside every `if` and `loop` is written on every
+    /// live lane before anything reads it, so it is not cleared (outputs are,
+    /// if the program can kill: a killed lane's outputs are stored too).
+    pub cleared: Vec<u16>,
 }
 
 pub const INPUT_BASE: u16 = 0;
@@ -111,6 +117,9 @@ impl Kernel {
         let mut ops = Vec::with_capacity(program.instructions.len());
         let mut deps = Vec::with_capacity(program.instructions.len());
         let mut extra_inputs: Vec<u8> = Vec::new();
+        // None: not mentioned yet; Some(true): must be cleared.
+        let mut first_use: Vec<Option<bool>> = vec![None; uniform_base as usize];
+        let mut depth = 0usize;
         for (pc, instr) in program.instructions.iter().enumerate() {
             let mut d = Deps::default();
             let mut reads = instr.read_registers();
@@ -128,6 +137,23 @@ impl Kernel {
                         extra_inputs.push(c.index + 2);
                     }
                 }
+            }
+            for r in &reads {
+                let slot = reg_slot(r.file, r.index) as usize;
+                if r.file != RegFile::Input && first_use[slot].is_none() {
+                    first_use[slot] = Some(true);
+                }
+            }
+            for r in instr.written_registers() {
+                let slot = reg_slot(r.file, r.index) as usize;
+                if first_use[slot].is_none() {
+                    first_use[slot] = Some(depth > 0);
+                }
+            }
+            match instr.opcode {
+                Opcode::If | Opcode::Loop => depth += 1,
+                Opcode::Endif | Opcode::Endloop => depth = depth.saturating_sub(1),
+                _ => {}
             }
             for r in reads.into_iter().chain(instr.written_registers()) {
                 let slot = reg_slot(r.file, r.index);
@@ -179,6 +205,14 @@ impl Kernel {
             max_depth: flow.max_depth,
             texture_uses: program.texture_uses(),
             deps,
+            cleared: {
+                // A killed fragment's outputs are still stored (with the kill
+                // flag): the values from before its kill, so 0 if never written.
+                let kills = program.instructions.iter().any(|i| i.opcode == Opcode::Kill);
+                (TEMP_BASE..uniform_base)
+                    .filter(|&s| first_use[s as usize] == Some(true) || (kills && s >= output_base))
+                    .collect()
+            },
         })
     }
 }

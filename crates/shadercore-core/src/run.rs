@@ -212,9 +212,7 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
     let groups = layout.groups;
     for g in 0..groups {
         ctx.load(kernel, batch, &layout, g);
-        while !ctx.finished() {
-            ctx.step(kernel, &env, &mut counts).map_err(RunError::Exec)?;
-        }
+        ctx.run_group(kernel, &env, &mut counts).map_err(RunError::Exec)?;
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }
     let stats = Stats::from_counts(

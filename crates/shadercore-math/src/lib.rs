@@ -204,9 +204,21 @@ pub mod vector {
         x & splat(f32::from_bits(0x7fff_ffff))
     }
 
+    /// `f32::floor` lane by lane, bit for bit, without SSE4.1's `roundps`
+    /// (wide falls back to eight libm calls there): truncate through i32,
+    /// step down where that rounded up; |x| ≥ 2^23, NaN and ±0 are their own floor.
     #[inline(always)]
     pub fn floor(x: f32x8) -> f32x8 {
-        x.floor()
+        if cfg!(target_feature = "sse4.1") {
+            x.floor()
+        } else {
+            let t = x.trunc_int().round_float();
+            let t = t.simd_gt(x).select(t - splat(1.0), t);
+            let keep = abs(x).simd_lt(splat(8_388_608.0)) & x.simd_ne(splat(0.0));
+            // NaN passes through unchanged, as glibc's floorf leaves it
+            // (SSE4.1's roundps quiets it, and so does the scalar roundss then).
+            keep.select(t, x)
+        }
     }
 
     /// 2^k for integer k in [-126, 127] held in an i32x8.

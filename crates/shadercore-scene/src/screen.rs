@@ -1,0 +1,479 @@
+//! Screen-space triangles shaded as a stream: a tiled rasterizer that writes
+//! each group's interpolated inputs straight into a context's registers, runs
+//! the program, and writes the group's pixels into the framebuffer. Memory is
+//! the framebuffer plus one context per thread, whatever the fragment count.
+//!
+//! This is how the peer rasterizers (Mesa's softpipe and llvmpipe) work, and
+//! what `shadercore screen` measures against them: generate the fragments,
+//! shade them, write the framebuffer.
+//!
+//! - Positions are normalized device coordinates (x right, y up, as GL); the
+//!   image is stored top row first, so image row r is GL row height−1−r.
+//! - Coverage: fixed point with 8 sub-pixel bits, sampled at pixel centres,
+//!   with the top-left rule, so two triangles sharing an edge never both
+//!   cover a pixel and never both miss it.
+//! - Inputs are interpolated linearly in screen space (GL's `noperspective`;
+//!   the same as perspective-correct for the peer's w = 1 quad) at pixel
+//!   centres. Each pixel's value depends on its coordinates only, never on
+//!   the group it falls in, so outputs are the same at every lane count.
+//! - A group is a block of aligned 2×2 quads (8×8 pixels at 64 lanes); the
+//!   uncovered pixels of a partly covered quad are helper lanes, as on a GPU.
+//! - Triangles are drawn in order with no depth test; later ones overwrite.
+//! - Bands of blocks run in parallel; every band's work and counts are the
+//!   same whatever the thread count, and counts are integer sums.
+
+use shadercore_batch::json::{self, At, JsonError};
+use shadercore_core::exec::CHUNK;
+use shadercore_core::{Batch, Context, Counts, Kernel, RunConfig, RunError, Stats};
+use shadercore_isa::INPUT_REGISTERS;
+use shadercore_texture::Texture;
+use std::path::Path;
+use wide::f32x8;
+
+/// The largest framebuffer side accepted.
+pub const MAX_SIDE: u64 = 16_384;
+/// The most vertices and triangles a screen file may hold.
+pub const MAX_VERTICES: usize = 1 << 20;
+
+/// A screen file: triangles with per-vertex inputs, and the uniforms.
+#[derive(Clone, Debug)]
+pub struct Screen {
+    pub width: u32,
+    pub height: u32,
+    /// Normalized device coordinates per vertex.
+    pub positions: Vec<[f32; 2]>,
+    pub triangles: Vec<[u32; 3]>,
+    /// `(register, one value per vertex)`.
+    pub inputs: Vec<(u8, Vec<f32>)>,
+    /// Constants, textures and samplers (no fragments).
+    pub uniforms: Batch,
+}
+
+/// Reads a screen file; texture files are found relative to it.
+pub fn load_screen(path: &Path) -> Result<Screen, JsonError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| JsonError {
+        file: file.clone(),
+        path: String::new(),
+        message: format!("cannot read the screen file: {e}"),
+    })?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    parse_screen(&file, &text, &base)
+}
+
+/// Parses a screen file's JSON; `base` is the folder texture files are relative to.
+pub fn parse_screen(file: &str, text: &str, base: &Path) -> Result<Screen, JsonError> {
+    let root = json::parse(file, text)?;
+    let at = At::root(file);
+    let top = at
+        .object(&root, &["width", "height", "positions", "triangles", "inputs", "constants", "textures", "samplers"])?;
+    let need = |k: &str| top.get(k).ok_or_else(|| at.err(format!("missing \"{k}\"")));
+    let width = at.field("width").uint(need("width")?, 1..=MAX_SIDE)? as u32;
+    let height = at.field("height").uint(need("height")?, 1..=MAX_SIDE)? as u32;
+
+    let at_p = at.field("positions");
+    let list = at_p.array(need("positions")?)?;
+    if list.len() > MAX_VERTICES {
+        return Err(at_p.err(format!("{} vertices, more than the limit of {MAX_VERTICES}", list.len())));
+    }
+    let mut positions = Vec::with_capacity(list.len());
+    for (i, p) in list.iter().enumerate() {
+        let at = at_p.index(i);
+        let xy = at.f32_array(p, Some(2))?;
+        if !xy.iter().all(|x| x.is_finite()) {
+            return Err(at.err("a position must be finite"));
+        }
+        positions.push([xy[0], xy[1]]);
+    }
+
+    let at_t = at.field("triangles");
+    let list = at_t.array(need("triangles")?)?;
+    if list.len() > MAX_VERTICES {
+        return Err(at_t.err(format!("{} triangles, more than the limit of {MAX_VERTICES}", list.len())));
+    }
+    let mut triangles = Vec::with_capacity(list.len());
+    for (i, t) in list.iter().enumerate() {
+        let at = at_t.index(i);
+        let idx = at.array(t)?;
+        if idx.len() != 3 {
+            return Err(at.err(format!("a triangle has 3 vertex indices, found {}", idx.len())));
+        }
+        let mut tri = [0u32; 3];
+        for (k, v) in idx.iter().enumerate() {
+            let n = positions.len() as u64;
+            if n == 0 {
+                return Err(at.index(k).err("a vertex index, but \"positions\" is empty"));
+            }
+            tri[k] = at.index(k).uint(v, 0..=n - 1)? as u32;
+        }
+        triangles.push(tri);
+    }
+
+    let mut inputs = Vec::new();
+    if let Some(v) = top.get("inputs") {
+        let at = at.field("inputs");
+        let serde_json::Value::Object(map) = v else {
+            return Err(at.expected("an object of input registers", v));
+        };
+        for (key, column) in map {
+            let Some(i) = register_index(key) else {
+                return Err(at.field(key).err(format!("unknown register: inputs are v0..v{}", INPUT_REGISTERS - 1)));
+            };
+            inputs.push((i as u8, at.field(key).f32_array(column, Some(positions.len()))?));
+        }
+    }
+    inputs.sort_by_key(|(r, _)| *r);
+    let mut uniforms = Batch::new(0);
+    shadercore_batch::parse_uniforms(&at, top, base, &mut uniforms)?;
+    Ok(Screen { width, height, positions, triangles, inputs, uniforms })
+}
+
+fn register_index(key: &str) -> Option<usize> {
+    let digits = key.strip_prefix('v')?;
+    if digits.is_empty() || digits.len() > 2 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    if digits.len() == 2 && digits.starts_with('0') {
+        return None;
+    }
+    let i: usize = digits.parse().ok()?;
+    (i < INPUT_REGISTERS as usize).then_some(i)
+}
+
+/// Sub-pixel bits of the fixed-point coverage test.
+const SUBPIXEL: i64 = 256;
+
+/// One input's plane over the image: value = v0 + dx·(x − x0) + dy·(y − y0).
+#[derive(Clone, Copy, Debug, Default)]
+struct Plane {
+    v0: f32,
+    dx: f32,
+    dy: f32,
+}
+
+/// A triangle ready to rasterize, in image pixel coordinates (y down).
+struct Setup {
+    /// Edge functions in fixed point: e(x, y) = a·x + b·y + c, ≥ 0 inside
+    /// (after the top-left bias), for x, y in sub-pixel units.
+    edges: [(i64, i64, i64); 3],
+    /// Pixel bounds, clipped to the image: [x0, x1) × [y0, y1).
+    bounds: (u32, u32, u32, u32),
+    origin: (f32, f32),
+    planes: [Plane; INPUT_REGISTERS as usize],
+}
+
+fn setup(screen: &Screen, tri: [u32; 3]) -> Option<Setup> {
+    let (w, h) = (screen.width as f64, screen.height as f64);
+    let pix = |i: u32| -> (f64, f64) {
+        let [x, y] = screen.positions[i as usize];
+        ((x as f64 + 1.0) * 0.5 * w, (1.0 - y as f64) * 0.5 * h)
+    };
+    let mut idx = tri;
+    let mut p = idx.map(pix);
+    let fixed = |q: (f64, f64)| -> (i64, i64) {
+        let c = |v: f64| (v * SUBPIXEL as f64).round().clamp(-(1i64 << 40) as f64, (1i64 << 40) as f64) as i64;
+        (c(q.0), c(q.1))
+    };
+    let mut f = p.map(fixed);
+    let area = (f[1].0 - f[0].0) * (f[2].1 - f[0].1) - (f[1].1 - f[0].1) * (f[2].0 - f[0].0);
+    if area == 0 {
+        return None;
+    }
+    if area < 0 {
+        idx.swap(1, 2);
+        p.swap(1, 2);
+        f.swap(1, 2);
+    }
+    let mut edges = [(0, 0, 0); 3];
+    for k in 0..3 {
+        let (a, b) = (f[k], f[(k + 1) % 3]);
+        let d = (b.0 - a.0, b.1 - a.1);
+        // e(q) = d.x·(q.y − a.y) − d.y·(q.x − a.x) is positive inside
+        // (image coordinates, y down, the vertices ordered to make it so).
+        let top_left = d.1 < 0 || (d.1 == 0 && d.0 > 0);
+        let bias = if top_left { 0 } else { -1 };
+        edges[k] = (-d.1, d.0, d.1 * a.0 - d.0 * a.1 + bias);
+    }
+    let xs = p.map(|q| q.0);
+    let ys = p.map(|q| q.1);
+    let lo = |v: [f64; 3]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = |v: [f64; 3]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let clip = |v: f64, n: u32| v.clamp(0.0, n as f64) as u32;
+    let bounds = (
+        clip(lo(xs).floor(), screen.width),
+        clip(hi(xs).ceil() + 1.0, screen.width),
+        clip(lo(ys).floor(), screen.height),
+        clip(hi(ys).ceil() + 1.0, screen.height),
+    );
+    // Planes through the three vertices, in f64, for pixel centres.
+    let (x0, y0) = p[0];
+    let (e1, e2) = ((p[1].0 - x0, p[1].1 - y0), (p[2].0 - x0, p[2].1 - y0));
+    let det = e1.0 * e2.1 - e1.1 * e2.0;
+    let mut planes = [Plane::default(); INPUT_REGISTERS as usize];
+    for (reg, values) in &screen.inputs {
+        let v = idx.map(|i| values[i as usize] as f64);
+        let (d1, d2) = (v[1] - v[0], v[2] - v[0]);
+        let dx = (d1 * e2.1 - d2 * e1.1) / det;
+        let dy = (d2 * e1.0 - d1 * e2.0) / det;
+        planes[*reg as usize] = Plane { v0: v[0] as f32, dx: dx as f32, dy: dy as f32 };
+    }
+    Some(Setup { edges, bounds, origin: (x0 as f32, y0 as f32), planes })
+}
+
+impl Setup {
+    #[inline]
+    fn inside(&self, x: u32, y: u32) -> bool {
+        let (qx, qy) = (x as i64 * SUBPIXEL + SUBPIXEL / 2, y as i64 * SUBPIXEL + SUBPIXEL / 2);
+        self.edges.iter().all(|&(a, b, c)| a * qx + b * qy + c >= 0)
+    }
+
+    /// Whether every pixel centre of the rectangle [x0, x1) × [y0, y1) is
+    /// inside (the edge functions are linear, so the corners decide).
+    fn covers(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> bool {
+        [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)].iter().all(|&(x, y)| self.inside(x, y))
+    }
+
+    /// Whether no pixel centre of the rectangle is inside (some edge is
+    /// negative at all four corners).
+    fn misses(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> bool {
+        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)];
+        self.edges.iter().any(|&(a, b, c)| {
+            corners.iter().all(|&(x, y)| {
+                let (qx, qy) = (x as i64 * SUBPIXEL + SUBPIXEL / 2, y as i64 * SUBPIXEL + SUBPIXEL / 2);
+                a * qx + b * qy + c < 0
+            })
+        })
+    }
+}
+
+/// The shape of a group on screen: `quads_x × quads_y` aligned 2×2 quads,
+/// lanes quad by quad (top-left, top-right, bottom-left, bottom-right).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Block {
+    pub quads_x: u32,
+    pub quads_y: u32,
+}
+
+impl Block {
+    /// The squarest block of `lanes / 4` quads (wider than tall).
+    pub fn for_lanes(lanes: usize) -> Block {
+        let q = (lanes / 4).max(1) as u32;
+        let mut qy = 1;
+        for d in 1..=q {
+            if q % d == 0 && d * d <= q {
+                qy = d;
+            }
+        }
+        Block { quads_x: q / qy, quads_y: qy }
+    }
+
+    pub fn width(&self) -> u32 {
+        2 * self.quads_x
+    }
+
+    pub fn height(&self) -> u32 {
+        2 * self.quads_y
+    }
+
+    fn lanes(&self) -> usize {
+        (4 * self.quads_x * self.quads_y) as usize
+    }
+
+    /// The pixel offset of lane `l` inside the block.
+    fn offset(&self, l: usize) -> (u32, u32) {
+        let (q, corner) = ((l / 4) as u32, (l % 4) as u32);
+        (2 * (q % self.quads_x) + (corner & 1), 2 * (q / self.quads_x) + (corner >> 1))
+    }
+}
+
+/// What a streamed render produced.
+#[derive(Clone, Debug)]
+pub struct ScreenRun {
+    /// RGBA8, top row first; pixels no triangle covers (or killed) are 0.
+    pub rgba: Vec<u8>,
+    pub stats: Stats,
+}
+
+/// Per-lane pixel offsets of a block, as vectors of pixel centres.
+struct LaneGrid {
+    x: Vec<f32x8>,
+    y: Vec<f32x8>,
+    offsets: Vec<(u32, u32)>,
+}
+
+impl LaneGrid {
+    fn new(block: Block, chunks: usize) -> LaneGrid {
+        let mut xs = vec![0.0f32; chunks * CHUNK];
+        let mut ys = vec![0.0f32; chunks * CHUNK];
+        let offsets: Vec<(u32, u32)> = (0..block.lanes()).map(|l| block.offset(l)).collect();
+        for (l, &(dx, dy)) in offsets.iter().enumerate() {
+            xs[l] = dx as f32 + 0.5;
+            ys[l] = dy as f32 + 0.5;
+        }
+        let pack = |v: &[f32]| v.chunks_exact(CHUNK).map(|c| f32x8::new(c.try_into().unwrap_or([0.0; 8]))).collect();
+        LaneGrid { x: pack(&xs), y: pack(&ys), offsets }
+    }
+}
+
+/// Renders `screen` with `kernel` (compiled against `screen.uniforms`), one
+/// band of blocks per task on `pool`'s threads (the current thread without one).
+pub fn render_screen(
+    kernel: &Kernel,
+    screen: &Screen,
+    prepared: &[Option<Texture>],
+    config: &RunConfig,
+    pool: Option<&rayon::ThreadPool>,
+) -> Result<ScreenRun, RunError> {
+    let lanes = config.lanes;
+    let block = Block::for_lanes(lanes);
+    let (w, h) = (screen.width as usize, screen.height as usize);
+    let setups: Vec<Setup> = screen.triangles.iter().filter_map(|&t| setup(screen, t)).collect();
+    let env = shadercore_core::run::environment(&screen.uniforms, prepared);
+    let chunks = lanes.div_ceil(CHUNK);
+    let grid = LaneGrid::new(block, chunks);
+    let band_rows = block.height() as usize;
+    let blocks_per_row = w.div_ceil(block.width() as usize);
+    let mut rgba = vec![0u8; w * h * 4];
+    let band = |(b, rows): (usize, &mut [u8])| -> Result<BandCounts, RunError> {
+        let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
+        let mut counts = BandCounts { counts: Counts::new(lanes), fragments: 0, groups: 0, helpers: 0 };
+        let y0 = (b * band_rows) as u32;
+        let y1 = (y0 + block.height()).min(screen.height);
+        for s in &setups {
+            let (bx0, bx1, by0, by1) = s.bounds;
+            if by1 <= y0 || by0 >= y1 {
+                continue;
+            }
+            let first_block = bx0 / block.width();
+            let last_block = bx1.div_ceil(block.width());
+            for bx in first_block..last_block {
+                let x0 = bx * block.width();
+                let x1 = (x0 + block.width()).min(screen.width);
+                if s.misses(x0, y0, x1, y1) {
+                    continue;
+                }
+                let full = x1 - x0 == block.width() && y1 - y0 == block.height() && s.covers(x0, y0, x1, y1);
+                let (covered, active) = if full {
+                    let all = if lanes == 64 { u64::MAX } else { (1u64 << block.lanes()) - 1 };
+                    (all, all)
+                } else {
+                    let mut covered = 0u64;
+                    for (l, &(dx, dy)) in grid.offsets.iter().enumerate() {
+                        let (x, y) = (x0 + dx, y0 + dy);
+                        if x < screen.width && y < screen.height && s.inside(x, y) {
+                            covered |= 1 << l;
+                        }
+                    }
+                    // Whole quads run when any of their pixels is covered.
+                    let mut active = 0u64;
+                    for q in 0..block.lanes() / 4 {
+                        if (covered >> (4 * q)) & 0xf != 0 {
+                            active |= 0xf << (4 * q);
+                        }
+                    }
+                    (covered, active)
+                };
+                if covered == 0 {
+                    continue;
+                }
+                let helpers = active & !covered;
+                let group = b * blocks_per_row + bx as usize;
+                let first = y0 as usize * w + x0 as usize;
+                let (fx, fy) = (f32x8::splat(x0 as f32 - s.origin.0), f32x8::splat(y0 as f32 - s.origin.1));
+                ctx.load_direct(kernel, group, first, active, helpers, true, |reg, dst| {
+                    let p = s.planes[reg as usize];
+                    let (v0, dx, dy) = (f32x8::splat(p.v0), f32x8::splat(p.dx), f32x8::splat(p.dy));
+                    for (c, out) in dst.chunks_exact_mut(CHUNK).enumerate() {
+                        let v = v0 + dx * (grid.x[c] + fx) + dy * (grid.y[c] + fy);
+                        out.copy_from_slice(&v.to_array());
+                    }
+                });
+                ctx.run_group(kernel, &env, &mut counts.counts).map_err(RunError::Exec)?;
+                let write = covered & ctx.alive_mask();
+                write_pixels(kernel, &ctx, &grid, write, rows, w, x0, y0 - (b * band_rows) as u32);
+                counts.fragments += covered.count_ones() as u64;
+                counts.helpers += helpers.count_ones() as u64;
+                counts.groups += 1;
+            }
+        }
+        Ok(counts)
+    };
+    let bands: Vec<Result<BandCounts, RunError>> = match pool {
+        Some(pool) => pool.install(|| {
+            use rayon::prelude::*;
+            rgba.par_chunks_mut(band_rows * w * 4).enumerate().map(band).collect()
+        }),
+        None => rgba.chunks_mut(band_rows * w * 4).enumerate().map(band).collect(),
+    };
+    let mut total = BandCounts { counts: Counts::new(lanes), fragments: 0, groups: 0, helpers: 0 };
+    for b in bands {
+        let b = b?;
+        total.counts.add(&b.counts);
+        total.fragments += b.fragments;
+        total.groups += b.groups;
+        total.helpers += b.helpers;
+    }
+    let stats = Stats::from_counts(&total.counts, total.fragments as usize, lanes, total.groups, total.helpers);
+    Ok(ScreenRun { rgba, stats })
+}
+
+struct BandCounts {
+    counts: Counts,
+    fragments: u64,
+    groups: usize,
+    helpers: u64,
+}
+
+/// `shadercore_batch::image::to_u8` on eight lanes, bit for bit: NaN → 0,
+/// clamp to [0, 1], × 255, round half away from zero.
+#[inline]
+pub fn to_u8_lanes(v: f32x8) -> [u8; 8] {
+    let y = v.simd_ne(v).select(f32x8::splat(0.0), v);
+    let y = y.max(f32x8::splat(0.0)).min(f32x8::splat(1.0)) * f32x8::splat(255.0);
+    let r = shadercore_core::math::vector::floor(y);
+    // y − r is exact here (0 ≤ r ≤ y < 256), so the tie goes up as `round` does.
+    let r = (y - r).simd_ge(f32x8::splat(0.5)).select(r + f32x8::splat(1.0), r);
+    r.round_int().to_array().map(|i| i as u8)
+}
+
+/// Writes the lanes `write` of the group at (x0, y0) of a band as RGBA8,
+/// rounding as [`shadercore_batch::image::to_u8`] does.
+#[allow(clippy::too_many_arguments)]
+fn write_pixels(
+    kernel: &Kernel,
+    ctx: &Context,
+    grid: &LaneGrid,
+    write: u64,
+    rows: &mut [u8],
+    width: usize,
+    x0: u32,
+    y0: u32,
+) {
+    let lanes = grid.offsets.len();
+    let mut bytes = [[0u8; 4]; 64];
+    for c in 0..4 {
+        let k = kernel.outputs.iter().position(|&o| o as usize == c);
+        match k {
+            Some(k) => {
+                let v = ctx.output_lanes(kernel, k);
+                for (chunk, values) in v.chunks_exact(CHUNK).enumerate() {
+                    let q = to_u8_lanes(f32x8::new(values.try_into().unwrap_or([0.0; 8])));
+                    for (i, b) in q.into_iter().enumerate() {
+                        if let Some(p) = bytes.get_mut(chunk * CHUNK + i) {
+                            p[c] = b;
+                        }
+                    }
+                }
+            }
+            None => bytes[..lanes].iter_mut().for_each(|p| p[c] = if c == 3 { 255 } else { 0 }),
+        }
+    }
+    let mut m = write;
+    while m != 0 {
+        let l = m.trailing_zeros() as usize;
+        m &= m - 1;
+        let (dx, dy) = grid.offsets[l];
+        let at = ((y0 + dy) as usize * width + (x0 + dx) as usize) * 4;
+        rows[at..at + 4].copy_from_slice(&bytes[l]);
+    }
+}
