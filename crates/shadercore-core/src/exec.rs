@@ -569,6 +569,8 @@ impl Context {
             Opcode::Sqrt => self.unary::<P>(&op, |a| a.sqrt()),
             Opcode::Exp2 => self.unary::<P>(&op, m::exp2),
             Opcode::Log2 => self.unary::<P>(&op, m::log2),
+            Opcode::Sin => self.unary::<P>(&op, m::sin),
+            Opcode::Cos => self.unary::<P>(&op, m::cos),
             Opcode::Pow => self.binary::<P>(&op, m::pow),
             Opcode::Dp3 => {
                 let [a, b, _] = op.src;

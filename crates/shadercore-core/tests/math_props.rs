@@ -89,6 +89,22 @@ proptest! {
         check_unary("fract", xs, vector::fract, scalar::fract);
         check_unary("rsq", xs, vector::rsq, scalar::rsq);
         check_unary("floor", xs, vector::floor, f32::floor);
+        check_unary("sin", xs, vector::sin, scalar::sin);
+        check_unary("cos", xs, vector::cos, scalar::cos);
+    }
+
+    /// sin and cos over the arguments that matter most (and the thresholds
+    /// of the range reduction), vector against scalar.
+    #[test]
+    fn sin_cos_vector_equals_scalar(xs in prop::array::uniform8(prop_oneof![
+        -20.0f32..20.0,
+        -9000.0f32..9000.0,
+        -2e7f32..2e7,
+        prop::sample::select(vec![8192.0f32, 8192.001, -8192.0, 16_777_215.0, 16_777_216.0, -16_777_215.0,
+            std::f32::consts::FRAC_PI_4, std::f32::consts::PI, 0.0, -0.0]),
+    ])) {
+        check_unary("sin", xs, vector::sin, scalar::sin);
+        check_unary("cos", xs, vector::cos, scalar::cos);
     }
 
     #[test]
@@ -184,6 +200,84 @@ proptest! {
         let bound = 2.5e-7 * (y.abs() + 1.0);
         let err = (got - exact).abs() / exact.max(f32::MIN_POSITIVE as f64);
         prop_assert!(err <= bound, "pow({:e}, {:e}) = {:e}, exact {:e}: relative error {:e} > {:e}", a, b, got, exact, err, bound);
+    }
+}
+
+/// The error of `got` against `exact` in units of 2^-24 (half an ulp of 1): the
+/// absolute error that sin and cos are bounded by, since their results lie in [-1, 1].
+fn abs_units(got: f32, exact: f64) -> f64 {
+    (got as f64 - exact).abs() * 16_777_216.0
+}
+
+/// Bounds of sin and cos against f64, as the ISA manual states them: within
+/// [`SIN_ULP`] ulp for |a| ≤ π/4 (no range reduction), and an absolute error
+/// within [`SIN_ABS`]·2^-24 for |a| ≤ 8192, where the reduction is exact.
+const SIN_ULP: f64 = 2.0;
+const SIN_ABS: f64 = 2.0;
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(20_000), failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn sin_cos_within_2_ulp_on_the_first_octant(x in prop_oneof![
+        -std::f32::consts::FRAC_PI_4..std::f32::consts::FRAC_PI_4,
+        (0u32..0x3f49_0fdb).prop_map(f32::from_bits), // every bit pattern in [0, π/4)
+    ]) {
+        let (s, c) = (scalar::sin(x), scalar::cos(x));
+        let (es, ec) = ((x as f64).sin(), (x as f64).cos());
+        prop_assert!(ulps(s, es) <= SIN_ULP, "sin({:e}) = {:e}, exact {:e}: {} ulp", x, s, es, ulps(s, es));
+        prop_assert!(ulps(c, ec) <= SIN_ULP, "cos({:e}) = {:e}, exact {:e}: {} ulp", x, c, ec, ulps(c, ec));
+    }
+
+    #[test]
+    fn sin_cos_absolute_error_up_to_8192(x in prop_oneof![-8192.0f32..=8192.0, -10.0f32..10.0]) {
+        let (s, c) = (scalar::sin(x), scalar::cos(x));
+        let (es, ec) = ((x as f64).sin(), (x as f64).cos());
+        prop_assert!(abs_units(s, es) <= SIN_ABS, "sin({:e}) = {:e}, exact {:e}", x, s, es);
+        prop_assert!(abs_units(c, ec) <= SIN_ABS, "cos({:e}) = {:e}, exact {:e}", x, c, ec);
+    }
+}
+
+/// The largest errors of sin and cos over every f32 in [-8192, 8192] (in ulp
+/// on [0, π/4], in 2^-24 elsewhere): `cargo test --release -p shadercore-core
+/// --test math_props -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn sin_cos_exhaustive_sweep() {
+    let (mut ulp_max, mut abs_max, mut far_max) = (0f64, 0f64, 0f64);
+    for bits in 0u32..=8192f32.to_bits() {
+        let x = f32::from_bits(bits);
+        for (got, exact) in [(scalar::sin(x), (x as f64).sin()), (scalar::cos(x), (x as f64).cos())] {
+            abs_max = abs_max.max(abs_units(got, exact));
+            if x <= std::f32::consts::FRAC_PI_4 {
+                ulp_max = ulp_max.max(ulps(got, exact));
+            }
+        }
+    }
+    for bits in (8192f32.to_bits() + 1..=16_777_215f32.to_bits()).step_by(97) {
+        let x = f32::from_bits(bits);
+        far_max = far_max.max(abs_units(scalar::sin(x), (x as f64).sin()));
+        far_max = far_max.max(abs_units(scalar::cos(x), (x as f64).cos()));
+    }
+    println!("sin/cos: {ulp_max} ulp on [0, pi/4]; {abs_max} x 2^-24 on [0, 8192]; {far_max} x 2^-24 on (8192, 2^24)");
+    assert!(ulp_max <= SIN_ULP && abs_max <= SIN_ABS);
+}
+
+#[test]
+fn sin_cos_edges() {
+    assert_eq!(scalar::sin(0.0).to_bits(), 0f32.to_bits());
+    assert_eq!(scalar::sin(-0.0).to_bits(), (-0f32).to_bits());
+    assert_eq!(scalar::cos(0.0), 1.0);
+    assert_eq!(scalar::cos(-0.0), 1.0);
+    for x in [f32::INFINITY, f32::NEG_INFINITY, f32::NAN] {
+        assert!(scalar::sin(x).is_nan() && scalar::cos(x).is_nan(), "sin/cos({x})");
+    }
+    assert_eq!(scalar::sin(16_777_216.0), 0.0);
+    assert_eq!(scalar::cos(-3e38), 0.0);
+    // Odd and even, exactly.
+    for x in [0.3f32, 1.0, 2.5, 100.0, 8191.0, 1e6] {
+        assert_eq!(scalar::sin(-x).to_bits(), (-scalar::sin(x)).to_bits(), "sin(-{x})");
+        assert_eq!(scalar::cos(-x).to_bits(), scalar::cos(x).to_bits(), "cos(-{x})");
     }
 }
 

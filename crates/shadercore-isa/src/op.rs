@@ -30,6 +30,8 @@ macro_rules! for_each_op {
             (Exp2,   "exp2",   ["exp"],     [Dst, Src],                 Alu,  "d = 2 to the power a"),
             (Log2,   "log2",   ["log"],     [Dst, Src],                 Alu,  "d = the base-2 logarithm of a"),
             (Pow,    "pow",    [],          [Dst, Src, Src],            Alu,  "d = a to the power b, as exp2(b * log2(a)); pow(a, 0) = 1 and pow(1, b) = 1"),
+            (Sin,    "sin",    [],          [Dst, Src],                 Alu,  "d = the sine of a (radians)"),
+            (Cos,    "cos",    [],          [Dst, Src],                 Alu,  "d = the cosine of a (radians)"),
             (Dp3,    "dp3",    [],          [Dst, Src3, Src3],          Alu,  "d = a.x*b.x + a.y*b.y + a.z*b.z, each source three consecutive registers"),
             (Floor,  "floor",  [],          [Dst, Src],                 Alu,  "d = the largest integer not greater than a"),
             (Fract,  "fract",  ["frc"],     [Dst, Src],                 Alu,  "d = a - floor(a), kept below 1"),

@@ -4,7 +4,9 @@
 //! Everything here is deterministic across platforms: no fused multiply-add
 //! (wide's `mul_add` fuses only where the target has FMA), no libm calls.
 //! `exp2` and `log2` are Cephes' single-precision polynomials, within 2 ulp
-//! of the exact result (tested against f64).
+//! of the exact result (tested against f64); `sin` and `cos` are Cephes'
+//! `sinf`/`cosf` (octant range reduction in three parts, then one of two
+//! short polynomials on [-π/4, π/4]).
 
 use wide::{f32x8, i32x8, u32x8};
 
@@ -22,6 +24,21 @@ const LOG2_P: [f32; 9] = [
 ];
 const LOG2EA: f32 = 0.442_695_04;
 const SQRT_HALF: f32 = std::f32::consts::FRAC_1_SQRT_2;
+/// sin/cos (Cephes `sinf.c`): 4/π, π/4 split into three parts whose products
+/// with the octant number are exact up to [`SIN_LOSSTH`], π/4 in one part for
+/// larger arguments, and the polynomials for sin and cos on [-π/4, π/4].
+const FOPI: f32 = 1.273_239_5;
+const DP1: f32 = 0.785_156_25;
+const DP2: f32 = 2.418_756_5e-4;
+const DP3: f32 = 3.774_895e-8;
+const PIO4F: f32 = std::f32::consts::FRAC_PI_4;
+/// Up to this |a| the range reduction is exact to f32 rounding.
+pub const SIN_LOSSTH: f32 = 8192.0;
+/// Beyond this |a| (2^24 - 1) sin and cos return 0, as Cephes does.
+pub const SIN_T24M1: f32 = 16_777_215.0;
+const SIN_P: [f32; 3] = [-1.951_529_6e-4, 8.332_161e-3, -1.666_665_5e-1];
+const COS_P: [f32; 3] = [2.443_315_7e-5, -1.388_731_6e-3, 4.166_664_6e-2];
+
 /// The largest f32 below 1: `fract` never returns 1.
 pub const BELOW_ONE: f32 = 0.999_999_94;
 
@@ -122,6 +139,71 @@ pub mod scalar {
             } else {
                 r
             }
+        }
+    }
+
+    /// Cephes' octant reduction of a finite a in [0, 2^24): (z, j) with z in
+    /// about [-π/4, π/4] and a = j·π/4 + z, j even in 0..8 (the octant pair).
+    fn sincos_reduce(a: f32) -> (f32, i32) {
+        let j = (FOPI * a) as i32;
+        let odd = j & 1;
+        let y = j as f32 + odd as f32;
+        let j = (j + odd) & 7;
+        let z = if a > SIN_LOSSTH { a - y * PIO4F } else { ((a - y * DP1) - y * DP2) - y * DP3 };
+        (z, j)
+    }
+
+    fn sin_poly(z: f32) -> f32 {
+        let zz = z * z;
+        ((SIN_P[0] * zz + SIN_P[1]) * zz + SIN_P[2]) * zz * z + z
+    }
+
+    fn cos_poly(z: f32) -> f32 {
+        let zz = z * z;
+        let y = ((COS_P[0] * zz + COS_P[1]) * zz + COS_P[2]) * zz * zz;
+        let y = y - 0.5 * zz;
+        y + 1.0
+    }
+
+    /// sin(a), Cephes `sinf`: NaN → NaN, ±Inf → NaN, |a| > 2^24 - 1 → +0.
+    pub fn sin(x: f32) -> f32 {
+        if x.is_nan() {
+            return x;
+        }
+        let a = x.abs();
+        if a == f32::INFINITY {
+            return f32::NAN;
+        }
+        if a > SIN_T24M1 {
+            return 0.0;
+        }
+        let (z, j) = sincos_reduce(a);
+        let r = if j & 2 != 0 { cos_poly(z) } else { sin_poly(z) };
+        if (j & 4 != 0) != x.is_sign_negative() {
+            -r
+        } else {
+            r
+        }
+    }
+
+    /// cos(a), Cephes `cosf`: NaN → NaN, ±Inf → NaN, |a| > 2^24 - 1 → +0.
+    pub fn cos(x: f32) -> f32 {
+        if x.is_nan() {
+            return x;
+        }
+        let a = x.abs();
+        if a == f32::INFINITY {
+            return f32::NAN;
+        }
+        if a > SIN_T24M1 {
+            return 0.0;
+        }
+        let (z, j) = sincos_reduce(a);
+        let r = if j & 2 != 0 { sin_poly(z) } else { cos_poly(z) };
+        if (j & 4 != 0) != (j & 2 != 0) {
+            -r
+        } else {
+            r
         }
     }
 
@@ -297,6 +379,67 @@ pub mod vector {
         let r = exp2(b * log2(a));
         let r = r.simd_ne(r).select(splat(f32::NAN), r);
         one.select(splat(1.0), r)
+    }
+
+    /// [`scalar::sin`](super::scalar)'s reduction over eight lanes: (z, j, a),
+    /// with lanes that are NaN, infinite or beyond 2^24 - 1 computed on 0.
+    #[inline(always)]
+    fn sincos_reduce(x: f32x8) -> (f32x8, i32x8) {
+        let a = abs(x);
+        let a = a.simd_le(splat(SIN_T24M1)).select(a, splat(0.0));
+        let j = (splat(FOPI) * a).trunc_int();
+        let odd = j & i32x8::splat(1);
+        let y = f32x8::from_i32x8(j) + f32x8::from_i32x8(odd);
+        let j = (j + odd) & i32x8::splat(7);
+        let exact = ((a - y * splat(DP1)) - y * splat(DP2)) - y * splat(DP3);
+        let z = a.simd_gt(splat(SIN_LOSSTH)).select(a - y * splat(PIO4F), exact);
+        (z, j)
+    }
+
+    #[inline(always)]
+    fn sin_poly(z: f32x8) -> f32x8 {
+        let zz = z * z;
+        ((splat(SIN_P[0]) * zz + splat(SIN_P[1])) * zz + splat(SIN_P[2])) * zz * z + z
+    }
+
+    #[inline(always)]
+    fn cos_poly(z: f32x8) -> f32x8 {
+        let zz = z * z;
+        let y = ((splat(COS_P[0]) * zz + splat(COS_P[1])) * zz + splat(COS_P[2])) * zz * zz;
+        let y = y - splat(0.5) * zz;
+        y + splat(1.0)
+    }
+
+    /// The lanes where bit `k` of j is set, as a select mask.
+    #[inline(always)]
+    fn bit_mask(j: i32x8, k: i32) -> f32x8 {
+        bytemuck_cast(i32x8::splat(0) - ((j >> k) & i32x8::splat(1)))
+    }
+
+    /// sin's and cos's results for NaN (kept), ±Inf (NaN) and |a| > 2^24 - 1 (+0), over `r`.
+    #[inline(always)]
+    fn sincos_specials(x: f32x8, r: f32x8) -> f32x8 {
+        let a = abs(x);
+        let r = a.simd_gt(splat(SIN_T24M1)).select(splat(0.0), r);
+        let r = a.simd_eq(splat(f32::INFINITY)).select(splat(f32::NAN), r);
+        x.simd_ne(x).select(x, r)
+    }
+
+    #[inline(always)]
+    pub fn sin(x: f32x8) -> f32x8 {
+        let (z, j) = sincos_reduce(x);
+        let r = bit_mask(j, 1).select(cos_poly(z), sin_poly(z));
+        let flip = (bit_mask(j, 2) & splat(-0.0)) ^ (x & splat(-0.0));
+        sincos_specials(x, r ^ flip)
+    }
+
+    #[inline(always)]
+    pub fn cos(x: f32x8) -> f32x8 {
+        let (z, j) = sincos_reduce(x);
+        let swap = bit_mask(j, 1);
+        let r = swap.select(sin_poly(z), cos_poly(z));
+        let flip = (bit_mask(j, 2) ^ swap) & splat(-0.0);
+        sincos_specials(x, r ^ flip)
     }
 
     #[inline(always)]

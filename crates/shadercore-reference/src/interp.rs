@@ -404,6 +404,8 @@ impl<'p> Interpreter<'p> {
             Opcode::Sqrt => a(1)?.sqrt(),
             Opcode::Exp2 => spec::exp2(a(1)?),
             Opcode::Log2 => spec::log2(a(1)?),
+            Opcode::Sin => spec::sin(a(1)?),
+            Opcode::Cos => spec::cos(a(1)?),
             Opcode::Pow => b2(spec::pow)?,
             Opcode::Dp3 => {
                 let (x, y) = (src_at(instr, 1, pc)?, src_at(instr, 2, pc)?);

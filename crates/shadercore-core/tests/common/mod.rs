@@ -28,6 +28,8 @@ const ALU_OPS: &[Opcode] = &[
     Opcode::Sqrt,
     Opcode::Exp2,
     Opcode::Log2,
+    Opcode::Sin,
+    Opcode::Cos,
     Opcode::Pow,
     Opcode::Dp3,
     Opcode::Floor,
