@@ -10,6 +10,7 @@
 //!   axis incl. mirrored repeat, mip levels, cube faces, depth comparison),
 //!   with the candidate results f32 rounding may legitimately pick.
 //! * [`shading`]: the lecture's diffuse shader in f64 (glam `DVec3`).
+//! * [`peer`]: the Mesa peer benchmark's seven shaders in f64 (bench.c's `ref_pixel`).
 //! * [`interp`]: a scalar interpreter of [`shadercore_isa::Program`] that runs
 //!   one fragment at a time, and a group-level SIMT walk over the block
 //!   structure that reproduces the counts the vector core reports.
@@ -22,6 +23,7 @@ pub mod footprint;
 pub mod interp;
 pub mod lighting;
 pub mod mip;
+pub mod peer;
 pub mod scenes;
 pub mod shading;
 pub mod texture;
