@@ -101,7 +101,12 @@ fn native_diffuse_tex(b: &Batch, tex: &Texture, out: &mut Out) {
         for lane in 0..8 {
             let f = i + lane;
             let q = (f / w & !1) * w + (f % w & !1); // the quad's top-left pixel
-            let fp = Footprint { dudx: u[q + 1] - u[q], dvdx: v[q + 1] - v[q], dudy: u[q + w] - u[q], dvdy: v[q + w] - v[q] };
+            let fp = Footprint {
+                dudx: u[q + 1] - u[q],
+                dvdx: v[q + 1] - v[q],
+                dudy: u[q + w] - u[q],
+                dvdy: v[q + w] - v[q],
+            };
             let lambda = shadercore_texture::lod_from_derivatives(fp, tex.width(), tex.height());
             let rgba = shadercore_texture::sample_texture(tex, &sampler, [u[f], v[f], 0.0], lambda).rgba;
             for ch in 0..3 {
@@ -164,7 +169,11 @@ fn native_branchy(b: &Batch, out: &mut Out, heavy: bool) {
 fn native_passthrough(b: &Batch, out: &mut Out) {
     let (nx, u, v) = (col(b, 3), col(b, 6), col(b, 7));
     for i in (0..FRAGMENTS).step_by(8) {
-        store(out, i, [vm::fract(load(u, i)), vm::fract(load(v, i)), load(nx, i) * f32x8::splat(0.5) + f32x8::splat(0.5)]);
+        store(
+            out,
+            i,
+            [vm::fract(load(u, i)), vm::fract(load(v, i)), load(nx, i) * f32x8::splat(0.5) + f32x8::splat(0.5)],
+        );
     }
 }
 
