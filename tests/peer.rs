@@ -152,3 +152,52 @@ fn the_texture_is_bench_c_s() {
     assert_eq!((w, h), (peer::TEX_SIZE, peer::TEX_SIZE));
     assert!(rgba == peer::texture_rgba8(), "sinusoid.png differs from bench.c's make_texture()");
 }
+
+/// The same check at bench.c's 1024×1024 in process (the core's functional
+/// run on an in-memory image batch, 64 lanes), for every pixel: slow in debug
+/// builds, so `cargo test --release --test peer -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn full_size_matches_the_reference_within_one_step() {
+    use shadercore_core::{run_kernel, Batch, Kernel, RunConfig};
+    const S: u32 = 1024;
+    let mut failures = Vec::new();
+    for shader in Shader::ALL {
+        let mut b = Batch::new((S * S) as usize);
+        b.image_size = Some((S, S));
+        let mut cols: Vec<Vec<f32>> = vec![Vec::with_capacity((S * S) as usize); 8];
+        for r in 0..S {
+            for px in 0..S {
+                let (x, y) = peer::ndc(px, S - 1 - r, S, S);
+                let (w, n, uv) = peer::attributes(x, y, S, S);
+                for (k, a) in [w.x, w.y, w.z, n.x, n.y, n.z, uv[0], uv[1]].into_iter().enumerate() {
+                    cols[k].push(a as f32);
+                }
+            }
+        }
+        for (k, c) in cols.into_iter().enumerate() {
+            b.set_input(k, c);
+        }
+        b.constants = shader.constants(S, S);
+        if shader == Shader::DiffuseTex {
+            let bytes = std::fs::read(root().join("programs/peer/textures/sinusoid.png")).expect("texture");
+            b.textures[0] = Some(shadercore_batch::image::decode_png(&bytes).expect("png"));
+            b.samplers[0] = Some(shadercore_texture::Sampler::trilinear(shadercore_texture::Wrap::Repeat));
+        }
+        let path = root().join(format!("programs/peer/{}.sasm", shader.name()));
+        let text = std::fs::read_to_string(&path).expect("program");
+        let program = shadercore_isa::assemble(&path.to_string_lossy(), &text).expect("assembles").program;
+        let kernel = Kernel::compile(&program, &b).expect("compiles");
+        let out = run_kernel(&kernel, &b, &RunConfig::new(64).expect("lanes")).expect("runs").outputs;
+        let regs: Vec<&[f32]> = (0..4u8).map(|o| out.register(o).expect("o0..o3")).collect();
+        let rgba: Vec<u8> = (0..(S * S) as usize)
+            .flat_map(|f| regs.iter().map(move |r| shadercore_batch::image::to_u8(r[f])))
+            .collect();
+        let (d, (px, row)) = max_diff(shader, &rgba, S, S);
+        println!("{} at {S}x{S}: max |diff| = {d}/255 (at column {px}, row {row})", shader.name());
+        if d > 1 {
+            failures.push(format!("{}: {d}/255", shader.name()));
+        }
+    }
+    assert!(failures.is_empty(), "more than 1/255 from the reference: {failures:?}");
+}
