@@ -40,7 +40,7 @@ fn program(name: &str) -> shadercore_isa::Program {
 fn batch(shader: Shader) -> Batch {
     let mut b = Batch::new(FRAGMENTS);
     b.image_size = Some((SIDE, SIDE));
-    let mut cols: Vec<Vec<f32>> = vec![Vec::with_capacity(FRAGMENTS); 8];
+    let mut cols: Vec<Vec<f32>> = (0..8).map(|_| Vec::with_capacity(FRAGMENTS)).collect();
     for r in 0..SIDE {
         for px in 0..SIDE {
             let (x, y) = peer::ndc(px, SIDE - 1 - r, SIDE, SIDE);
@@ -100,7 +100,7 @@ fn native_diffuse_tex(b: &Batch, tex: &Texture, out: &mut Out) {
     for i in (0..FRAGMENTS).step_by(8) {
         for lane in 0..8 {
             let f = i + lane;
-            let q = (f / w & !1) * w + (f % w & !1); // the quad's top-left pixel
+            let q = ((f / w) & !1) * w + ((f % w) & !1); // the quad's top-left pixel
             let fp = Footprint {
                 dudx: u[q + 1] - u[q],
                 dvdx: v[q + 1] - v[q],
@@ -109,8 +109,8 @@ fn native_diffuse_tex(b: &Batch, tex: &Texture, out: &mut Out) {
             };
             let lambda = shadercore_texture::lod_from_derivatives(fp, tex.width(), tex.height());
             let rgba = shadercore_texture::sample_texture(tex, &sampler, [u[f], v[f], 0.0], lambda).rgba;
-            for ch in 0..3 {
-                kd[ch][lane] = rgba[ch];
+            for (k, c) in kd.iter_mut().zip(rgba) {
+                k[lane] = c;
             }
         }
         let (x, y, z) = normalize(load(nx, i), load(ny, i), load(nz, i));

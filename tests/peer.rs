@@ -165,7 +165,7 @@ fn full_size_matches_the_reference_within_one_step() {
     for shader in Shader::ALL {
         let mut b = Batch::new((S * S) as usize);
         b.image_size = Some((S, S));
-        let mut cols: Vec<Vec<f32>> = vec![Vec::with_capacity((S * S) as usize); 8];
+        let mut cols: Vec<Vec<f32>> = (0..8).map(|_| Vec::with_capacity((S * S) as usize)).collect();
         for r in 0..S {
             for px in 0..S {
                 let (x, y) = peer::ndc(px, S - 1 - r, S, S);
