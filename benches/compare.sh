@@ -60,7 +60,10 @@ export LIBGL_ALWAYS_SOFTWARE=1 EGL_PLATFORM=surfaceless
 unset LP_NUM_THREADS GALLIUM_DRIVER MESA_LOADER_DRIVER_OVERRIDE
 
 status=0
-record() { echo "$3" >>"$TMP/res/$1.$2"; }   # shader config fragments/s
+# shader config fragments/s
+record() {
+  if [ -n "$3" ]; then echo "$3" >>"$TMP/res/$1.$2"; else echo "!!! no rate for $1 $2" >&2; status=1; fi
+}
 
 # peer: driver threads(- = default) size label shader
 peer_run() {
