@@ -21,7 +21,8 @@
 # branchy_block4, branchy_pixel, passthrough), ROUNDS (3), SECONDS_PER_REP
 # (peer window per round, 0.5), FRAMES (ours per functional run, 4),
 # CYCLE_FRAMES (1), SIZE (1024x1024, the screen files' size; other sizes need
-# regenerated screen files), SP_SIZE (256x256), SKIP_PEER=1, SKIP_OURS=1, NO_CYCLE=1.
+# regenerated screen files), SP_SIZE (256x256), SKIP_PEER=1, SKIP_OURS=1, NO_CYCLE=1,
+# SHADERCORE (the binary; default target/release/shadercore).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 PEER="${PEER_DIR:-/work/shared/peers/mesa}"
@@ -48,7 +49,7 @@ fi
 if [ "${SKIP_OURS:-0}" != 1 ]; then
   echo "building shadercore --release" >&2
   (cd "$ROOT" && cargo build --release --quiet --bin shadercore --example peer_verify)
-  SC="$ROOT/target/release/shadercore"
+  SC="${SHADERCORE:-$ROOT/target/release/shadercore}"
   VERIFY="$ROOT/target/release/examples/peer_verify"
   if ! "$SC" screen --help >/dev/null 2>&1; then
     echo "compare.sh: this shadercore has no 'screen' command (issue 7's rasterizing runner); run with SKIP_OURS=1 for the peer alone" >&2
