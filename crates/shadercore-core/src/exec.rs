@@ -706,6 +706,8 @@ impl Context {
             Opcode::Sqrt => self.unary::<P, N>(op, |a| a.sqrt()),
             Opcode::Exp2 => self.unary::<P, N>(op, m::exp2),
             Opcode::Log2 => self.unary::<P, N>(op, m::log2),
+            Opcode::Sin => self.unary::<P, N>(op, m::sin),
+            Opcode::Cos => self.unary::<P, N>(op, m::cos),
             Opcode::Pow => self.binary::<P, N>(op, m::pow),
             Opcode::Dp3 => {
                 let [a, b, _] = op.src;
