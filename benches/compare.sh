@@ -91,8 +91,8 @@ peer_run() {
 ours_run() {
   local mode=$1 lanes=$2 threads=$3 frames=$4 label=$5 s=$6 png=${7:-} args
   args=(screen "$ROOT/programs/peer/$s.sasm" "$ROOT/programs/peer/$s.screen.json" --frames "$frames"
-        --threads "$threads" --lanes "$lanes" --mode "$mode" --json "$TMP/stats.json")
-  [ -n "$png" ] && args+=(--out "$png")
+        --threads "$threads" --lanes "$lanes" --mode "$mode" --stats "$TMP/stats.json")
+  [ -n "$png" ] && args+=(--image "$png")
   if ! "$SC" "${args[@]}" >"$TMP/ours.txt" 2>&1; then
     echo "!!! shadercore $label $s failed:" >&2
     cat "$TMP/ours.txt" >&2

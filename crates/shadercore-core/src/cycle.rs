@@ -392,7 +392,6 @@ pub fn run_cycle_prepared(
         return Ok(CycleResult { outputs: r.outputs, stats: r.stats, cycle });
     }
     let mut env = environment(batch, prepared);
-    let mut cache = config.cache.map(Cache::new);
     if let Some(c) = &config.cache {
         env.collect_lines = true;
         env.tile = c.tile;
@@ -404,6 +403,82 @@ pub fn run_cycle_prepared(
     let store = range.is_none();
     let range = range.unwrap_or(0..layout.groups);
     let groups = range.end.min(layout.groups);
+    let kept = if store { n } else { 0 };
+    let mut stream = BatchStream {
+        batch,
+        layout: &layout,
+        next: range.start,
+        end: groups,
+        store,
+        outputs: Outputs {
+            registers: kernel.outputs.clone(),
+            values: vec![vec![0.0; kept]; kernel.outputs.len()],
+            killed: vec![false; kept],
+        },
+    };
+    let (counts, cycle) = simulate(kernel, &env, run, config, observer, &mut stream)?;
+    let whole = range.start == 0 && groups == layout.groups;
+    let stats = Stats::from_counts(
+        &counts,
+        if whole { n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()) } else { 0 },
+        lanes,
+        groups - range.start.min(groups),
+        if whole { helper_lanes(&layout, batch) } else { 0 },
+    );
+    Ok(CycleResult { outputs: stream.outputs, stats, cycle })
+}
+
+/// Where the cycle-level core gets its groups from, one at a time as
+/// context slots free up, and where a finished group's results go.
+pub trait GroupStream {
+    /// Loads the next group into `ctx` and returns its number, or `None`
+    /// when there are no more.
+    fn load_next(&mut self, ctx: &mut Context, kernel: &Kernel) -> Option<usize>;
+    /// `ctx` has finished group `group`: take its results.
+    fn finish(&mut self, ctx: &Context, kernel: &Kernel, group: usize);
+}
+
+/// The groups of a batch, in order.
+struct BatchStream<'a> {
+    batch: &'a Batch,
+    layout: &'a Layout,
+    next: usize,
+    end: usize,
+    store: bool,
+    outputs: Outputs,
+}
+
+impl GroupStream for BatchStream<'_> {
+    fn load_next(&mut self, ctx: &mut Context, kernel: &Kernel) -> Option<usize> {
+        if self.next >= self.end {
+            return None;
+        }
+        let g = self.next;
+        ctx.load(kernel, self.batch, self.layout, g);
+        self.next += 1;
+        Some(g)
+    }
+
+    fn finish(&mut self, ctx: &Context, kernel: &Kernel, _group: usize) {
+        if self.store {
+            ctx.store(kernel, &mut self.outputs.values, &mut self.outputs.killed);
+        }
+    }
+}
+
+/// Runs the cycle-level core over the groups of `stream` until it is empty
+/// and the last result has landed: the exact counts and the cycle figures.
+pub fn simulate(
+    kernel: &Kernel,
+    env: &crate::exec::Env,
+    run: &RunConfig,
+    config: &CycleConfig,
+    observer: &mut impl Observer,
+    stream: &mut impl GroupStream,
+) -> Result<(Counts, CycleStats), RunError> {
+    config.validate().map_err(RunError::Config)?;
+    let mut cache = config.cache.map(Cache::new);
+    let lanes = run.lanes;
     let resident = config.resident_contexts(kernel);
     if resident == 0 {
         return Err(RunError::Config(format!(
@@ -412,12 +487,6 @@ pub fn run_cycle_prepared(
             config.register_file
         )));
     }
-    let kept = if store { n } else { 0 };
-    let mut outputs = Outputs {
-        registers: kernel.outputs.clone(),
-        values: vec![vec![0.0; kept]; kernel.outputs.len()],
-        killed: vec![false; kept],
-    };
     let mut counts = Counts::new(lanes);
     let mut stalls = StallCycles::default();
     let mut unit = TextureUnit { rate: config.tex_rate, latency: config.tex_latency, free_tx: 0 };
@@ -440,13 +509,14 @@ pub fn run_cycle_prepared(
         })
         .collect();
 
-    let mut next_group = range.start;
+    // Loads the stream's next group into a slot (false: the stream is empty).
     let load = |slot: &mut Slot,
                 slot_index: usize,
-                group: usize,
                 at: u64,
-                observer: &mut dyn FnMut(usize, usize, u64, u64)| {
-        slot.ctx.load(kernel, batch, &layout, group);
+                stream: &mut dyn FnMut(&mut Context) -> Option<usize>,
+                observer: &mut dyn FnMut(usize, usize, u64, u64)|
+     -> bool {
+        let Some(group) = stream(&mut slot.ctx) else { return false };
         slot.state = SlotState::Running;
         slot.reg_ready.fill(0);
         slot.reg_unqueued.fill(0);
@@ -459,11 +529,11 @@ pub fn run_cycle_prepared(
         slot.waits_on_texture = false;
         slot.age = group as u64;
         observer(slot_index, group, at, slot.ready_at);
+        true
     };
     for (i, slot) in slots.iter_mut().enumerate() {
-        if next_group < groups {
-            load(slot, i, next_group, 0, &mut |s, g, a, r| observer.launch(s, g, a, r));
-            next_group += 1;
+        if !load(slot, i, 0, &mut |ctx| stream.load_next(ctx, kernel), &mut |s, g, a, r| observer.launch(s, g, a, r)) {
+            break;
         }
     }
 
@@ -473,13 +543,12 @@ pub fn run_cycle_prepared(
         // Free the slots whose group has finished, and load the next groups.
         for (i, slot) in slots.iter_mut().enumerate() {
             if let SlotState::Draining { free_at } = slot.state {
-                if free_at <= now {
-                    if next_group < groups {
-                        load(slot, i, next_group, free_at, &mut |s, g, a, r| observer.launch(s, g, a, r));
-                        next_group += 1;
-                    } else {
-                        slot.state = SlotState::Empty;
-                    }
+                if free_at <= now
+                    && !load(slot, i, free_at, &mut |ctx| stream.load_next(ctx, kernel), &mut |s, g, a, r| {
+                        observer.launch(s, g, a, r)
+                    })
+                {
+                    slot.state = SlotState::Empty;
                 }
             }
         }
@@ -510,7 +579,7 @@ pub fn run_cycle_prepared(
         let slot = &mut slots[i];
         let pc = slot.ctx.pc();
         let group = slot.ctx.group();
-        let issue = slot.ctx.step(kernel, &env, &mut counts).map_err(RunError::Exec)?;
+        let issue = slot.ctx.step(kernel, env, &mut counts).map_err(RunError::Exec)?;
         slot.issued += 1;
         observer.issue(now, i, group, &issue);
         let op = &kernel.ops[pc];
@@ -538,9 +607,7 @@ pub fn run_cycle_prepared(
         }
         last = Some(i);
         if slot.ctx.finished() {
-            if store {
-                slot.ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
-            }
+            stream.finish(&slot.ctx, kernel, group);
             let free_at = (now + 1).max(slot.pending_until());
             observer.finish(i, group, free_at);
             slot.state = SlotState::Draining { free_at };
@@ -554,14 +621,6 @@ pub fn run_cycle_prepared(
     }
     // The run ends when the last result has landed.
     let cycles = now;
-    let whole = range.start == 0 && groups == layout.groups;
-    let stats = Stats::from_counts(
-        &counts,
-        if whole { n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()) } else { 0 },
-        lanes,
-        groups - range.start.min(groups),
-        if whole { helper_lanes(&layout, batch) } else { 0 },
-    );
     let cycle = CycleStats {
         cycles,
         contexts: resident,
@@ -574,8 +633,9 @@ pub fn run_cycle_prepared(
         config: *config,
     };
     debug_assert_eq!(cycles, counts.issued + stalls.total());
-    Ok(CycleResult { outputs, stats, cycle })
+    Ok((counts, cycle))
 }
+
 
 /// Recomputes when a running slot's next instruction can issue (not before `not_before`).
 fn update_ready(slot: &mut Slot, kernel: &Kernel, not_before: u64) {
