@@ -666,8 +666,11 @@ fn cmd_screen(
     threads: Option<u64>,
 ) -> Result<(), Failure> {
     let s = settings(core)?;
-    if s.mode != Mode::Functional {
-        return Err(Failure("screen runs in --mode functional only (for now)".into()));
+    if !matches!(s.mode, Mode::Functional | Mode::Cycle) {
+        return Err(Failure(
+            "screen: --mode must be functional or cycle (the analytical and sampled estimates need a batch; use `run`)"
+                .into(),
+        ));
     }
     let program = load_program(program_path)?;
     let screen = shadercore_scene::screen::load_screen(screen_path)?;
@@ -677,32 +680,56 @@ fn cmd_screen(
     })?;
     let fail = |e: shadercore_core::RunError| Failure(format!("{}: {e}", program_path.display()));
     let prepared = shadercore_core::run::prepare_textures(&kernel, &screen.uniforms).map_err(fail)?;
-    let threads = match threads {
-        Some(n) => n as usize,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    // The cycle model is one simulated core, so it runs on one thread.
+    let threads = match (s.mode, threads) {
+        (Mode::Cycle, _) => 1,
+        (_, Some(n)) => n as usize,
+        (_, None) => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let pool = (threads > 1).then_some(&pool);
+    let frame = || -> Result<(Vec<u8>, Stats, Option<CycleStats>), Failure> {
+        if s.mode == Mode::Cycle {
+            let mut observer = shadercore_core::cycle::NoObserver;
+            let r = shadercore_scene::screen::render_screen_cycle(
+                &kernel,
+                &screen,
+                &prepared,
+                &s.run,
+                &s.cycle,
+                &mut observer,
+            )
+            .map_err(fail)?;
+            Ok((r.rgba, r.stats, Some(r.cycle)))
+        } else {
+            let r = shadercore_scene::screen::render_screen(&kernel, &screen, &prepared, &s.run, pool).map_err(fail)?;
+            Ok((r.rgba, r.stats, None))
+        }
+    };
     let start = std::time::Instant::now();
-    let mut run = shadercore_scene::screen::render_screen(&kernel, &screen, &prepared, &s.run, pool).map_err(fail)?;
+    let mut run = frame()?;
     for _ in 1..frames {
-        run = shadercore_scene::screen::render_screen(&kernel, &screen, &prepared, &s.run, pool).map_err(fail)?;
+        run = frame()?;
     }
     let seconds = start.elapsed().as_secs_f64();
+    let (rgba, stats, cycle) = run;
     let pixels = screen.width as f64 * screen.height as f64;
-    let per_second = run.stats.fragments as f64 * frames as f64 / seconds;
+    let per_second = stats.fragments as f64 * frames as f64 / seconds;
     let png = match image {
-        Some(_) => Some(shadercore_batch::image::encode_png(screen.width, screen.height, &run.rgba)?),
+        Some(_) => Some(shadercore_batch::image::encode_png(screen.width, screen.height, &rgba)?),
         None => None,
     };
     let stats_bytes = match stats_path {
         Some(_) => {
-            let mut doc = serde_json::json!({ "stats": serde_json::to_value(&run.stats)? });
+            let mut doc = serde_json::json!({ "stats": serde_json::to_value(&stats)? });
+            if let Some(c) = &cycle {
+                doc["cycle"] = serde_json::to_value(c)?;
+            }
             doc["timing"] = serde_json::json!({
                 "frames": frames,
                 "seconds": seconds,
                 "threads": threads,
-                "fragments_per_frame": run.stats.fragments,
+                "fragments_per_frame": stats.fragments,
                 "fragments_per_second": per_second,
                 "covers": "rasterization, shading and framebuffer writes; not file parsing or PNG encoding",
             });
@@ -716,13 +743,13 @@ fn cmd_screen(
     if let (Some(path), Some(bytes)) = (stats_path, stats_bytes) {
         write_file(path, bytes.as_bytes())?;
     }
-    print!("{}", stats_table(&program_path.display().to_string(), &run.stats, None));
+    print!("{}", stats_table(&program_path.display().to_string(), &stats, cycle.as_ref()));
     println!(
         "  {}x{}: {} fragments ({:.1}% of the pixels) per frame, {frames} frame(s) in {seconds:.3} s on {threads} thread(s)",
         screen.width,
         screen.height,
-        run.stats.fragments,
-        100.0 * run.stats.fragments as f64 / pixels
+        stats.fragments,
+        100.0 * stats.fragments as f64 / pixels
     );
     println!("fragments/s: {per_second:.0}");
     Ok(())

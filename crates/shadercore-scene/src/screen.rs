@@ -24,7 +24,8 @@
 
 use shadercore_batch::json::{self, At, JsonError};
 use shadercore_core::exec::CHUNK;
-use shadercore_core::{Batch, Context, Counts, Kernel, RunConfig, RunError, Stats};
+use shadercore_core::cycle::{GroupStream, Observer};
+use shadercore_core::{Batch, Context, Counts, CycleConfig, CycleStats, Kernel, RunConfig, RunError, Stats};
 use shadercore_isa::INPUT_REGISTERS;
 use shadercore_texture::Texture;
 use std::path::Path;
@@ -294,6 +295,14 @@ pub struct ScreenRun {
     pub stats: Stats,
 }
 
+/// What a streamed render on the cycle-level core produced.
+#[derive(Clone, Debug)]
+pub struct ScreenCycleRun {
+    pub rgba: Vec<u8>,
+    pub stats: Stats,
+    pub cycle: CycleStats,
+}
+
 /// Per-lane pixel offsets of a block, as vectors of pixel centres.
 struct LaneGrid {
     x: Vec<f32x8>,
@@ -315,6 +324,138 @@ impl LaneGrid {
     }
 }
 
+/// The rasterizer's fixed state for one render: triangle setups and the
+/// block shape.
+struct Raster<'a> {
+    screen: &'a Screen,
+    setups: Vec<Setup>,
+    block: Block,
+    grid: LaneGrid,
+    lanes: usize,
+    blocks_per_row: usize,
+}
+
+/// One group to shade: the block at (x0, y0) of triangle `setup`.
+#[derive(Clone, Copy, Debug)]
+struct Job {
+    setup: usize,
+    group: usize,
+    x0: u32,
+    y0: u32,
+    covered: u64,
+    active: u64,
+    helpers: u64,
+}
+
+/// Walks the blocks of bands `band..end`, triangle by triangle in draw order
+/// within each band, so every band's work is the same however bands are
+/// split between threads.
+struct Cursor {
+    band: usize,
+    end: usize,
+    setup: usize,
+    bx: u32,
+}
+
+impl<'a> Raster<'a> {
+    fn new(screen: &'a Screen, lanes: usize) -> Raster<'a> {
+        let block = Block::for_lanes(lanes);
+        Raster {
+            screen,
+            setups: screen.triangles.iter().filter_map(|&t| setup(screen, t)).collect(),
+            block,
+            grid: LaneGrid::new(block, lanes.div_ceil(CHUNK)),
+            lanes,
+            blocks_per_row: (screen.width as usize).div_ceil(block.width() as usize),
+        }
+    }
+
+    fn bands(&self) -> usize {
+        (self.screen.height as usize).div_ceil(self.block.height() as usize)
+    }
+
+    fn cursor(&self, bands: std::ops::Range<usize>) -> Cursor {
+        Cursor { band: bands.start, end: bands.end, setup: 0, bx: u32::MAX }
+    }
+
+    /// The next block with a covered pixel, or `None` at the end of the bands.
+    fn next(&self, c: &mut Cursor) -> Option<Job> {
+        let (bw, bh) = (self.block.width(), self.block.height());
+        while c.band < c.end {
+            let y0 = c.band as u32 * bh;
+            let y1 = (y0 + bh).min(self.screen.height);
+            while let Some(s) = self.setups.get(c.setup) {
+                let (bx0, bx1, by0, by1) = s.bounds;
+                if c.bx == u32::MAX {
+                    c.bx = bx0 / bw;
+                }
+                if by1 <= y0 || by0 >= y1 || c.bx >= bx1.div_ceil(bw) {
+                    c.setup += 1;
+                    c.bx = u32::MAX;
+                    continue;
+                }
+                let bx = c.bx;
+                c.bx += 1;
+                let x0 = bx * bw;
+                let x1 = (x0 + bw).min(self.screen.width);
+                if s.misses(x0, y0, x1, y1) {
+                    continue;
+                }
+                let (covered, active) = self.coverage(s, x0, y0, x1, y1);
+                if covered == 0 {
+                    continue;
+                }
+                let group = c.band * self.blocks_per_row + bx as usize;
+                return Some(Job { setup: c.setup, group, x0, y0, covered, active, helpers: active & !covered });
+            }
+            c.band += 1;
+            c.setup = 0;
+            c.bx = u32::MAX;
+        }
+        None
+    }
+
+    /// The covered lanes of a block and the lanes that run: whole quads run
+    /// when any of their pixels is covered.
+    fn coverage(&self, s: &Setup, x0: u32, y0: u32, x1: u32, y1: u32) -> (u64, u64) {
+        let (bw, bh) = (self.block.width(), self.block.height());
+        if x1 - x0 == bw && y1 - y0 == bh && s.covers(x0, y0, x1, y1) {
+            let all = if self.lanes == 64 { u64::MAX } else { (1u64 << self.block.lanes()) - 1 };
+            return (all, all);
+        }
+        let mut covered = 0u64;
+        for (l, &(dx, dy)) in self.grid.offsets.iter().enumerate() {
+            let (x, y) = (x0 + dx, y0 + dy);
+            if x < self.screen.width && y < self.screen.height && s.inside(x, y) {
+                covered |= 1 << l;
+            }
+        }
+        let mut active = 0u64;
+        for q in 0..self.block.lanes() / 4 {
+            if (covered >> (4 * q)) & 0xf != 0 {
+                active |= 0xf << (4 * q);
+            }
+        }
+        (covered, active)
+    }
+
+    /// Loads `job`'s interpolated inputs into `ctx`, as group `group`.
+    fn load(&self, ctx: &mut Context, kernel: &Kernel, job: &Job, group: usize) {
+        let s = &self.setups[job.setup];
+        let first = job.y0 as usize * self.screen.width as usize + job.x0 as usize;
+        let (fx, fy) = (f32x8::splat(job.x0 as f32 - s.origin.0), f32x8::splat(job.y0 as f32 - s.origin.1));
+        let grid = &self.grid;
+        ctx.load_direct(kernel, group, first, job.active, job.helpers, true, |reg, dst| {
+            let p = s.planes[reg as usize];
+            let (v0, dx, dy) = (f32x8::splat(p.v0), f32x8::splat(p.dx), f32x8::splat(p.dy));
+            for (c, out) in dst.chunks_exact_mut(CHUNK).enumerate() {
+                let v = v0 + dx * (grid.x[c] + fx) + dy * (grid.y[c] + fy);
+                out.copy_from_slice(&v.to_array());
+            }
+        });
+    }
+}
+
 /// Renders `screen` with `kernel` (compiled against `screen.uniforms`), one
 /// band of blocks per task on `pool`'s threads (the current thread without one).
 pub fn render_screen(
@@ -325,76 +466,21 @@ pub fn render_screen(
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<ScreenRun, RunError> {
     let lanes = config.lanes;
-    let block = Block::for_lanes(lanes);
-    let (w, h) = (screen.width as usize, screen.height as usize);
-    let setups: Vec<Setup> = screen.triangles.iter().filter_map(|&t| setup(screen, t)).collect();
+    let raster = Raster::new(screen, lanes);
+    let w = screen.width as usize;
     let env = shadercore_core::run::environment(&screen.uniforms, prepared);
-    let chunks = lanes.div_ceil(CHUNK);
-    let grid = LaneGrid::new(block, chunks);
-    let band_rows = block.height() as usize;
-    let blocks_per_row = w.div_ceil(block.width() as usize);
-    let mut rgba = vec![0u8; w * h * 4];
+    let band_rows = raster.block.height() as usize;
+    let mut rgba = vec![0u8; w * screen.height as usize * 4];
     let band = |(b, rows): (usize, &mut [u8])| -> Result<BandCounts, RunError> {
         let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
-        let mut counts = BandCounts { counts: Counts::new(lanes), fragments: 0, groups: 0, helpers: 0 };
-        let y0 = (b * band_rows) as u32;
-        let y1 = (y0 + block.height()).min(screen.height);
-        for s in &setups {
-            let (bx0, bx1, by0, by1) = s.bounds;
-            if by1 <= y0 || by0 >= y1 {
-                continue;
-            }
-            let first_block = bx0 / block.width();
-            let last_block = bx1.div_ceil(block.width());
-            for bx in first_block..last_block {
-                let x0 = bx * block.width();
-                let x1 = (x0 + block.width()).min(screen.width);
-                if s.misses(x0, y0, x1, y1) {
-                    continue;
-                }
-                let full = x1 - x0 == block.width() && y1 - y0 == block.height() && s.covers(x0, y0, x1, y1);
-                let (covered, active) = if full {
-                    let all = if lanes == 64 { u64::MAX } else { (1u64 << block.lanes()) - 1 };
-                    (all, all)
-                } else {
-                    let mut covered = 0u64;
-                    for (l, &(dx, dy)) in grid.offsets.iter().enumerate() {
-                        let (x, y) = (x0 + dx, y0 + dy);
-                        if x < screen.width && y < screen.height && s.inside(x, y) {
-                            covered |= 1 << l;
-                        }
-                    }
-                    // Whole quads run when any of their pixels is covered.
-                    let mut active = 0u64;
-                    for q in 0..block.lanes() / 4 {
-                        if (covered >> (4 * q)) & 0xf != 0 {
-                            active |= 0xf << (4 * q);
-                        }
-                    }
-                    (covered, active)
-                };
-                if covered == 0 {
-                    continue;
-                }
-                let helpers = active & !covered;
-                let group = b * blocks_per_row + bx as usize;
-                let first = y0 as usize * w + x0 as usize;
-                let (fx, fy) = (f32x8::splat(x0 as f32 - s.origin.0), f32x8::splat(y0 as f32 - s.origin.1));
-                ctx.load_direct(kernel, group, first, active, helpers, true, |reg, dst| {
-                    let p = s.planes[reg as usize];
-                    let (v0, dx, dy) = (f32x8::splat(p.v0), f32x8::splat(p.dx), f32x8::splat(p.dy));
-                    for (c, out) in dst.chunks_exact_mut(CHUNK).enumerate() {
-                        let v = v0 + dx * (grid.x[c] + fx) + dy * (grid.y[c] + fy);
-                        out.copy_from_slice(&v.to_array());
-                    }
-                });
-                ctx.run_group(kernel, &env, &mut counts.counts).map_err(RunError::Exec)?;
-                let write = covered & ctx.alive_mask();
-                write_pixels(kernel, &ctx, &grid, write, rows, w, x0, y0 - (b * band_rows) as u32);
-                counts.fragments += covered.count_ones() as u64;
-                counts.helpers += helpers.count_ones() as u64;
-                counts.groups += 1;
-            }
+        let mut counts = BandCounts::new(lanes);
+        let mut cursor = raster.cursor(b..b + 1);
+        while let Some(job) = raster.next(&mut cursor) {
+            raster.load(&mut ctx, kernel, &job, job.group);
+            ctx.run_group(kernel, &env, &mut counts.counts).map_err(RunError::Exec)?;
+            let write = job.covered & ctx.alive_mask();
+            write_pixels(kernel, &ctx, &raster.grid, write, rows, w, job.x0, job.y0 - (b * band_rows) as u32);
+            counts.count(&job);
         }
         Ok(counts)
     };
@@ -405,16 +491,97 @@ pub fn render_screen(
         }),
         None => rgba.chunks_mut(band_rows * w * 4).enumerate().map(band).collect(),
     };
-    let mut total = BandCounts { counts: Counts::new(lanes), fragments: 0, groups: 0, helpers: 0 };
+    let mut total = BandCounts::new(lanes);
     for b in bands {
-        let b = b?;
-        total.counts.add(&b.counts);
-        total.fragments += b.fragments;
-        total.groups += b.groups;
-        total.helpers += b.helpers;
+        total.add(&b?);
     }
     let stats = Stats::from_counts(&total.counts, total.fragments as usize, lanes, total.groups, total.helpers);
     Ok(ScreenRun { rgba, stats })
+}
+
+/// Renders `screen` on one cycle-level core: the rasterizer hands the core
+/// a block whenever a context slot frees up, in the functional render's
+/// order, so outputs and the functional counts are the same as
+/// [`render_screen`]'s.
+pub fn render_screen_cycle(
+    kernel: &Kernel,
+    screen: &Screen,
+    prepared: &[Option<Texture>],
+    run: &RunConfig,
+    config: &CycleConfig,
+    observer: &mut impl Observer,
+) -> Result<ScreenCycleRun, RunError> {
+    let raster = Raster::new(screen, run.lanes);
+    let mut env = shadercore_core::run::environment(&screen.uniforms, prepared);
+    if let Some(c) = &config.cache {
+        env.collect_lines = true;
+        env.tile = c.tile;
+    }
+    let mut stream = ScreenStream {
+        cursor: raster.cursor(0..raster.bands()),
+        raster: &raster,
+        pending: Vec::new(),
+        next_group: 0,
+        rgba: vec![0u8; screen.width as usize * screen.height as usize * 4],
+        counts: BandCounts::new(run.lanes),
+    };
+    let (counts, cycle) = if kernel.ops.is_empty() {
+        // Nothing to issue: no cycles pass; every fragment still writes its (zero) outputs.
+        let mut ctx = Context::with_precision(kernel, run.lanes, run.max_issues, run.precision);
+        while let Some(g) = stream.load_next(&mut ctx, kernel) {
+            stream.finish(&ctx, kernel, g);
+        }
+        let resident = config.resident_contexts(kernel).max(1);
+        let cycle = CycleStats {
+            cycles: 0,
+            contexts: resident,
+            registers_per_context: CycleConfig::registers_per_context(kernel),
+            issue_utilization: 0.0,
+            alu_utilization: 0.0,
+            stall_cycles: Default::default(),
+            context_issued: vec![0; resident],
+            cache: config.cache.map(|_| Default::default()),
+            config: *config,
+        };
+        (Counts::new(run.lanes), cycle)
+    } else {
+        shadercore_core::cycle::simulate(kernel, &env, run, config, observer, &mut stream)?
+    };
+    let t = &stream.counts;
+    let stats = Stats::from_counts(&counts, t.fragments as usize, run.lanes, t.groups, t.helpers);
+    Ok(ScreenCycleRun { rgba: stream.rgba, stats, cycle })
+}
+
+/// The rasterizer as the cycle-level core's group source.
+struct ScreenStream<'a> {
+    raster: &'a Raster<'a>,
+    cursor: Cursor,
+    /// The jobs resident in a context, by the group number they were given.
+    pending: Vec<(usize, Job)>,
+    next_group: usize,
+    rgba: Vec<u8>,
+    counts: BandCounts,
+}
+
+impl GroupStream for ScreenStream<'_> {
+    fn load_next(&mut self, ctx: &mut Context, kernel: &Kernel) -> Option<usize> {
+        let job = self.raster.next(&mut self.cursor)?;
+        // Groups are numbered in issue order: a block two triangles share is two groups.
+        let group = self.next_group;
+        self.next_group += 1;
+        self.raster.load(ctx, kernel, &job, group);
+        self.counts.count(&job);
+        self.pending.push((group, job));
+        Some(group)
+    }
+
+    fn finish(&mut self, ctx: &Context, kernel: &Kernel, group: usize) {
+        let Some(at) = self.pending.iter().position(|&(g, _)| g == group) else { return };
+        let (_, job) = self.pending.swap_remove(at);
+        let write = job.covered & ctx.alive_mask();
+        let w = self.raster.screen.width as usize;
+        write_pixels(kernel, ctx, &self.raster.grid, write, &mut self.rgba, w, job.x0, job.y0);
+    }
 }
 
 struct BandCounts {
@@ -422,6 +589,25 @@ struct BandCounts {
     fragments: u64,
     groups: usize,
     helpers: u64,
+}
+
+impl BandCounts {
+    fn new(lanes: usize) -> BandCounts {
+        BandCounts { counts: Counts::new(lanes), fragments: 0, groups: 0, helpers: 0 }
+    }
+
+    fn count(&mut self, job: &Job) {
+        self.fragments += job.covered.count_ones() as u64;
+        self.helpers += job.helpers.count_ones() as u64;
+        self.groups += 1;
+    }
+
+    fn add(&mut self, other: &BandCounts) {
+        self.counts.add(&other.counts);
+        self.fragments += other.fragments;
+        self.groups += other.groups;
+        self.helpers += other.helpers;
+    }
 }
 
 /// `shadercore_batch::image::to_u8` on eight lanes, bit for bit: NaN → 0,
