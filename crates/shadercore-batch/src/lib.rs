@@ -5,6 +5,7 @@
 pub mod config;
 pub mod image;
 pub mod json;
+pub mod npy;
 
 use json::{At, JsonError};
 use serde_json::{json, Map, Value};
@@ -78,12 +79,7 @@ pub fn parse_batch(file: &str, text: &str, base: &Path) -> Result<Batch, JsonErr
         let Value::Object(map) = v else {
             return Err(at.expected("an object of input registers", v));
         };
-        for (key, column) in map {
-            let Some(i) = register_index(key, 'v', INPUT_REGISTERS) else {
-                return Err(at.field(key).err("unknown register: inputs are v0..v15"));
-            };
-            batch.inputs[i] = Some(at.field(key).f32_array(column, Some(fragments))?);
-        }
+        parse_inputs(&at, map, &mut batch, base)?;
     }
     if let Some(v) = top.get("constants") {
         let at = at.field("constants");
@@ -122,6 +118,61 @@ pub fn parse_batch(file: &str, text: &str, base: &Path) -> Result<Batch, JsonErr
         }
     }
     Ok(batch)
+}
+
+/// The input registers: inline arrays, `.npy` files, `.npz` archives (see the README's "NumPy batches").
+fn parse_inputs(at: &At, map: &Map<String, Value>, batch: &mut Batch, base: &Path) -> Result<(), JsonError> {
+    let fragments = batch.fragments;
+    let from = if batch.image_size.is_some() { "width x height" } else { "\"fragments\"" };
+    let mut files = npy::Files::new(base);
+    let mut given: [Option<String>; INPUT_REGISTERS as usize] = Default::default();
+    let mut assign = |at: &At, key: &str, first: usize, columns: Vec<Vec<f32>>| -> Result<(), JsonError> {
+        for (j, column) in columns.into_iter().enumerate() {
+            let k = first + j;
+            if let Some(other) = &given[k] {
+                return Err(at.err(format!("v{k} is given twice: by {other} and by {key}")));
+            }
+            given[k] = Some(key.to_string());
+            batch.inputs[k] = Some(column);
+        }
+        Ok(())
+    };
+    for (key, v) in map {
+        let at = at.field(key);
+        if key == "npz" {
+            let name = at.string(v, &[])?;
+            for (member, first, columns) in files.npz_all(name, fragments, from).map_err(|e| at.err(e))? {
+                assign(&at, &format!("{member} in {name}"), first, columns)?;
+            }
+            continue;
+        }
+        let Some((first, count)) = npy::register_key(key) else {
+            return Err(at.err("unknown register: inputs are v0..v15, a range such as v0..v2, or \"npz\""));
+        };
+        let columns = match v {
+            Value::Object(_) => {
+                let obj = at.object(v, &["npy", "npz"])?;
+                let expect = npy::Expect { fragments, from, columns: count, name: key };
+                match (obj.get("npy"), obj.get("npz")) {
+                    (Some(f), None) => {
+                        let at = at.field("npy");
+                        files.npy(at.string(f, &[])?, expect).map_err(|e| at.err(e))?
+                    }
+                    (None, Some(f)) => {
+                        let at = at.field("npz");
+                        files.npz_member(at.string(f, &[])?, expect).map_err(|e| at.err(e))?
+                    }
+                    _ => return Err(at.err("expected one of {\"npy\": FILE} or {\"npz\": FILE}")),
+                }
+            }
+            _ if count > 1 => {
+                return Err(at.expected("{\"npy\": FILE} or {\"npz\": FILE} (a range comes from a 2-D array)", v))
+            }
+            _ => vec![at.f32_array(v, Some(fragments))?],
+        };
+        assign(&at, key, first, columns)?;
+    }
+    Ok(())
 }
 
 const TEXTURE_FIELDS: [&str; 16] = [
