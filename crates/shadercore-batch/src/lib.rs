@@ -162,7 +162,7 @@ fn parse_inputs(at: &At, map: &Map<String, Value>, batch: &mut Batch, base: &Pat
                         let at = at.field("npz");
                         files.npz_member(at.string(f, &[])?, expect).map_err(|e| at.err(e))?
                     }
-                    _ => return Err(at.err("expected one of {\"npy\": FILE} or {\"npz\": FILE}")),
+                    _ => return Err(at.err("expected {\"npy\": FILE} or {\"npz\": FILE}, one of the two")),
                 }
             }
             _ if count > 1 => {

@@ -112,7 +112,7 @@ pub fn read_columns(r: &mut impl Read, size: Option<u64>, expect: Expect) -> Res
         let mut raw = vec![0u8; bytes];
         r.read_exact(&mut raw).map_err(truncated)?;
         convert(&raw, elem, endian(&header) == Endianness::Big)
-            .map_err(|(i, x)| format!("{}: {x} is outside the range of f32 (about ±3.4e38)", place(i, expect)))?
+            .map_err(|(i, x)| format!("{}: {x:e} is outside the range of f32 (about ±3.4e38)", place(i, expect)))?
     };
     if size.is_none() {
         let mut probe = [0u8; 1];
@@ -283,8 +283,8 @@ fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<()> {
     r.read_exact(buf)
 }
 
-/// Refuses, before npyz sees them, shapes whose element count does not fit in
-/// u64, or with more than two axes (which no batch column has).
+/// Refuses, before npyz sees them, shapes whose element count does not fit
+/// in u64 (npyz multiplies the dimensions unchecked).
 fn check_shape(text: &[u8]) -> Result<(), String> {
     let Ok(text) = std::str::from_utf8(text) else {
         return Ok(());
@@ -300,15 +300,16 @@ fn check_shape(text: &[u8]) -> Result<(), String> {
         return Ok(());
     }
     let dims: Vec<&str> = rest[open + 1..close].split(',').map(str::trim).filter(|d| !d.is_empty()).collect();
-    if dims.len() > 2 {
-        return Err(format!("shape ({}): expected one or two axes", dims.join(", ")));
-    }
+    let too_large = || format!("shape ({}) is too large", dims.join(", "));
+    // The product of the nonzero dimensions bounds every partial product npyz forms.
     let mut count: u64 = 1;
     for d in &dims {
-        if let Ok(v) = d.trim_end_matches('L').parse::<u64>() {
-            count = count.checked_mul(v).ok_or_else(|| format!("shape ({}) is too large", dims.join(", ")))?;
-        } else if d.bytes().all(|b| b.is_ascii_digit()) {
-            return Err(format!("shape ({}) is too large", dims.join(", ")));
+        let digits = d.trim_end_matches('L');
+        if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) {
+            let v = digits.parse::<u64>().map_err(|_| too_large())?;
+            if v != 0 {
+                count = count.checked_mul(v).ok_or_else(too_large)?;
+            }
         }
     }
     Ok(())
@@ -339,7 +340,7 @@ pub fn register_key(key: &str) -> Option<(usize, usize)> {
         None => one(key).map(|i| (i, 1)),
         Some((a, b)) => {
             let (a, b) = (one(a)?, one(b)?);
-            (a < b).then_some((a, b - a + 1))
+            (a < b).then(|| (a, b - a + 1))
         }
     }
 }
