@@ -29,6 +29,7 @@ fn bad_input_messages() {
         vec!["run", diffuse, "--batch", "tests/data/unknown_field.batch.json"],
         vec!["run", diffuse, "--batch", "tests/data/size_mismatch.batch.json"],
         vec!["run", diffuse, "--batch", "tests/data/no_such.batch.json"],
+        vec!["run", diffuse, "--batch", "tests/data/missing_npy.batch.json"],
         vec!["run", diffuse, "--batch", "programs/diffuse.batch.json", "--lanes", "4"],
         vec!["run", diffuse, "--batch", "programs/diffuse.batch.json", "--lanes", "65"],
         vec!["run", diffuse, "--batch", "tests/data/list.batch.json", "--image", "never.png"],
@@ -126,5 +127,41 @@ fn killed_fragments_are_null() {
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(doc["outputs"]["o0"], serde_json::json!([null, 0.5, 2.0]));
     assert_eq!(doc["stats"]["killed"], 1);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The shipped NumPy form of the diffuse batch (programs/diffuse.npz, written
+/// by programs/make_npy.py with numpy) gives the JSON batch's output, byte for
+/// byte: the output JSON, the image and the printed statistics, in functional
+/// and cycle mode.
+#[test]
+fn npz_batch_gives_the_output_of_the_json_batch() {
+    let dir = std::env::temp_dir().join(format!("shadercore-cli-npz-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for mode in ["functional", "cycle"] {
+        let mut files = Vec::new();
+        for (name, batch) in [("json", "programs/diffuse.batch.json"), ("npz", "programs/diffuse.npz.json")] {
+            let out = dir.join(format!("{name}-{mode}.json"));
+            let png = dir.join(format!("{name}-{mode}.png"));
+            let (code, stdout, stderr) = shadercore(&[
+                "run",
+                "programs/diffuse.sasm",
+                "--batch",
+                batch,
+                "--mode",
+                mode,
+                "--out",
+                out.to_str().unwrap(),
+                "--image",
+                png.to_str().unwrap(),
+            ]);
+            assert_eq!(code, 0, "{stderr}");
+            files.push((std::fs::read(&out).unwrap(), std::fs::read(&png).unwrap(), stdout));
+        }
+        assert!(files[0].0.len() > 4096, "the output has the fragments");
+        assert!(files[0].0 == files[1].0, "{mode}: the output JSON differs");
+        assert!(files[0].1 == files[1].1, "{mode}: the image differs");
+        assert_eq!(files[0].2, files[1].2, "{mode}: the printed statistics differ");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

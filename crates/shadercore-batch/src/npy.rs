@@ -87,7 +87,7 @@ pub fn read_columns(r: &mut impl Read, size: Option<u64>, expect: Expect) -> Res
         ));
     }
     let count = n * expect.columns;
-    let bytes = count * elem.size();
+    let bytes = count.checked_mul(elem.size()).ok_or_else(|| format!("shape {shape_text} is too large"))?;
     if let Some(size) = size {
         let have = size.saturating_sub(header_len as u64);
         if have < bytes as u64 {
@@ -102,9 +102,9 @@ pub fn read_columns(r: &mut impl Read, size: Option<u64>, expect: Expect) -> Res
         // The fast path: the file's bytes land in the column itself.
         let mut v = vec![0f32; count];
         r.read_exact(bytemuck::cast_slice_mut(&mut v)).map_err(truncated)?;
-        if endian(&header) == Endianness::Big {
+        if (endian(&header) == Endianness::Big) != cfg!(target_endian = "big") {
             for x in bytemuck::cast_slice_mut::<f32, u32>(&mut v) {
-                *x = u32::from_be(*x);
+                *x = x.swap_bytes();
             }
         }
         v
@@ -112,7 +112,9 @@ pub fn read_columns(r: &mut impl Read, size: Option<u64>, expect: Expect) -> Res
         let mut raw = vec![0u8; bytes];
         r.read_exact(&mut raw).map_err(truncated)?;
         convert(&raw, elem, endian(&header) == Endianness::Big)
-            .map_err(|(i, x)| format!("{}: {x:e} is outside the range of f32 (about ±3.4e38)", place(i, expect)))?
+            .map_err(|(i, x)| {
+                format!("{}: {x:e} is outside the range of f32 (about ±3.4e38)", place(i, expect, header.order()))
+            })?
     };
     if size.is_none() {
         let mut probe = [0u8; 1];
@@ -123,12 +125,14 @@ pub fn read_columns(r: &mut impl Read, size: Option<u64>, expect: Expect) -> Res
     Ok(split(flat, n, expect.columns, header.order()))
 }
 
-/// Where flat index `i` is, for messages: `v0[17]`, or `element 17 of v0..v2`.
-fn place(i: usize, expect: Expect) -> String {
-    if expect.columns == 1 {
-        format!("{}[{i}]", expect.name)
-    } else {
-        format!("element {i} of {}", expect.name)
+/// Where the value stored at flat index `i` is, for messages: `v0[17]`, or
+/// `v0..v2[17, 1]` (row 17, the range's second register).
+fn place(i: usize, expect: Expect, order: Order) -> String {
+    let (n, c) = (expect.fragments.max(1), expect.columns);
+    match (c, order) {
+        (1, _) => format!("{}[{i}]", expect.name),
+        (_, Order::C) => format!("{}[{}, {}]", expect.name, i / c, i % c),
+        (_, Order::Fortran) => format!("{}[{}, {}]", expect.name, i % n, i / n),
     }
 }
 

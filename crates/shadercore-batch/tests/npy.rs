@@ -276,6 +276,9 @@ fn bad_files_are_errors_naming_the_file_and_what_was_expected() {
     std::fs::write(d.join("cut_data.npy"), &good[..good.len() - 3]).unwrap();
     std::fs::write(d.join("long.npy"), [&good[..], b"xx"].concat()).unwrap();
     std::fs::write(d.join("huge.npy"), npy_bytes("<f8", &[2], Order::C, &[1.0, -1e300])).unwrap();
+    // Fortran order: the last value stored is row 1 of the third column.
+    let huge2 = npy_bytes("<f8", &[2, 3], Order::Fortran, &[0.0, 1.0, 2.0, 3.0, 4.0, 5e40]);
+    std::fs::write(d.join("huge2.npy"), huge2).unwrap();
     let overflow = "{'descr': '<f4', 'fortran_order': False, 'shape': (18446744073709551615, 3), }\n";
     std::fs::write(d.join("overflow.npy"), header_with(overflow)).unwrap();
     let mut bad_header = good.clone();
@@ -307,6 +310,7 @@ fn bad_files_are_errors_naming_the_file_and_what_was_expected() {
         (list.clone(), json!({"v0": {"npy": "cut_data.npy"}}), true),
         (list.clone(), json!({"v0": {"npy": "long.npy"}}), true),
         (json!({"fragments": 2}), json!({"v0": {"npy": "huge.npy"}}), true),
+        (json!({"fragments": 2}), json!({"v0..v2": {"npy": "huge2.npy"}}), true),
         (list.clone(), json!({"v3": {"npz": "f.npz"}}), true),
         (list.clone(), json!({"npz": "meta.npz"}), true),
         (list.clone(), json!({"npz": "notzip.npz"}), true),
