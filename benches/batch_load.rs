@@ -2,10 +2,11 @@
 //!
 //! Writes a batch of 8 float32 input columns as eight `.npy` files, as one
 //! uncompressed `.npz` and (for the smaller size only: 16 M fragments of JSON
-//! would be 2.3 GB of text) as JSON, then times `load_batch` on each.
+//! would be 2.8 GB of text) as JSON, then times `load_batch` on each.
 //! Criterion's throughput is the f32 payload (fragments × 8 × 4 bytes) per
 //! second, so the figures compare directly; the files are read from the page
-//! cache after the first iteration, so "npy" measures memory speed.
+//! cache after the first iteration, so "npy" measures memory speed;
+//! "fs_read_baseline" reads the same bytes with `std::fs::read`, the floor.
 //!
 //! Run: `cargo bench --bench batch_load` (needs about 2 GB of free disk in the
 //! temporary folder and 3 GB of memory).
@@ -96,6 +97,14 @@ fn batch_load(c: &mut Criterion) {
         let mut group = c.benchmark_group(format!("batch_load/{label}x{COLUMNS}"));
         group.throughput(Throughput::Bytes((n * COLUMNS * 4) as u64));
         group.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+        // The floor: the same bytes read into fresh buffers with std::fs::read.
+        group.bench_function("fs_read_baseline", |b| {
+            b.iter(|| {
+                let files: Vec<Vec<u8>> =
+                    (0..COLUMNS).map(|k| std::fs::read(dir.join(format!("v{k}.npy"))).unwrap()).collect();
+                black_box(files)
+            })
+        });
         group.bench_function("npy", |b| b.iter(|| black_box(load(dir.join("npy.json")))));
         group.bench_function("npz", |b| b.iter(|| black_box(load(dir.join("npz.json")))));
         if json {

@@ -111,10 +111,9 @@ pub fn read_columns(r: &mut impl Read, size: Option<u64>, expect: Expect) -> Res
     } else {
         let mut raw = vec![0u8; bytes];
         r.read_exact(&mut raw).map_err(truncated)?;
-        convert(&raw, elem, endian(&header) == Endianness::Big)
-            .map_err(|(i, x)| {
-                format!("{}: {x:e} is outside the range of f32 (about ±3.4e38)", place(i, expect, header.order()))
-            })?
+        convert(&raw, elem, endian(&header) == Endianness::Big).map_err(|(i, x)| {
+            format!("{}: {x:e} is outside the range of f32 (about ±3.4e38)", place(i, expect, header.order()))
+        })?
     };
     if size.is_none() {
         let mut probe = [0u8; 1];
@@ -233,17 +232,17 @@ fn split(flat: Vec<f32>, n: usize, columns: usize, order: Order) -> Vec<Vec<f32>
     if columns == 1 {
         return vec![flat];
     }
+    if n == 0 {
+        return vec![Vec::new(); columns];
+    }
     match order {
-        Order::Fortran => flat.chunks_exact(n.max(1)).take(columns).map(<[f32]>::to_vec).collect(),
+        Order::Fortran => flat.chunks_exact(n).map(<[f32]>::to_vec).collect(),
         Order::C => {
             let mut out: Vec<Vec<f32>> = (0..columns).map(|_| Vec::with_capacity(n)).collect();
             for row in flat.chunks_exact(columns) {
                 for (col, &x) in out.iter_mut().zip(row) {
                     col.push(x);
                 }
-            }
-            if n == 0 {
-                out = vec![Vec::new(); columns];
             }
             out
         }
@@ -255,7 +254,7 @@ fn split(flat: Vec<f32>, n: usize, columns: usize, order: Order) -> Vec<Vec<f32>
 fn read_header(r: &mut impl Read) -> Result<(NpyHeader, usize), String> {
     let bad = |what: &str| format!("not a .npy file: {what}");
     let mut pre = [0u8; 10];
-    read_full(r, &mut pre).map_err(|_| bad("shorter than a header"))?;
+    r.read_exact(&mut pre).map_err(|_| bad("shorter than a header"))?;
     if &pre[..6] != b"\x93NUMPY" {
         return Err(bad("it does not start with \\x93NUMPY"));
     }
@@ -263,7 +262,7 @@ fn read_header(r: &mut impl Read) -> Result<(NpyHeader, usize), String> {
         1 => (u16::from_le_bytes([pre[8], pre[9]]) as usize, 10),
         2 | 3 => {
             let mut more = [0u8; 2];
-            read_full(r, &mut more).map_err(|_| bad("shorter than a header"))?;
+            r.read_exact(&mut more).map_err(|_| bad("shorter than a header"))?;
             (u32::from_le_bytes([pre[8], pre[9], more[0], more[1]]) as usize, 12)
         }
         v => return Err(bad(&format!("unknown format version {v}.{}", pre[7]))),
@@ -277,14 +276,10 @@ fn read_header(r: &mut impl Read) -> Result<(NpyHeader, usize), String> {
         bytes.extend_from_slice(&(len as u32).to_le_bytes()[2..]);
     }
     bytes.resize(pre_len + len, 0);
-    read_full(r, &mut bytes[pre_len..]).map_err(|_| bad("the header is cut short"))?;
+    r.read_exact(&mut bytes[pre_len..]).map_err(|_| bad("the header is cut short"))?;
     check_shape(&bytes[pre_len..]).map_err(|e| bad(&e))?;
     let header = NpyHeader::from_reader(&bytes[..]).map_err(|e| bad(&format!("bad header: {e}")))?;
     Ok((header, pre_len + len))
-}
-
-fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<()> {
-    r.read_exact(buf)
 }
 
 /// Refuses, before npyz sees them, shapes whose element count does not fit

@@ -15,7 +15,8 @@ use std::path::{Path, PathBuf};
 fn npy_bytes<T: npyz::Serialize + Copy>(descr: &str, shape: &[u64], order: Order, data: &[T]) -> Vec<u8> {
     let mut buf = Vec::new();
     let dtype = DType::Plain(descr.parse().unwrap());
-    let mut w = npyz::WriteOptions::<T>::new().dtype(dtype).shape(shape).order(order).writer(&mut buf).begin_nd().unwrap();
+    let mut w =
+        npyz::WriteOptions::<T>::new().dtype(dtype).shape(shape).order(order).writer(&mut buf).begin_nd().unwrap();
     w.extend(data.iter().copied()).unwrap();
     w.finish().unwrap();
     buf
@@ -147,13 +148,21 @@ fn npz_archive_of_an_image_loads_as_the_json_form() {
     // numpy's member names are NAME.npy; a bare NAME is accepted too; stored and deflated.
     write_npz(
         &dir.path().join("f.npz"),
-        &[("v0.npy", &bytes[0], false), ("v1.npy", &bytes[1], true), ("v2", &bytes[2], false), ("v9.npy", &bytes[3], true)],
+        &[
+            ("v0.npy", &bytes[0], false),
+            ("v1.npy", &bytes[1], true),
+            ("v2", &bytes[2], false),
+            ("v9.npy", &bytes[3], true),
+        ],
     );
     let size = json!({"width": w, "height": h});
     let from_npz = parse(dir.path(), &doc(size.clone(), json!({"npz": "f.npz"}))).unwrap();
     let from_json = parse(
         dir.path(),
-        &doc(size.clone(), json!({"v0": jcol(&cols[0]), "v1": jcol(&cols[1]), "v2": jcol(&cols[2]), "v9": jcol(&cols[3])})),
+        &doc(
+            size.clone(),
+            json!({"v0": jcol(&cols[0]), "v1": jcol(&cols[1]), "v2": jcol(&cols[2]), "v9": jcol(&cols[3])}),
+        ),
     )
     .unwrap();
     assert_same(&from_npz, &from_json);
@@ -179,7 +188,10 @@ fn two_dimensional_arrays_fill_a_register_range_in_c_and_fortran_order() {
     let size = json!({"fragments": n});
     let want = parse(
         dir.path(),
-        &doc(size.clone(), json!({"v4": jcol(&cols[0]), "v5": jcol(&cols[1]), "v6": jcol(&cols[2]), "v8": jcol(&cols[0])})),
+        &doc(
+            size.clone(),
+            json!({"v4": jcol(&cols[0]), "v5": jcol(&cols[1]), "v6": jcol(&cols[2]), "v8": jcol(&cols[0])}),
+        ),
     )
     .unwrap();
     for range in [
@@ -394,5 +406,16 @@ proptest! {
             std::fs::write(&path, &bytes).unwrap();
         }
         let _ = parse(dir.path(), &doc(json!({"fragments": 3}), json!({"npz": "x.npz"})));
+    }
+}
+
+#[test]
+fn an_empty_batch_takes_empty_arrays() {
+    let dir = tmp();
+    for order in [Order::C, Order::Fortran] {
+        std::fs::write(dir.path().join("e.npy"), npy_bytes::<f32>("<f4", &[0, 3], order, &[])).unwrap();
+        let b = parse(dir.path(), &doc(json!({"fragments": 0}), json!({"v1..v3": {"npy": "e.npy"}}))).unwrap();
+        let want = parse(dir.path(), &doc(json!({"fragments": 0}), json!({"v1": [], "v2": [], "v3": []}))).unwrap();
+        assert_same(&b, &want);
     }
 }
