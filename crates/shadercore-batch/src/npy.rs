@@ -314,6 +314,9 @@ fn check_shape(text: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
+/// One array of an archive: its name (a register or range), its first register, its columns.
+pub type Member = (String, usize, Vec<Vec<f32>>);
+
 /// The `.npy` files and `.npz` archives a batch names, relative to its folder;
 /// each archive is opened once.
 pub struct Files {
@@ -392,7 +395,7 @@ impl Files {
         name: &str,
         fragments: usize,
         from: &str,
-    ) -> Result<Vec<(String, usize, Vec<Vec<f32>>)>, String> {
+    ) -> Result<Vec<Member>, String> {
         let (zip, shown) = self.archive(name)?;
         let members: Vec<String> = zip.file_names().map(str::to_string).collect();
         let mut out = Vec::with_capacity(members.len());
