@@ -390,12 +390,7 @@ impl Files {
 
     /// Every array of an `.npz` archive, each named by its register or range:
     /// (first register, columns), in the archive's order.
-    pub fn npz_all(
-        &mut self,
-        name: &str,
-        fragments: usize,
-        from: &str,
-    ) -> Result<Vec<Member>, String> {
+    pub fn npz_all(&mut self, name: &str, fragments: usize, from: &str) -> Result<Vec<Member>, String> {
         let (zip, shown) = self.archive(name)?;
         let members: Vec<String> = zip.file_names().map(str::to_string).collect();
         let mut out = Vec::with_capacity(members.len());
