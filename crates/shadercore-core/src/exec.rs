@@ -439,15 +439,28 @@ impl Context {
         let regs = &mut self.regs[..];
         // One check here lets the compiler drop the per-chunk bounds checks.
         assert!(highest + n <= regs.len());
-        let full = self.full;
-        for c in 0..n {
+        let compute = |regs: &[f32x8], c: usize| {
             let mut x = [f32x8::splat(0.0); K];
             for k in 0..K {
                 let v = regs[at[k] + c];
                 x[k] = if MODS { (v & and[k]) ^ xor[k] } else { v };
             }
-            let v = finish::<P>(f(x));
-            regs[d + c] = if full { v } else { self.lane_masks[c].select(v, regs[d + c]) };
+            finish::<P>(f(x))
+        };
+        if self.full {
+            for c in 0..n {
+                regs[d + c] = compute(regs, c);
+            }
+        } else {
+            for c in 0..n {
+                // A chunk with no running lane keeps its values: skip its work
+                // (a branch coherent over 8 lanes costs only the side it takes).
+                if (self.exec >> (c * CHUNK)) & 0xff == 0 {
+                    continue;
+                }
+                let v = compute(regs, c);
+                regs[d + c] = self.lane_masks[c].select(v, regs[d + c]);
+            }
         }
     }
 

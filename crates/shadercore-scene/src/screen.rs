@@ -29,7 +29,7 @@ use shadercore_core::{Batch, Context, Counts, CycleConfig, CycleStats, Kernel, R
 use shadercore_isa::INPUT_REGISTERS;
 use shadercore_texture::Texture;
 use std::path::Path;
-use wide::f32x8;
+use wide::{f32x8, i32x8};
 
 /// The largest framebuffer side accepted.
 pub const MAX_SIDE: u64 = 16_384;
@@ -308,6 +308,8 @@ struct LaneGrid {
     x: Vec<f32x8>,
     y: Vec<f32x8>,
     offsets: Vec<(u32, u32)>,
+    /// Every chunk is two side-by-side quads (an even number of quads a row).
+    row_pairs: bool,
 }
 
 impl LaneGrid {
@@ -320,7 +322,10 @@ impl LaneGrid {
             ys[l] = dy as f32 + 0.5;
         }
         let pack = |v: &[f32]| v.chunks_exact(CHUNK).map(|c| f32x8::new(c.try_into().unwrap_or([0.0; 8]))).collect();
-        LaneGrid { x: pack(&xs), y: pack(&ys), offsets }
+        let row_pairs = offsets.chunks(CHUNK).all(|c| {
+            c.len() == CHUNK && (0..CHUNK).all(|l| c[l] == (c[0].0 + 2 * (l as u32 / 4) + (l as u32 & 1), c[0].1 + (l as u32 & 3) / 2))
+        });
+        LaneGrid { x: pack(&xs), y: pack(&ys), offsets, row_pairs }
     }
 }
 
@@ -614,12 +619,17 @@ impl BandCounts {
 /// clamp to [0, 1], × 255, round half away from zero.
 #[inline]
 pub fn to_u8_lanes(v: f32x8) -> [u8; 8] {
+    to_u8_i32(v).to_array().map(|i| i as u8)
+}
+
+#[inline(always)]
+fn to_u8_i32(v: f32x8) -> i32x8 {
     let y = v.simd_ne(v).select(f32x8::splat(0.0), v);
     let y = y.max(f32x8::splat(0.0)).min(f32x8::splat(1.0)) * f32x8::splat(255.0);
     let r = shadercore_core::math::vector::floor(y);
     // y − r is exact here (0 ≤ r ≤ y < 256), so the tie goes up as `round` does.
     let r = (y - r).simd_ge(f32x8::splat(0.5)).select(r + f32x8::splat(1.0), r);
-    r.round_int().to_array().map(|i| i as u8)
+    r.round_int()
 }
 
 /// Writes the lanes `write` of the group at (x0, y0) of a band as RGBA8,
@@ -636,30 +646,45 @@ fn write_pixels(
     y0: u32,
 ) {
     let lanes = grid.offsets.len();
-    let mut bytes = [[0u8; 4]; 64];
-    for c in 0..4 {
-        let k = kernel.outputs.iter().position(|&o| o as usize == c);
-        match k {
-            Some(k) => {
-                let v = ctx.output_lanes(kernel, k);
-                for (chunk, values) in v.chunks_exact(CHUNK).enumerate() {
-                    let q = to_u8_lanes(f32x8::new(values.try_into().unwrap_or([0.0; 8])));
-                    for (i, b) in q.into_iter().enumerate() {
-                        if let Some(p) = bytes.get_mut(chunk * CHUNK + i) {
-                            p[c] = b;
-                        }
-                    }
+    let channel: [Option<usize>; 4] = std::array::from_fn(|c| kernel.outputs.iter().position(|&o| o as usize == c));
+    for chunk in 0..lanes.div_ceil(CHUNK) {
+        let m = (write >> (chunk * CHUNK)) & 0xff;
+        if m == 0 {
+            continue;
+        }
+        // RGBA8 of the chunk's eight lanes, as little-endian u32s.
+        let mut packed = i32x8::splat(0);
+        for (c, k) in channel.iter().enumerate() {
+            let byte = match k {
+                Some(k) => {
+                    let v = &ctx.output_lanes(kernel, *k)[chunk * CHUNK..(chunk + 1) * CHUNK];
+                    to_u8_i32(f32x8::new(v.try_into().unwrap_or([0.0; 8])))
+                }
+                None => i32x8::splat(if c == 3 { 255 } else { 0 }),
+            };
+            packed |= byte << (8 * c as i32);
+        }
+        let px = packed.to_array().map(|p| (p as u32).to_le_bytes());
+        let (cx, cy) = grid.offsets[chunk * CHUNK];
+        let at = |dx: u32, dy: u32| ((y0 + cy + dy) as usize * width + (x0 + cx + dx) as usize) * 4;
+        if m == 0xff && grid.row_pairs {
+            // Two side-by-side quads: lanes 0 1 4 5 are the top row, 2 3 6 7 the bottom.
+            for (dy, row) in [[0, 1, 4, 5], [2, 3, 6, 7]].iter().enumerate() {
+                let start = at(0, dy as u32);
+                let dst = &mut rows[start..start + 16];
+                for (i, &l) in row.iter().enumerate() {
+                    dst[4 * i..4 * i + 4].copy_from_slice(&px[l]);
                 }
             }
-            None => bytes[..lanes].iter_mut().for_each(|p| p[c] = if c == 3 { 255 } else { 0 }),
+        } else {
+            let mut bits = m;
+            while bits != 0 {
+                let l = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let (dx, dy) = grid.offsets[chunk * CHUNK + l];
+                let start = at(dx - cx, dy - cy);
+                rows[start..start + 4].copy_from_slice(&px[l]);
+            }
         }
-    }
-    let mut m = write;
-    while m != 0 {
-        let l = m.trailing_zeros() as usize;
-        m &= m - 1;
-        let (dx, dy) = grid.offsets[l];
-        let at = ((y0 + dy) as usize * width + (x0 + dx) as usize) * 4;
-        rows[at..at + 4].copy_from_slice(&bytes[l]);
     }
 }
