@@ -688,7 +688,7 @@ fn cmd_screen(
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let pool = (threads > 1).then_some(&pool);
-    let frame = || -> Result<(Vec<u8>, Stats, Option<CycleStats>), Failure> {
+    let frame = || -> Result<(Vec<u32>, Stats, Option<CycleStats>), Failure> {
         if s.mode == Mode::Cycle {
             let mut observer = shadercore_core::cycle::NoObserver;
             let r = shadercore_scene::screen::render_screen_cycle(
@@ -700,10 +700,10 @@ fn cmd_screen(
                 &mut observer,
             )
             .map_err(fail)?;
-            Ok((r.rgba, r.stats, Some(r.cycle)))
+            Ok((r.pixels, r.stats, Some(r.cycle)))
         } else {
             let r = shadercore_scene::screen::render_screen(&kernel, &screen, &prepared, &s.run, pool).map_err(fail)?;
-            Ok((r.rgba, r.stats, None))
+            Ok((r.pixels, r.stats, None))
         }
     };
     let start = std::time::Instant::now();
@@ -712,11 +712,15 @@ fn cmd_screen(
         run = frame()?;
     }
     let seconds = start.elapsed().as_secs_f64();
-    let (rgba, stats, cycle) = run;
+    let (framebuffer, stats, cycle) = run;
     let pixels = screen.width as f64 * screen.height as f64;
     let per_second = stats.fragments as f64 * frames as f64 / seconds;
     let png = match image {
-        Some(_) => Some(shadercore_batch::image::encode_png(screen.width, screen.height, &rgba)?),
+        Some(_) => Some(shadercore_batch::image::encode_png(
+            screen.width,
+            screen.height,
+            &shadercore_scene::screen::rgba_bytes(&framebuffer),
+        )?),
         None => None,
     };
     let stats_bytes = match stats_path {

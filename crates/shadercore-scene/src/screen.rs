@@ -23,8 +23,8 @@
 //!   same whatever the thread count, and counts are integer sums.
 
 use shadercore_batch::json::{self, At, JsonError};
-use shadercore_core::exec::CHUNK;
 use shadercore_core::cycle::{GroupStream, Observer};
+use shadercore_core::exec::CHUNK;
 use shadercore_core::{Batch, Context, Counts, CycleConfig, CycleStats, Kernel, RunConfig, RunError, Stats};
 use shadercore_isa::INPUT_REGISTERS;
 use shadercore_texture::Texture;
@@ -290,15 +290,29 @@ impl Block {
 /// What a streamed render produced.
 #[derive(Clone, Debug)]
 pub struct ScreenRun {
-    /// RGBA8, top row first; pixels no triangle covers (or killed) are 0.
-    pub rgba: Vec<u8>,
+    /// One RGBA8 pixel a u32 (R in the low byte), top row first; pixels no
+    /// triangle covers (or killed) are 0. [`ScreenRun::rgba`] gives the bytes.
+    pub pixels: Vec<u32>,
     pub stats: Stats,
+}
+
+impl ScreenRun {
+    /// The framebuffer as RGBA8 bytes, top row first.
+    pub fn rgba(&self) -> Vec<u8> {
+        rgba_bytes(&self.pixels)
+    }
+}
+
+/// RGBA8 bytes of little-endian packed pixels.
+pub fn rgba_bytes(pixels: &[u32]) -> Vec<u8> {
+    pixels.iter().flat_map(|p| p.to_le_bytes()).collect()
 }
 
 /// What a streamed render on the cycle-level core produced.
 #[derive(Clone, Debug)]
 pub struct ScreenCycleRun {
-    pub rgba: Vec<u8>,
+    /// As [`ScreenRun::pixels`].
+    pub pixels: Vec<u32>,
     pub stats: Stats,
     pub cycle: CycleStats,
 }
@@ -323,7 +337,9 @@ impl LaneGrid {
         }
         let pack = |v: &[f32]| v.chunks_exact(CHUNK).map(|c| f32x8::new(c.try_into().unwrap_or([0.0; 8]))).collect();
         let row_pairs = offsets.chunks(CHUNK).all(|c| {
-            c.len() == CHUNK && (0..CHUNK).all(|l| c[l] == (c[0].0 + 2 * (l as u32 / 4) + (l as u32 & 1), c[0].1 + (l as u32 & 3) / 2))
+            c.len() == CHUNK
+                && (0..CHUNK)
+                    .all(|l| c[l] == (c[0].0 + 2 * (l as u32 / 4) + (l as u32 & 1), c[0].1 + (l as u32 & 3) / 2))
         });
         LaneGrid { x: pack(&xs), y: pack(&ys), offsets, row_pairs }
     }
@@ -475,8 +491,8 @@ pub fn render_screen(
     let w = screen.width as usize;
     let env = shadercore_core::run::environment(&screen.uniforms, prepared);
     let band_rows = raster.block.height() as usize;
-    let mut rgba = vec![0u8; w * screen.height as usize * 4];
-    let band = |(b, rows): (usize, &mut [u8])| -> Result<BandCounts, RunError> {
+    let mut pixels = vec![0u32; w * screen.height as usize];
+    let band = |(b, rows): (usize, &mut [u32])| -> Result<BandCounts, RunError> {
         let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
         let mut counts = BandCounts::new(lanes);
         let mut cursor = raster.cursor(b..b + 1);
@@ -492,16 +508,16 @@ pub fn render_screen(
     let bands: Vec<Result<BandCounts, RunError>> = match pool {
         Some(pool) => pool.install(|| {
             use rayon::prelude::*;
-            rgba.par_chunks_mut(band_rows * w * 4).enumerate().map(band).collect()
+            pixels.par_chunks_mut(band_rows * w).enumerate().map(band).collect()
         }),
-        None => rgba.chunks_mut(band_rows * w * 4).enumerate().map(band).collect(),
+        None => pixels.chunks_mut(band_rows * w).enumerate().map(band).collect(),
     };
     let mut total = BandCounts::new(lanes);
     for b in bands {
         total.add(&b?);
     }
     let stats = Stats::from_counts(&total.counts, total.fragments as usize, lanes, total.groups, total.helpers);
-    Ok(ScreenRun { rgba, stats })
+    Ok(ScreenRun { pixels, stats })
 }
 
 /// Renders `screen` on one cycle-level core: the rasterizer hands the core
@@ -527,7 +543,7 @@ pub fn render_screen_cycle(
         raster: &raster,
         pending: Vec::new(),
         next_group: 0,
-        rgba: vec![0u8; screen.width as usize * screen.height as usize * 4],
+        pixels: vec![0u32; screen.width as usize * screen.height as usize],
         counts: BandCounts::new(run.lanes),
     };
     let (counts, cycle) = if kernel.ops.is_empty() {
@@ -554,7 +570,7 @@ pub fn render_screen_cycle(
     };
     let t = &stream.counts;
     let stats = Stats::from_counts(&counts, t.fragments as usize, run.lanes, t.groups, t.helpers);
-    Ok(ScreenCycleRun { rgba: stream.rgba, stats, cycle })
+    Ok(ScreenCycleRun { pixels: stream.pixels, stats, cycle })
 }
 
 /// The rasterizer as the cycle-level core's group source.
@@ -564,7 +580,7 @@ struct ScreenStream<'a> {
     /// The jobs resident in a context, by the group number they were given.
     pending: Vec<(usize, Job)>,
     next_group: usize,
-    rgba: Vec<u8>,
+    pixels: Vec<u32>,
     counts: BandCounts,
 }
 
@@ -585,7 +601,7 @@ impl GroupStream for ScreenStream<'_> {
         let (_, job) = self.pending.swap_remove(at);
         let write = job.covered & ctx.alive_mask();
         let w = self.raster.screen.width as usize;
-        write_pixels(kernel, ctx, &self.raster.grid, write, &mut self.rgba, w, job.x0, job.y0);
+        write_pixels(kernel, ctx, &self.raster.grid, write, &mut self.pixels, w, job.x0, job.y0);
     }
 }
 
@@ -640,50 +656,48 @@ fn write_pixels(
     ctx: &Context,
     grid: &LaneGrid,
     write: u64,
-    rows: &mut [u8],
+    rows: &mut [u32],
     width: usize,
     x0: u32,
     y0: u32,
 ) {
     let lanes = grid.offsets.len();
-    let channel: [Option<usize>; 4] = std::array::from_fn(|c| kernel.outputs.iter().position(|&o| o as usize == c));
+    let channel: [Option<&[f32]>; 4] = std::array::from_fn(|c| {
+        kernel.outputs.iter().position(|&o| o as usize == c).map(|k| ctx.output_lanes(kernel, k))
+    });
     for chunk in 0..lanes.div_ceil(CHUNK) {
         let m = (write >> (chunk * CHUNK)) & 0xff;
         if m == 0 {
             continue;
         }
-        // RGBA8 of the chunk's eight lanes, as little-endian u32s.
+        // RGBA8 of the chunk's eight lanes, R in the low byte.
         let mut packed = i32x8::splat(0);
-        for (c, k) in channel.iter().enumerate() {
-            let byte = match k {
-                Some(k) => {
-                    let v = &ctx.output_lanes(kernel, *k)[chunk * CHUNK..(chunk + 1) * CHUNK];
-                    to_u8_i32(f32x8::new(v.try_into().unwrap_or([0.0; 8])))
+        for (c, values) in channel.iter().enumerate() {
+            let byte = match values {
+                Some(v) => {
+                    let v: [f32; 8] = v[chunk * CHUNK..(chunk + 1) * CHUNK].try_into().unwrap_or([0.0; 8]);
+                    to_u8_i32(f32x8::new(v))
                 }
                 None => i32x8::splat(if c == 3 { 255 } else { 0 }),
             };
             packed |= byte << (8 * c as i32);
         }
-        let px = packed.to_array().map(|p| (p as u32).to_le_bytes());
+        let px = packed.to_array().map(|p| p as u32);
         let (cx, cy) = grid.offsets[chunk * CHUNK];
-        let at = |dx: u32, dy: u32| ((y0 + cy + dy) as usize * width + (x0 + cx + dx) as usize) * 4;
+        let at = |dx: u32, dy: u32| (y0 + cy + dy) as usize * width + (x0 + cx + dx) as usize;
         if m == 0xff && grid.row_pairs {
             // Two side-by-side quads: lanes 0 1 4 5 are the top row, 2 3 6 7 the bottom.
-            for (dy, row) in [[0, 1, 4, 5], [2, 3, 6, 7]].iter().enumerate() {
-                let start = at(0, dy as u32);
-                let dst = &mut rows[start..start + 16];
-                for (i, &l) in row.iter().enumerate() {
-                    dst[4 * i..4 * i + 4].copy_from_slice(&px[l]);
-                }
-            }
+            let top = at(0, 0);
+            rows[top..top + 4].copy_from_slice(&[px[0], px[1], px[4], px[5]]);
+            let bottom = at(0, 1);
+            rows[bottom..bottom + 4].copy_from_slice(&[px[2], px[3], px[6], px[7]]);
         } else {
             let mut bits = m;
             while bits != 0 {
                 let l = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 let (dx, dy) = grid.offsets[chunk * CHUNK + l];
-                let start = at(dx - cx, dy - cy);
-                rows[start..start + 4].copy_from_slice(&px[l]);
+                rows[at(dx - cx, dy - cy)] = px[l];
             }
         }
     }
