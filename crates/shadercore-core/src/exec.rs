@@ -289,6 +289,8 @@ impl Context {
     /// run (fragments and helpers), `helpers` the helper lanes among them;
     /// `fill(register, lanes)` gets `chunks × 8` values to write (lanes past
     /// `active` are padding), once per input the kernel reads.
+    // The arguments are the group's identity and its lanes, each a plain number or mask; a struct would only rename them.
+    #[allow(clippy::too_many_arguments)]
     pub fn load_direct(
         &mut self,
         kernel: &Kernel,
