@@ -3,6 +3,8 @@
 //! batch crate; the core itself knows nothing of them.
 
 mod filters;
+mod plot;
+mod sweep;
 mod trace;
 mod tradeoff;
 
@@ -160,6 +162,15 @@ enum Command {
         #[arg(long, value_name = "FILE.json")]
         json: Option<PathBuf>,
     },
+    /// Run every point of a grid of core parameters in parallel: one CSV row per point with
+    /// all its parameters and statistics, in grid order; optionally JSON and SVG plots.
+    #[command(
+        after_help = "Examples:\n  shadercore sweep programs/latency.sasm --contexts 1..16 --tex-latency 100,400,1000 --out sweep.csv --plot sweep.svg\n  shadercore sweep programs/divergence.sasm --divergence 0..1:0.0625 --lanes 8,16,32,64 --out div.csv --plot div.svg\n  shadercore sweep programs/scenes/phong.scene.json --lanes 8,16,32,64 --contexts 1,4,16 --out phong.csv\n  shadercore sweep programs/latency.sasm --contexts 1..64 --tex-latency 1..1000:9 --shard 3/8 --out part3.csv\n\nAxes take lists (8,16,32), inclusive ranges (1..16) and stepped ranges (0..1000:100). The grid\nruns mode, precision, filter, scheduler, policy, tex-rate, divergence, lanes, tex-latency,\ncontexts, the last varying fastest; at most 100000 points. Interrupted? The complete rows\nstay in --out; run the same command with --resume to finish."
+    )]
+    Sweep(Box<sweep::SweepArgs>),
+    /// Merge the CSV files of a sharded sweep (`sweep --shard K/N`) into one, in grid order.
+    #[command(after_help = "Example:\n  shadercore merge part*.csv --out all.csv --json all.json --plot all.svg")]
+    Merge(sweep::MergeArgs),
 }
 
 /// The core's parameters, shared by `run`, `trace` and `filters`. A value given here
@@ -344,6 +355,8 @@ fn main() -> ExitCode {
         Command::Filters { program, batch, core, image, json } => {
             cmd_filters(&program, &batch, &core, image.as_deref(), json.as_deref())
         }
+        Command::Sweep(args) => sweep::cmd_sweep(&args),
+        Command::Merge(args) => sweep::cmd_merge(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

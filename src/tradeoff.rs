@@ -87,7 +87,7 @@ struct Outcome {
     stalls: Option<Vec<(String, f64)>>,
 }
 
-fn with_filter(scene: &Scene, f: FilterChoice) -> Scene {
+pub fn with_filter(scene: &Scene, f: FilterChoice) -> Scene {
     let mut s = scene.clone();
     if f == FilterChoice::AsIs {
         return s;
