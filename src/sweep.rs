@@ -823,6 +823,9 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
 
     // The input.
     let name = a.input.display().to_string();
+    if let Err(e) = std::fs::metadata(&a.input) {
+        return Err(Failure(format!("{name}: cannot read: {e}")));
+    }
     let is_scene = name.ends_with(".scene.json");
     let (source, batch_name) = if is_scene {
         if a.batch.is_some() {
