@@ -70,7 +70,8 @@ impl Rows<'_> {
     /// key columns that vary.
     fn group<'r>(&self, rows: &[&'r Vec<String>], key: &[&str]) -> Vec<(String, Vec<&'r Vec<String>>)> {
         let varying: Vec<&str> = key.iter().copied().filter(|k| self.distinct(k, rows).len() > 1).collect();
-        let mut groups: Vec<(Vec<String>, String, Vec<&Vec<String>>)> = Vec::new();
+        type Group<'g> = (Vec<String>, String, Vec<&'g Vec<String>>);
+        let mut groups: Vec<Group> = Vec::new();
         for &r in rows {
             let k: Vec<String> = key.iter().map(|c| self.text(r, c).to_string()).collect();
             match groups.iter_mut().find(|g| g.0 == k) {
@@ -106,16 +107,21 @@ fn inputs(r: &Rows, rows: &[&Vec<String>]) -> String {
 }
 
 fn utilization_panel(r: &Rows) -> Option<Panel> {
-    let rows: Vec<&Vec<String>> =
-        r.rows.iter().filter(|row| r.num(row, "issue_utilization").is_some() && r.num(row, "contexts").is_some()).collect();
+    let rows: Vec<&Vec<String>> = r
+        .rows
+        .iter()
+        .filter(|row| r.num(row, "issue_utilization").is_some() && r.num(row, "contexts").is_some())
+        .collect();
     if r.distinct("contexts", &rows).len() < 2 {
         return None;
     }
     let mut series = Vec::new();
     let mut cs = Vec::new();
     for (label, group) in r.group(&rows, &key_without("contexts")) {
-        let mut points: Vec<(f64, f64)> =
-            group.iter().map(|row| (r.num(row, "contexts").unwrap_or(0.0), r.num(row, "issue_utilization").unwrap_or(0.0))).collect();
+        let mut points: Vec<(f64, f64)> = group
+            .iter()
+            .map(|row| (r.num(row, "contexts").unwrap_or(0.0), r.num(row, "issue_utilization").unwrap_or(0.0)))
+            .collect();
         points.sort_by(|a, b| a.0.total_cmp(&b.0));
         let first = group[0];
         let (x0, x1) = (points[0].0, points[points.len() - 1].0);
@@ -149,7 +155,10 @@ fn utilization_panel(r: &Rows) -> Option<Panel> {
     };
     Some(Panel {
         title: format!("Issue utilization against contexts: {}", inputs(r, &rows)),
-        note: format!("points: measured ({}); dashed: min(1, N·(C+1)/(C+1+L)), {c_text}", r.distinct("mode", &rows).join(", ")),
+        note: format!(
+            "points: measured ({}); dashed: min(1, N·(C+1)/(C+1+L)), {c_text}",
+            r.distinct("mode", &rows).join(", ")
+        ),
         x_label: "contexts N".into(),
         y_label: "issue utilization".into(),
         x_log2: false,
@@ -162,8 +171,11 @@ fn utilization_panel(r: &Rows) -> Option<Panel> {
 }
 
 fn simd_panel(r: &Rows) -> Option<Panel> {
-    let rows: Vec<&Vec<String>> =
-        r.rows.iter().filter(|row| r.num(row, "taken_fraction").is_some() && r.num(row, "simd_efficiency").is_some()).collect();
+    let rows: Vec<&Vec<String>> = r
+        .rows
+        .iter()
+        .filter(|row| r.num(row, "taken_fraction").is_some() && r.num(row, "simd_efficiency").is_some())
+        .collect();
     if r.distinct("divergence", &rows).len() < 2 {
         return None;
     }
@@ -274,18 +286,40 @@ fn draw(svg: &mut String, p: &Panel, y0: f64) {
     };
     let (y_lo, y_hi) = p.y_range;
     let fy = |y: f64| -> f64 { y0 + BOTTOM - (y - y_lo) / (y_hi - y_lo).max(1e-12) * (BOTTOM - TOP) };
-    let _ = writeln!(svg, r#"<text x="{LEFT}" y="{:.1}" font-size="15" font-weight="bold">{}</text>"#, y0 + 22.0, esc(&p.title));
-    let _ = writeln!(svg, r##"<text x="{LEFT}" y="{:.1}" font-size="11" fill="#555">{}</text>"##, y0 + 40.0, esc(&p.note));
+    let _ = writeln!(
+        svg,
+        r#"<text x="{LEFT}" y="{:.1}" font-size="15" font-weight="bold">{}</text>"#,
+        y0 + 22.0,
+        esc(&p.title)
+    );
+    let _ =
+        writeln!(svg, r##"<text x="{LEFT}" y="{:.1}" font-size="11" fill="#555">{}</text>"##, y0 + 40.0, esc(&p.note));
     // Grid and ticks.
     for &t in &nice_ticks(y_lo, y_hi, 5) {
         let y = fy(t);
         let _ = writeln!(svg, r##"<line x1="{LEFT}" y1="{y:.1}" x2="{RIGHT}" y2="{y:.1}" stroke="#e3e3e3"/>"##);
-        let _ = writeln!(svg, r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="end">{}</text>"#, LEFT - 6.0, y + 4.0, trim(t));
+        let _ = writeln!(
+            svg,
+            r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="end">{}</text>"#,
+            LEFT - 6.0,
+            y + 4.0,
+            trim(t)
+        );
     }
     for &t in &p.x_ticks {
         let x = fx(t);
-        let _ = writeln!(svg, r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="#e3e3e3"/>"##, y0 + TOP, y0 + BOTTOM);
-        let _ = writeln!(svg, r#"<text x="{x:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"#, y0 + BOTTOM + 16.0, trim(t));
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="#e3e3e3"/>"##,
+            y0 + TOP,
+            y0 + BOTTOM
+        );
+        let _ = writeln!(
+            svg,
+            r#"<text x="{x:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"#,
+            y0 + BOTTOM + 16.0,
+            trim(t)
+        );
     }
     let _ = writeln!(
         svg,
@@ -337,7 +371,8 @@ fn draw(svg: &mut String, p: &Panel, y0: f64) {
     for (i, s) in p.series.iter().enumerate().take(MAX_LEGEND) {
         let color = PALETTE[i % PALETTE.len()];
         let _ = writeln!(svg, r#"<circle cx="{:.1}" cy="{:.1}" r="3" fill="{color}"/>"#, lx + 8.0, y);
-        let _ = writeln!(svg, r#"<text x="{:.1}" y="{:.1}" font-size="11">{}</text>"#, lx + 20.0, y + 4.0, esc(&s.label));
+        let _ =
+            writeln!(svg, r#"<text x="{:.1}" y="{:.1}" font-size="11">{}</text>"#, lx + 20.0, y + 4.0, esc(&s.label));
         y += 17.0;
     }
     if p.series.len() > MAX_LEGEND {

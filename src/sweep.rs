@@ -101,7 +101,12 @@ const TEXT_COLUMNS: [&str; 12] = [
 
 /// The header row.
 pub fn header() -> Vec<String> {
-    ["point", "points", "grid"].iter().chain(PARAM_COLUMNS.iter()).chain(STAT_COLUMNS.iter()).map(|s| s.to_string()).collect()
+    ["point", "points", "grid"]
+        .iter()
+        .chain(PARAM_COLUMNS.iter())
+        .chain(STAT_COLUMNS.iter())
+        .map(|s| s.to_string())
+        .collect()
 }
 
 const PREFIX: usize = 3;
@@ -379,9 +384,15 @@ struct Planned {
 }
 
 enum Source {
-    Program { program: Program, batch: Batch, path: PathBuf },
+    Program {
+        program: Program,
+        batch: Box<Batch>,
+        path: PathBuf,
+    },
     /// One prepared scene per filter of the axis.
-    Scene { prepared: Vec<(FilterChoice, shadercore_scene::render::Prepared)> },
+    Scene {
+        prepared: Vec<(FilterChoice, shadercore_scene::render::Prepared)>,
+    },
 }
 
 fn mode_name(m: Mode) -> &'static str {
@@ -421,7 +432,13 @@ fn enum_axis<T: Clone + PartialEq + std::fmt::Debug>(flag: &str, v: &[T]) -> Res
 }
 
 /// The parameter columns of a point, from its resolved settings.
-fn param_fields(input: &str, batch: &str, s: &Settings, filter: FilterChoice, div: Option<(f64, &str, u64)>) -> Vec<String> {
+fn param_fields(
+    input: &str,
+    batch: &str,
+    s: &Settings,
+    filter: FilterChoice,
+    div: Option<(f64, &str, u64)>,
+) -> Vec<String> {
     let c = &s.cycle;
     vec![
         input.to_string(),
@@ -488,7 +505,10 @@ fn csv_line(fields: &[String]) -> String {
 
 /// Reads a CSV file's complete rows (those ending in a newline), with their line numbers.
 /// Returns the rows and whether an incomplete last line was dropped.
-fn read_rows(path: &Path) -> Result<(Vec<(u64, Vec<String>)>, bool), Failure> {
+/// CSV rows with their line numbers.
+type Lines = Vec<(u64, Vec<String>)>;
+
+fn read_rows(path: &Path) -> Result<(Lines, bool), Failure> {
     let bytes = std::fs::read(path).map_err(|e| Failure(format!("{}: cannot read: {e}", path.display())))?;
     let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
     let dropped = complete < bytes.len();
@@ -541,7 +561,9 @@ fn measure(kernel: &Kernel, batch: &Batch, s: &Settings) -> Result<Measured, sha
     let r = run_kernel(kernel, batch, &s.run)?;
     let estimate = match s.mode {
         Mode::Analytical => Some(shadercore_core::fidelity::analytical(kernel, &r.stats, &s.cycle)),
-        Mode::Sampled => Some(shadercore_core::fidelity::sampled(kernel, batch, &r.stats, &s.run, &s.cycle, &s.sample)?),
+        Mode::Sampled => {
+            Some(shadercore_core::fidelity::sampled(kernel, batch, &r.stats, &s.run, &s.cycle, &s.sample)?)
+        }
         _ => None,
     };
     let stalls = match &estimate {
@@ -712,7 +734,18 @@ fn run_point(src: &Source, p: &Planned, div_input: usize, seed: u64) -> Result<V
 
 fn describe(header: &[String], params: &[String]) -> String {
     let names = &header[PREFIX..PREFIX + PARAM_COLUMNS.len()];
-    let keep = ["mode", "precision", "filter", "scheduler", "policy", "lanes", "contexts", "tex_latency", "tex_rate", "divergence"];
+    let keep = [
+        "mode",
+        "precision",
+        "filter",
+        "scheduler",
+        "policy",
+        "lanes",
+        "contexts",
+        "tex_latency",
+        "tex_rate",
+        "divergence",
+    ];
     names
         .iter()
         .zip(params)
@@ -722,7 +755,12 @@ fn describe(header: &[String], params: &[String]) -> String {
         .join(", ")
 }
 
-fn write_json_and_plot(header: &[String], rows: &[Vec<String>], json: Option<&Path>, plot: Option<&Path>) -> Result<(), Failure> {
+fn write_json_and_plot(
+    header: &[String],
+    rows: &[Vec<String>],
+    json: Option<&Path>,
+    plot: Option<&Path>,
+) -> Result<(), Failure> {
     let svg = match plot {
         Some(_) => Some(crate::plot::sweep_svg(header, rows).map_err(Failure)?),
         None => None,
@@ -769,8 +807,7 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
     // The axes, outermost first: the last (contexts) varies fastest.
     let modes = enum_axis("mode", &a.mode)?;
     let precisions = enum_axis("precision", &a.precision)?;
-    let filters: Vec<FilterChoice> =
-        a.filter.iter().map(|f| filter_choice(f)).collect::<Result<_, _>>()?;
+    let filters: Vec<FilterChoice> = a.filter.iter().map(|f| filter_choice(f)).collect::<Result<_, _>>()?;
     no_repeats(&filters).map_err(|e| Failure(format!("--filter: {e}")))?;
     let filters = if filters.is_empty() { vec![FilterChoice::AsIs] } else { filters };
     let schedulers = enum_axis("scheduler", &a.scheduler)?;
@@ -863,7 +900,7 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
             }
         };
         let (program, batch, _) = crate::prepare(&a.input, &batch_path)?;
-        (Source::Program { program, batch, path: a.input.clone() }, batch_path.display().to_string())
+        (Source::Program { program, batch: Box::new(batch), path: a.input.clone() }, batch_path.display().to_string())
     };
 
     // Every point, resolved and checked before anything runs.
@@ -977,8 +1014,10 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
         }
     }
     let kept = done.len();
-    let todo: Vec<&Planned> = selected.iter().enumerate().filter(|(k, _)| !done.contains_key(k)).map(|(_, p)| p).collect();
-    let todo_pos: Vec<usize> = selected.iter().enumerate().filter(|(k, _)| !done.contains_key(k)).map(|(k, _)| k).collect();
+    let todo: Vec<&Planned> =
+        selected.iter().enumerate().filter(|(k, _)| !done.contains_key(k)).map(|(_, p)| p).collect();
+    let todo_pos: Vec<usize> =
+        selected.iter().enumerate().filter(|(k, _)| !done.contains_key(k)).map(|(k, _)| k).collect();
 
     // The output: the header and the kept rows first (atomically), then each new row as it completes in order.
     let mut first = csv_line(&header);
@@ -998,7 +1037,9 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
         .map_err(|e| Failure(format!("cannot start {threads} threads: {e}")))?;
     let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         let b = indicatif::ProgressBar::new(todo.len() as u64);
-        if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} points, {elapsed} elapsed, ~{eta} left") {
+        if let Ok(style) =
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} points, {elapsed} elapsed, ~{eta} left")
+        {
             b.set_style(style);
         }
         b
@@ -1105,7 +1146,9 @@ pub fn cmd_merge(a: &MergeArgs) -> Result<(), Failure> {
                 return Err(Failure(format!("{at}: expected {} fields, found {}", header.len(), row.len())));
             }
             let num = |i: usize| {
-                row[i].parse::<usize>().map_err(|_| Failure(format!("{at}: {}: expected a whole number, found '{}'", header[i], row[i])))
+                row[i]
+                    .parse::<usize>()
+                    .map_err(|_| Failure(format!("{at}: {}: expected a whole number, found '{}'", header[i], row[i])))
             };
             let (point, points) = (num(0)?, num(1)?);
             match &grid {
@@ -1123,7 +1166,9 @@ pub fn cmd_merge(a: &MergeArgs) -> Result<(), Failure> {
                 return Err(Failure(format!("{at}: point {point} of a grid of {points} points")));
             }
             if let Some((_, other)) = by_point.get(&point) {
-                return Err(Failure(format!("{at}: point {point} is also in {other}: each point must come from one shard")));
+                return Err(Failure(format!(
+                    "{at}: point {point} is also in {other}: each point must come from one shard"
+                )));
             }
             by_point.insert(point, (row.clone(), at));
         }

@@ -23,6 +23,8 @@ fn p(path: &Path) -> &str {
 fn ok(args: &[&str]) -> String {
     let (code, stdout, stderr) = shadercore(args);
     assert_eq!(code, 0, "shadercore {}\n{stdout}{stderr}", args.join(" "));
+    // No progress bar (nor anything else) on stderr when it is not a terminal.
+    assert_eq!(stderr, "", "shadercore {}", args.join(" "));
     stdout
 }
 
@@ -189,7 +191,8 @@ fn resume_after_an_interruption_gives_the_uninterrupted_file() {
     assert_eq!(after.lines().count(), 25);
     // A larger grid keeps the rows whose parameters it shares, and equals a fresh run of it.
     let small = d.join("small.csv");
-    run(&["sweep", LATENCY, "--contexts", "2..4", "--tex-latency", "200", "--lanes", "8", "--out", p(&small)].map(String::from));
+    run(&["sweep", LATENCY, "--contexts", "2..4", "--tex-latency", "200", "--lanes", "8", "--out", p(&small)]
+        .map(String::from));
     let said = run(&latency_sweep(&small, &["--resume"]));
     assert!(said.contains("3 kept"), "{said}");
     assert_eq!(std::fs::read(&small).unwrap(), bytes);
@@ -214,7 +217,18 @@ fn shards_merge_into_the_full_run() {
     let merged = d.join("merged.csv");
     let (json, svg) = (d.join("m.json"), d.join("m.svg"));
     // Given in any order.
-    ok(&["merge", p(&parts[2]), p(&parts[0]), p(&parts[1]), "--out", p(&merged), "--json", p(&json), "--plot", p(&svg)]);
+    ok(&[
+        "merge",
+        p(&parts[2]),
+        p(&parts[0]),
+        p(&parts[1]),
+        "--out",
+        p(&merged),
+        "--json",
+        p(&json),
+        "--plot",
+        p(&svg),
+    ]);
     assert_eq!(std::fs::read(&merged).unwrap(), std::fs::read(&full).unwrap());
     assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
 
@@ -412,6 +426,44 @@ fn the_readme_plot_is_what_its_command_draws() {
     }
     run(&args);
     let drawn = std::fs::read_to_string(d.join("readme.svg")).unwrap();
-    let shipped = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/sweep-utilization.svg")).unwrap();
+    let shipped =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/sweep-utilization.svg")).unwrap();
     assert!(drawn == shipped, "docs/sweep-utilization.svg is stale: run the README's command to regenerate it");
+}
+
+/// A sweep killed while it runs leaves only complete rows, and `--resume` finishes it
+/// into the file an uninterrupted run writes.
+#[test]
+fn a_killed_sweep_resumes_to_the_uninterrupted_file() {
+    let d = dir("kill");
+    let args = |out: &Path| -> Vec<String> {
+        ["sweep", LATENCY, "--contexts", "1..51", "--tex-latency", "1000..4000:1000", "--threads", "1", "--out", p(out)]
+            .map(String::from)
+            .to_vec()
+    };
+    let full = d.join("full.csv");
+    run(&args(&full));
+    let killed = d.join("killed.csv");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_shadercore"))
+        .args(args(&killed))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it once a few rows are out (or let it end, on a machine fast enough to finish first).
+    loop {
+        let rows = std::fs::read(&killed).map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count());
+        if rows >= 4 || child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let _ = child.kill();
+    child.wait().unwrap();
+    let text = std::fs::read(&killed).unwrap();
+    assert_eq!(text.last(), Some(&b'\n'), "a row was cut");
+    let full_bytes = std::fs::read(&full).unwrap();
+    assert!(full_bytes.starts_with(&text), "the killed run's rows are a prefix of the full run's");
+    run(&[args(&killed), vec!["--resume".into()]].concat());
+    assert_eq!(std::fs::read(&killed).unwrap(), full_bytes);
 }
