@@ -467,3 +467,20 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_file() {
     run(&[args(&killed), vec!["--resume".into()]].concat());
     assert_eq!(std::fs::read(&killed).unwrap(), full_bytes);
 }
+
+#[test]
+fn stepped_ranges_include_both_ends() {
+    let d = dir("ranges");
+    let out = d.join("r.csv");
+    ok(&["sweep", "programs/divergence.sasm", "--contexts", "2..8:3", "--divergence", "0..0.3:0.1", "--out", p(&out)]);
+    let (h, rows) = table(&out);
+    let pairs: Vec<(String, String)> =
+        rows.iter().map(|r| (r[col(&h, "divergence")].clone(), r[col(&h, "contexts")].clone())).collect();
+    let mut expected = Vec::new();
+    for f in ["0", "0.1", "0.2", "0.3"] {
+        for n in ["2", "5", "8"] {
+            expected.push((f.to_string(), n.to_string()));
+        }
+    }
+    assert_eq!(pairs, expected);
+}
