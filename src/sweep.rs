@@ -1053,7 +1053,8 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
         let (todo, source, first_fail, pool) = (&todo, &source, &first_fail, &pool);
         scope.spawn(move || {
             pool.install(|| {
-                todo.par_iter().enumerate().for_each_with(tx, |tx, (k, p)| {
+                // Handed out in grid order (not split in halves), so that rows stream out.
+                todo.iter().enumerate().par_bridge().for_each_with(tx, |tx, (k, p)| {
                     // After a failure only the points before it still run.
                     if k > first_fail.load(Ordering::Relaxed) {
                         return;
