@@ -11,6 +11,9 @@
 //! Run: `cargo bench --bench batch_load` (needs about 2 GB of free disk in the
 //! temporary folder and 3 GB of memory).
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use npyz::WriterBuilder;
 use std::hint::black_box;

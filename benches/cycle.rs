@@ -6,6 +6,9 @@
 //! issued-instructions-per-second figure is fragments/s × issues per fragment,
 //! printed once per program at the start.
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
 use shadercore_core::{run_kernel, Kernel, RunConfig};

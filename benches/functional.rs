@@ -5,6 +5,9 @@
 //!
 //! Run: `cargo bench --bench functional` (add `-- --quick` for a fast pass).
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use shadercore_core::math::vector as vm;
 use shadercore_core::{run_kernel, Batch, Kernel, RunConfig};

@@ -15,6 +15,9 @@
 //! Run: `cargo bench --bench peer` (add `-- --quick` for a fast pass); the
 //! ratio interpreter/native is the fragments/s of `shadercore/W` over `native`.
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use shadercore_core::math::vector as vm;
 use shadercore_core::{run_kernel, Batch, Kernel, RunConfig};

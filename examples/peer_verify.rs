@@ -6,6 +6,9 @@
 //! row first (PNG row r = GL row H-1-r), the uniforms are bench.c's for the
 //! PNG's size. Used by `benches/compare.sh`.
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use shadercore_reference::peer::{self, Shader};
 use std::process::ExitCode;
 

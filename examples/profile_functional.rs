@@ -2,6 +2,9 @@
 //! `cargo build --release --example profile_functional` then
 //! `perf record target/release/examples/profile_functional blinn_phong_point 8 200`.
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use shadercore_core::{run_kernel, Kernel, RunConfig};
 use std::path::Path;
 

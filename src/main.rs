@@ -818,7 +818,7 @@ fn cmd_trace(
     let record_all = trace_path.is_some();
     let mut rec = trace::Recorder::new(if record_all { 0..u64::MAX } else { window.clone() }, group);
     let Executed { stats, cycle, .. } = execute(&kernel, &batch, &s, &mut rec, program_path)?;
-    let cycle = cycle.expect("trace runs in cycle mode");
+    let cycle = cycle.ok_or_else(|| Failure("internal error: the trace did not run in cycle mode".into()))?;
     if let Some(path) = trace_path {
         write_file(path, &chrome_bytes(&rec, &program, cycle.contexts)?)?;
     }

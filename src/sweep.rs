@@ -497,6 +497,9 @@ fn uniform(seed: u64, i: u64) -> f64 {
 }
 
 /// One CSV line (with its newline), quoted where a field needs it.
+// Unreachable from input: a csv::Writer over a Vec<u8> cannot fail to write, and its
+// bytes are UTF-8 fields joined by ASCII separators and quotes.
+#[allow(clippy::expect_used)]
 fn csv_line(fields: &[String]) -> String {
     let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
     w.write_record(fields).expect("writing to memory");
@@ -717,13 +720,19 @@ fn run_point(src: &Source, p: &Planned, div_input: usize, seed: u64) -> Result<V
             Ok(stat_fields(&m, s, taken))
         }
         Source::Scene { prepared } => {
-            let prepared = &prepared.iter().find(|(f, _)| *f == p.filter).expect("prepared per filter").1;
+            let prepared = &prepared
+                .iter()
+                .find(|(f, _)| *f == p.filter)
+                .ok_or_else(|| format!("internal error: the scene was not prepared for filter {:?}", p.filter))?
+                .1;
             let mut parts = Vec::new();
             for d in &prepared.draws {
                 if d.fragments.is_empty() {
                     continue;
                 }
-                let program = prepared.programs[d.material].as_ref().expect("compiled");
+                let program = prepared.programs[d.material]
+                    .as_ref()
+                    .ok_or("internal error: a draw's program was not compiled")?;
                 let kernel = Kernel::compile(program, &d.batch).map_err(|e| format!("{e:?}"))?;
                 parts.push(measure(&kernel, &d.batch, s).map_err(|e| e.to_string())?);
             }

@@ -131,7 +131,8 @@ fn run_once(
             outputs.push(None);
             continue;
         }
-        let program = prepared.programs[d.material].as_ref().expect("compiled");
+        let program =
+            prepared.programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
         let kernel = Kernel::compile(program, &d.batch).map_err(|e| format!("{e:?}"))?;
         let (o, s, est) = match mode {
             ModeName::Cycle => {
@@ -223,7 +224,7 @@ pub fn tradeoff_scene(
 ) -> Result<Vec<Row>, String> {
     let base_opts = RenderOptions { run, cycle: Some(cycle), raster: Default::default() };
     let reference_prepared = prepare(scene, &base_opts)?;
-    let reference = shadercore_reference::scenes::reference_image(scene, &reference_prepared);
+    let reference = shadercore_reference::scenes::reference_image(scene, &reference_prepared)?;
     let mut rows = Vec::new();
     let mut baseline_seconds: Option<f64> = None;
     // The baseline (cycle, f32, as-is) first, then every combination.
@@ -251,7 +252,7 @@ pub fn tradeoff_scene(
             times.push(o.seconds);
             last = Some(o);
         }
-        let o = last.expect("at least one rep");
+        let o = last.ok_or("internal error: no repetition ran")?;
         let t = median(times);
         if baseline_seconds.is_none() {
             baseline_seconds = Some(t);

@@ -1,6 +1,9 @@
 //! The command line, end to end: exit statuses and the exact messages a
 //! person sees for bad input (snapshots), and the files `run` writes.
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 use common::shadercore;
 

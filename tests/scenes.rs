@@ -25,6 +25,9 @@
 //! Each scene also has to exercise what it claims (divergent branches, lit
 //! and shadowed pixels, the three zones of a spot light, minification, ...).
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use shadercore_core::cycle::{CycleConfig, NoObserver};
 use shadercore_core::RunConfig;
 use shadercore_reference::glam::DVec3;
@@ -151,7 +154,7 @@ impl Run {
 fn run(name: &str) -> Run {
     let scene = load(name);
     let (prepared, rendered) = render_with(&scene, &options(16, false));
-    let reference = reference_image(&scene, &prepared);
+    let reference = reference_image(&scene, &prepared).unwrap();
     match compare(name, prepared.width, &rendered, &reference, 0.001) {
         Ok(c) => println!(
             "{name}: {} covered pixels, max error {:.6} ({:.3}/255), {} over 1/255, {} over 2/255",
@@ -240,7 +243,7 @@ fn spot_light_with_a_hard_edge() {
         .filter(|&p| rendered.covered[p] && rendered.image[p].iter().any(|c| !c.is_finite()))
         .collect();
     assert!(bad.is_empty(), "a hard-edged cone gives non-finite pixels, e.g. {:?}", &bad[..bad.len().min(5)]);
-    let reference = reference_image(&scene, &prepared);
+    let reference = reference_image(&scene, &prepared).unwrap();
     // A step is discontinuous: a pixel exactly at the edge may go either way.
     if let Err(msg) = compare("spot (hard edge)", prepared.width, &rendered, &reference, 0.001) {
         panic!("{msg}");

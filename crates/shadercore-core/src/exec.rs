@@ -756,6 +756,9 @@ impl Context {
                 }
             }
             Opcode::Else => {
+                // Unreachable from input: `Flow::analyze` (run by the assembler and `validate`) rejects an `else` outside an `if`, and a Kernel is only
+                // compiled from a checked Program.
+                #[allow(clippy::expect_used)]
                 let outer = *self.cond_stack.last().expect("validated: else is inside an if");
                 issue.mask = outer & self.loop_mask & self.alive;
                 self.cond = outer & !self.cond;
@@ -765,7 +768,11 @@ impl Context {
                 }
             }
             Opcode::Endif => {
-                self.cond = self.cond_stack.pop().expect("validated: endif closes an if");
+                // Unreachable from input: `Flow::analyze` rejects an `endif` without its `if`, and a Kernel is only
+                // compiled from a checked Program.
+                #[allow(clippy::expect_used)]
+                let outer = self.cond_stack.pop().expect("validated: endif closes an if");
+                self.cond = outer;
                 self.update_exec();
                 issue.mask = self.exec;
                 if self.exec == 0 {
@@ -791,6 +798,9 @@ impl Context {
                 }
             }
             Opcode::Endloop => {
+                // Unreachable from input: `Flow::analyze` rejects an `endloop` without its `loop`, and a Kernel is only
+                // compiled from a checked Program.
+                #[allow(clippy::expect_used)]
                 let (outer, entered) = *self.loop_stack.last().expect("validated: endloop closes a loop");
                 issue.mask = entered & self.alive;
                 if self.exec != 0 {

@@ -2,6 +2,9 @@
 //! every `asm_errors/*.sasm` must fail with the pinned messages, and every
 //! `asm_listings/*.sasm` must assemble to the pinned listing and round-trip.
 
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use shadercore_isa::{assemble, listing::listing};
 use std::fs;
 

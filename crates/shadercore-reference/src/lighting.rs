@@ -515,6 +515,8 @@ fn tent(p: f64) -> Vec<(i64, f64)> {
 /// since a tap whose depth is within [`SHADOW_DOUBT`] of the reference may go
 /// either way.
 pub fn shadow_lit_fraction(depth: TexRef, sampler: &texture::Sampler, uv: DVec2, reference: f64) -> (f64, f64) {
+    // Callers pass a comparison sampler (`scenes::model` checks it): a contract, not input.
+    #[allow(clippy::expect_used)]
     let op = sampler.compare.expect("shadow mapping needs a comparison sampler");
     assert!(sampler.mip == mip::Mip::None, "the reference's depth maps have no mip-maps");
     let (px, py) = (uv.x * depth.width as f64, uv.y * depth.height as f64);

@@ -103,6 +103,8 @@ impl Shader {
             }
             Shader::Passthrough => Vec::new(),
             _ => {
+                // Only the branchy shaders reach this arm, and each has a cell size.
+                #[allow(clippy::expect_used)]
                 let cell = self.cell_px().expect("a branchy shader");
                 let (uvx, uvy) = uv_range(width, height);
                 f(&[width as f64 / (uvx * cell), height as f64 / (uvy * cell), BR_E, BR_KS, BR_KA])
@@ -192,6 +194,8 @@ pub fn ref_pixel(shader: Shader, px: u32, py: u32, width: u32, height: u32) -> [
         }
         Shader::Passthrough => [u - u.floor(), v - v.floor(), normal.x * 0.5 + 0.5],
         _ => {
+            // Only the branchy shaders reach this arm, and each has a cell size.
+            #[allow(clippy::expect_used)]
             let cell = shader.cell_px().expect("a branchy shader");
             let (uvx, uvy) = uv_range(width, height);
             let cx = u * (width as f64 / (uvx * cell));

@@ -63,13 +63,17 @@ fn environment(s: &Scene) -> Environment {
 }
 
 /// A material's texture and sampler by binding name, for the reference.
-fn texture_of(m: &Material, tex: &str, sampler: &str) -> (shadercore_texture::Texture, shadercore_texture::Sampler) {
+fn texture_of(
+    m: &Material,
+    tex: &str,
+    sampler: &str,
+) -> Result<(shadercore_texture::Texture, shadercore_texture::Sampler), String> {
     let t = match m.textures.iter().find(|(n, _)| n == tex) {
         Some((_, TextureSource::Texture(t))) => t.clone(),
-        _ => panic!("{}: no texture '{tex}'", m.path),
+        _ => return Err(format!("{}: the reference needs a texture '{tex}', and the material has none", m.path)),
     };
     let s = m.samplers.iter().find(|(n, _)| n == sampler).map(|(_, s)| *s).unwrap_or_default();
-    (t, s)
+    Ok((t, s))
 }
 
 /// What the reference needs to shade one material.
@@ -88,13 +92,13 @@ enum Model {
     Branchy,
 }
 
-fn model(scene: &Scene, prepared: &Prepared, m: &Material) -> Model {
+fn model(scene: &Scene, prepared: &Prepared, m: &Material) -> Result<Model, String> {
     let stem = m.program_path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
     let reference = |tex: &str, sampler: &str| {
-        let (t, s) = texture_of(m, tex, sampler);
-        (rtex::Texture::from_texture(&t, s.uses_mips()), rtex::Sampler::from(&s))
+        let (t, s) = texture_of(m, tex, sampler)?;
+        Ok::<_, String>((rtex::Texture::from_texture(&t, s.uses_mips()), rtex::Sampler::from(&s)))
     };
-    match stem.as_str() {
+    Ok(match stem.as_str() {
         "lib_ambient" => Model::Ambient,
         "lib_lambert" => Model::Lambert,
         "lib_phong" => Model::Phong,
@@ -102,39 +106,56 @@ fn model(scene: &Scene, prepared: &Prepared, m: &Material) -> Model {
         "lib_spot" => Model::Spot,
         "lib_multi_light" => Model::MultiLight,
         "lib_textured_diffuse" => {
-            let (tex, sampler) = reference("myTex", "mySamp");
+            let (tex, sampler) = reference("myTex", "mySamp")?;
             Model::Textured { tex, sampler }
         }
         "lib_procedural" => Model::Procedural { a: vec3_of(m, "checkerColorA"), b: vec3_of(m, "checkerColorB") },
         "lib_normal_map" => {
-            let (tex, sampler) = reference("normalMap", "normalSampler");
+            let (tex, sampler) = reference("normalMap", "normalSampler")?;
             Model::NormalMap { tex, sampler }
         }
         "lib_env_map" => {
-            let (tex, sampler) = reference("envMap", "envSampler");
+            let (tex, sampler) = reference("envMap", "envSampler")?;
             Model::EnvMap { tex, sampler }
         }
         "lib_shadow" => {
             let k = match m.textures.iter().find(|(n, _)| n == "shadowMap") {
                 Some((_, TextureSource::ShadowMap(k))) => *k,
-                _ => panic!("{}: 'shadowMap' is not a shadow map", m.path),
+                _ => return Err(format!("{}: the reference needs 'shadowMap' to be a light's shadow map", m.path)),
             };
             // The program binds lightViewProj (no suffix: light 0) and the map of light k.
-            assert_eq!(k, 0, "{}: lib_shadow reads light 0's matrix, so it must sample light 0's map", m.path);
-            let (_, vp) = render::shadow_camera(&scene.lights[k]).expect("a light with a shadow map");
+            if k != 0 {
+                return Err(format!("{}: lib_shadow reads light 0's matrix, so it must sample light 0's map", m.path));
+            }
+            let light = scene.lights.get(k).ok_or_else(|| format!("{}: no light {k}", m.path))?;
+            let (_, vp) =
+                render::shadow_camera(light).ok_or_else(|| format!("{}: light {k} has no shadow map", m.path))?;
             let view_proj = DMat4::from_cols_array(&vp.to_cols_array().map(f64::from));
-            let depth = prepared.shadow_maps[k].clone().expect("the shadow map was rendered");
+            let depth = prepared
+                .shadow_maps
+                .get(k)
+                .cloned()
+                .flatten()
+                .ok_or_else(|| format!("{}: the shadow map of light {k} was not rendered", m.path))?;
             let s = m.samplers.iter().find(|(n, _)| n == "shadowSampler").map(|(_, s)| *s).unwrap_or_default();
+            if s.compare.is_none() {
+                return Err(format!("{}: the reference needs 'shadowSampler' to be a comparison sampler", m.path));
+            }
             Model::Shadow { view_proj, bias: scalar_of(m, "shadowBias"), depth, sampler: rtex::Sampler::from(&s) }
         }
         "lib_branchy" => Model::Branchy,
-        other => panic!("{}: no reference for program '{other}'", m.path),
-    }
+        other => {
+            return Err(format!(
+                "{}: the f64 reference knows only the shader library (lib_*.sasm), not '{other}'",
+                m.path
+            ))
+        }
+    })
 }
 
 /// The reference image: per pixel, the shading of the last non-helper
 /// fragment that covers it (draw order), `None` where nothing does.
-pub fn reference_image(scene: &Scene, prepared: &Prepared) -> Vec<Option<Shaded>> {
+pub fn reference_image(scene: &Scene, prepared: &Prepared) -> Result<Vec<Option<Shaded>>, String> {
     let (w, h) = (prepared.width as usize, prepared.height as usize);
     let mut image: Vec<Option<Shaded>> = vec![None; w * h];
     let env = environment(scene);
@@ -142,10 +163,18 @@ pub fn reference_image(scene: &Scene, prepared: &Prepared) -> Vec<Option<Shaded>
     let mut models: Vec<Option<Model>> = (0..scene.materials.len()).map(|_| None).collect();
     for draw in &prepared.draws {
         let m = &scene.materials[draw.material];
-        if models[draw.material].is_none() {
-            models[draw.material] = Some(model(scene, prepared, m));
+        let md = match &mut models[draw.material] {
+            Some(md) => md,
+            slot => slot.insert(model(scene, prepared, m)?),
+        };
+        let needs = match md {
+            Model::Ambient | Model::EnvMap { .. } => 0,
+            Model::MultiLight => 3,
+            _ => 1,
+        };
+        if lights.len() < needs {
+            return Err(format!("{}: the reference needs {needs} light(s), the scene has {}", m.path, lights.len()));
         }
-        let md = models[draw.material].as_ref().unwrap();
         let surf = surface(m);
         let frags = &draw.fragments;
         assert_eq!(frags.len() % 4, 0, "fragments come in quads of 4");
@@ -183,7 +212,7 @@ pub fn reference_image(scene: &Scene, prepared: &Prepared) -> Vec<Option<Shaded>
             image[f.y as usize * w + f.x as usize] = Some(shaded);
         }
     }
-    image
+    Ok(image)
 }
 
 // ---------------------------------------------------------------------------

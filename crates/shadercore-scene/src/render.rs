@@ -186,7 +186,7 @@ pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, Strin
     let mut lights_used = std::collections::BTreeSet::new();
     for (i, d) in scene.meshes.iter().enumerate() {
         let fragments = raster::rasterize(&d.mesh, i as u32, &camera, &depth, &options_raster, &mut raster_stats);
-        let program = programs[d.material].as_ref().expect("compiled above");
+        let program = programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
         let batch = bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used).map_err(|e| {
             let m = &scene.materials[d.material];
             let name = if m.name.is_empty() { String::new() } else { format!(" (\"{}\")", m.name) };
@@ -319,7 +319,9 @@ fn bind(
             TextureSource::Texture(tex) => tex.clone(),
             TextureSource::ShadowMap(k) => {
                 lights_used.insert(*k);
-                shadow_maps[*k].clone().expect("rendered by prepare")
+                shadow_maps[*k]
+                    .clone()
+                    .ok_or_else(|| format!("internal error: the shadow map of light {k} was not rendered"))?
             }
         });
         let sname =
@@ -363,7 +365,8 @@ pub fn render(
             all_outputs.push(None);
             continue;
         }
-        let program = prepared.programs[d.material].as_ref().expect("compiled");
+        let program =
+            prepared.programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
         let kernel = Kernel::compile(program, &d.batch).map_err(|e| format!("{e:?}"))?;
         let name = scene.materials[d.material].program_path.display().to_string();
         let (outputs, s, c) = match &options.cycle {

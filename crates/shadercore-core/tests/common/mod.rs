@@ -2,6 +2,9 @@
 //! (straight-line ALU code, `sample`, nested `if`/`else`, `kill` in ifs, loops
 //! that always end) and random batches full of special values, including the
 //! f16 and fast-function edges.
+
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 #![allow(dead_code)]
 
 use proptest::prelude::*;
