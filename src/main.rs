@@ -17,6 +17,9 @@ use std::process::ExitCode;
 
 /// Exit status for bad input (a malformed program, batch or file) or a failed run.
 const EXIT_BAD_INPUT: u8 = 1;
+// Status 2, a usage error (an unknown flag or subcommand, a bad flag value), is clap's own (`Cli::parse`).
+/// Exit status of an internal error (a bug: a panic), reported without a backtrace.
+const EXIT_INTERNAL: i32 = 3;
 
 #[derive(Parser)]
 #[command(name = "shadercore", version, about = "A simulator of a SIMD GPU shader core", long_about = None)]
@@ -353,6 +356,18 @@ impl<E: std::fmt::Display> From<E> for Failure {
 }
 
 fn main() -> ExitCode {
+    // A panic is a bug, never the user's mistake: one line naming it, no backtrace, a distinct status.
+    std::panic::set_hook(Box::new(|info| {
+        let what = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        let place = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+        eprintln!("shadercore: internal error (a bug, please report it){place}: {what}");
+        std::process::exit(EXIT_INTERNAL);
+    }));
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Asm { program, json } => cmd_asm(&program, json.as_deref()),
@@ -472,7 +487,10 @@ fn settings_with(args: &CoreArgs, d: CycleConfig) -> Result<Settings, Failure> {
     run.max_issues = args.max_issues.or(file.max_issues).unwrap_or(shadercore_core::run::DEFAULT_MAX_ISSUES);
     let cycle = CycleConfig {
         contexts: args.contexts.or(file.contexts).map_or(d.contexts, |v| v as usize),
-        register_file: args.register_file.or(file.register_file).map_or(d.register_file, |v| v as u32),
+        register_file: args
+            .register_file
+            .or(file.register_file)
+            .map_or(d.register_file, |v| u32::try_from(v).unwrap_or(u32::MAX)),
         tex_latency: args.tex_latency.or(file.tex_latency).unwrap_or(d.tex_latency),
         tex_rate: args.tex_rate.map(|r| r.0).or(file.tex_rate).unwrap_or(d.tex_rate),
         policy: args
@@ -541,7 +559,8 @@ fn prepare(program_path: &Path, batch_path: &Path) -> Result<(Program, Batch, Ke
     let batch = shadercore_batch::load_batch(batch_path)?;
     batch.check().map_err(|e| Failure(format!("{}: {e}", batch_path.display())))?;
     let kernel = Kernel::compile(&program, &batch).map_err(|errors| {
-        let list: Vec<String> = errors.iter().map(|e| format!("{}: {e}", program_path.display())).collect();
+        let list: Vec<String> =
+            errors.iter().map(|e| format!("{}: {e} ({})", program_path.display(), batch_path.display())).collect();
         Failure(list.join("\n"))
     })?;
     Ok((program, batch, kernel))
@@ -562,8 +581,17 @@ fn execute(
     s: &Settings,
     observer: &mut impl Observer,
     program_path: &Path,
+    batch_path: &Path,
 ) -> Result<Executed, Failure> {
-    let fail = |e: shadercore_core::RunError| Failure(format!("{}: {e}", program_path.display()));
+    // A binding error is about the two files together: name both.
+    let fail = |e: shadercore_core::RunError| match e {
+        shadercore_core::RunError::MissingTexture { .. }
+        | shadercore_core::RunError::Binding(_)
+        | shadercore_core::RunError::Batch(_) => {
+            Failure(format!("{}: {e} ({})", program_path.display(), batch_path.display()))
+        }
+        _ => Failure(format!("{}: {e}", program_path.display())),
+    };
     match s.mode {
         Mode::Functional | Mode::Analytical | Mode::Sampled => {
             let r = run_kernel(kernel, batch, &s.run).map_err(fail)?;
@@ -591,7 +619,8 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
 fn chrome_bytes(rec: &trace::Recorder, program: &Program, slots: usize) -> Result<Vec<u8>, Failure> {
     if rec.overflow {
         return Err(Failure(format!(
-            "the trace would hold more than {} events: record a window with `shadercore trace ... --cycles A..B --trace FILE`",
+            "the trace would hold more than {} events: trace a smaller batch, or watch a window of the run with \
+             `shadercore trace ... --cycles A..B` (no --trace)",
             trace::MAX_TRACE_EVENTS
         )));
     }
@@ -619,14 +648,14 @@ fn cmd_run(
     }
     let Executed { outputs, stats, cycle, estimate } = if trace_path.is_some() {
         let mut rec = trace::Recorder::new(0..u64::MAX, usize::MAX);
-        let r = execute(&kernel, &batch, &s, &mut rec, program_path)?;
+        let r = execute(&kernel, &batch, &s, &mut rec, program_path, batch_path)?;
         let slots = r.cycle.as_ref().map_or(1, |c| c.contexts);
         if let Some(path) = trace_path {
             write_file(path, &chrome_bytes(&rec, &program, slots)?)?;
         }
         r
     } else {
-        execute(&kernel, &batch, &s, &mut NoObserver, program_path)?
+        execute(&kernel, &batch, &s, &mut NoObserver, program_path, batch_path)?
     };
     // Build every output in memory first, so a failure leaves no file behind.
     let json_bytes = match out {
@@ -817,7 +846,7 @@ fn cmd_trace(
     }
     let record_all = trace_path.is_some();
     let mut rec = trace::Recorder::new(if record_all { 0..u64::MAX } else { window.clone() }, group);
-    let Executed { stats, cycle, .. } = execute(&kernel, &batch, &s, &mut rec, program_path)?;
+    let Executed { stats, cycle, .. } = execute(&kernel, &batch, &s, &mut rec, program_path, batch_path)?;
     let cycle = cycle.ok_or_else(|| Failure("internal error: the trace did not run in cycle mode".into()))?;
     if let Some(path) = trace_path {
         write_file(path, &chrome_bytes(&rec, &program, cycle.contexts)?)?;
@@ -929,16 +958,17 @@ fn cmd_tradeoff(
     use tradeoff::{FilterChoice, ModeName, Request};
     let s = settings(core)?;
     let mut scene = shadercore_scene::scene::load_scene(scene_path)?;
+    use shadercore_scene::scene::MAX_IMAGE_SIDE as MAX_SIDE;
     if let Some(sz) = size {
         let parsed = sz.split_once('x').and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)));
         match parsed {
-            Some((w, h)) if (1..=8192).contains(&w) && (1..=8192).contains(&h) => {
+            Some((w, h)) if (1..=MAX_SIDE).contains(&(w as u64)) && (1..=MAX_SIDE).contains(&(h as u64)) => {
                 scene.camera.width = w;
                 scene.camera.height = h;
             }
             _ => {
                 return Err(Failure(format!(
-                    "--size: expected WxH with sides 1..=8192, such as 1024x1024, found '{sz}'"
+                    "--size: expected WxH with sides 1..={MAX_SIDE}, such as 1024x1024, found '{sz}'"
                 )))
             }
         }
