@@ -1,0 +1,82 @@
+//! The error table: every malformed input in `tests/errors/cases.txt` is run
+//! through the real binary, and each case checks that the CLI exits with the
+//! documented status (1 bad input, 2 usage error), prints no panic or
+//! backtrace, names the file and place (or the flag) it complains about, and
+//! writes no output file. The messages themselves are pinned in one snapshot.
+
+// Test code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+use common::shadercore;
+use std::path::Path;
+
+struct Case {
+    line: usize,
+    status: i32,
+    place: Option<String>,
+    args: Vec<String>,
+}
+
+fn cases() -> Vec<Case> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/errors/cases.txt");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line_no = i + 1;
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let mut words = line.split_whitespace();
+        let status: i32 = words.next().unwrap().parse().unwrap_or_else(|_| panic!("cases.txt:{line_no}: bad status"));
+        let place = words.next().unwrap_or_else(|| panic!("cases.txt:{line_no}: no place"));
+        let place = (place != "-").then(|| place.to_string());
+        let args: Vec<String> = words.map(str::to_string).collect();
+        assert!(!args.is_empty(), "cases.txt:{line_no}: no arguments");
+        out.push(Case { line: line_no, status, place, args });
+    }
+    out
+}
+
+#[test]
+fn error_table() {
+    let cases = cases();
+    assert!(cases.len() >= 40, "the table has {} cases, fewer than 40", cases.len());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut rendered = Vec::new();
+    let mut problems = Vec::new();
+    for case in &cases {
+        let args: Vec<&str> = case.args.iter().map(String::as_str).collect();
+        let (status, stdout, stderr) = shadercore(&args);
+        let at = format!("cases.txt:{} (shadercore {})", case.line, case.args.join(" "));
+        if status != case.status {
+            problems.push(format!("{at}: exit status {status}, expected {}\n{stderr}", case.status));
+        }
+        if stderr.contains("panicked") || stderr.contains("RUST_BACKTRACE") || stderr.contains("stack backtrace") {
+            problems.push(format!("{at}: a panic or backtrace\n{stderr}"));
+        }
+        if stderr.trim().is_empty() {
+            problems.push(format!("{at}: no message on stderr"));
+        }
+        if let Some(place) = &case.place {
+            if !stderr.contains(place.as_str()) {
+                problems.push(format!("{at}: the message does not name '{place}'\n{stderr}"));
+            }
+        }
+        // A failed run writes nothing.
+        for (k, a) in case.args.iter().enumerate() {
+            let writes =
+                k > 0 && matches!(case.args[k - 1].as_str(), "--out" | "--image" | "--trace" | "--stats" | "--json");
+            if writes && root.join(a).exists() {
+                let _ = std::fs::remove_file(root.join(a));
+                problems.push(format!("{at}: a failed run wrote {a}"));
+            }
+        }
+        // Usage errors are clap's: pin only the first line, which names the problem.
+        let shown = if case.status == 2 { stderr.lines().next().unwrap_or_default().to_string() } else { stderr };
+        rendered.push(format!("$ shadercore {}\n[exit {status}]\n{}{}", case.args.join(" "), stdout, shown.trim_end()));
+    }
+    assert!(problems.is_empty(), "{} of {} cases fail:\n\n{}", problems.len(), cases.len(), problems.join("\n\n"));
+    insta::assert_snapshot!(rendered.join("\n\n"));
+}
