@@ -571,6 +571,44 @@ impl Context {
         let mut active = exec;
         let mut texels = 0u64;
         let kind_index = Counts::sample_kind(&sampler, kind);
+        if !collect && shadercore_texture::sample8_applies(tex, &sampler) {
+            // Eight lanes at a time where the texture allows it; bit-identical
+            // to the lane-by-lane loop below, which takes any lane left over.
+            for chunk in 0..self.chunks {
+                let base = chunk * CHUNK;
+                let mask = ((exec >> base) & 0xff) as u8;
+                if mask == 0 {
+                    continue;
+                }
+                let lanes8 = |at: usize| -> [f32; 8] {
+                    let mut x = [0.0; 8];
+                    x.copy_from_slice(&regs[at + base..at + base + CHUNK]);
+                    x
+                };
+                let (u, v) = (lanes8(c_at), lanes8(c_at + stride));
+                let mut lam = [0.0f32; 8];
+                lam.copy_from_slice(&lambda[base..base + CHUNK]);
+                let Some(r) = shadercore_texture::sample8_bilinear(tex, &sampler, &u, &v, &lam, mask) else {
+                    continue;
+                };
+                for (k, values) in r.rgba.iter().enumerate() {
+                    let dst = &mut regs[d_at + k * stride + base..d_at + k * stride + base + CHUNK];
+                    for (i, (d, &value)) in dst.iter_mut().zip(values).enumerate() {
+                        if mask >> i & 1 != 0 {
+                            *d = if round { f16::scalar::round(value) } else { value };
+                        }
+                    }
+                }
+                let mut m = mask;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    texels += r.taps[i] as u64;
+                    counts.record_sample(kind_index, r.minified[i], r.lod[i]);
+                }
+                active &= !((mask as u64) << base);
+            }
+        }
         while active != 0 {
             let l = active.trailing_zeros() as usize;
             active &= active - 1;

@@ -44,11 +44,14 @@ pub fn lod_from_derivatives(f: Footprint, width: u32, height: u32) -> f32 {
 #[inline]
 pub fn wrap_index(i: i64, size: u32, wrap: Wrap) -> u32 {
     let n = size as i64;
+    // For a power-of-two size the Euclidean remainder is a mask (two's
+    // complement), and an integer division costs tens of cycles.
+    let rem = |i: i64, n: i64| if n & (n - 1) == 0 { i & (n - 1) } else { i.rem_euclid(n) };
     match wrap {
-        Wrap::Repeat => i.rem_euclid(n) as u32,
+        Wrap::Repeat => rem(i, n) as u32,
         Wrap::Clamp => i.clamp(0, n - 1) as u32,
         Wrap::Mirror => {
-            let m = i.rem_euclid(2 * n);
+            let m = rem(i, 2 * n);
             (if m < n { m } else { 2 * n - 1 - m }) as u32
         }
     }
@@ -254,4 +257,162 @@ pub fn sample_texture_touching(
 #[inline]
 pub fn sample(tex: &Texture, sampler: Sampler, u: f32, v: f32) -> [f32; 4] {
     sample_texture(tex, &Sampler { lod_bias: 0.0, ..sampler }, [u, v, 0.0], 0.0).rgba
+}
+
+/// Eight lanes' samples, as [`sample_texture`] gives them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Samples8 {
+    pub rgba: [[f32; 8]; 4],
+    pub taps: [u32; 8],
+    pub lod: [f32; 8],
+    pub minified: [bool; 8],
+}
+
+/// Whether [`sample8_bilinear`] can serve `sampler` on `tex`: a colour
+/// texture, bilinear within levels, no depth comparison.
+pub fn sample8_applies(tex: &Texture, sampler: &Sampler) -> bool {
+    tex.kind() == TextureKind::Color
+        && sampler.compare.is_none()
+        && sampler.min == Filter::Bilinear
+        && sampler.mag == Filter::Bilinear
+}
+
+/// Bit-identical wrap of [`wrap_index`] for a power-of-two `size` and |i| < 2^30.
+#[inline(always)]
+fn wrap_pow2(i: i32, size: i32, wrap: Wrap) -> i32 {
+    match wrap {
+        Wrap::Repeat => i & (size - 1),
+        Wrap::Clamp => i.clamp(0, size - 1),
+        Wrap::Mirror => {
+            let m = i & (2 * size - 1);
+            if m < size {
+                m
+            } else {
+                2 * size - 1 - m
+            }
+        }
+    }
+}
+
+/// The lanes `mask` of (u, v) bilinearly filtered on levels `level`, in
+/// [`bilinear`]'s operations and order on eight lanes.
+#[inline(always)]
+fn bilinear8(
+    tex: &Texture,
+    sampler: &Sampler,
+    level: &[usize; 8],
+    u: &[f32; 8],
+    v: &[f32; 8],
+    mask: u8,
+) -> Option<[[f32; 4]; 8]> {
+    use shadercore_math::vector::floor;
+    use wide::{f32x4, f32x8, i32x8};
+    let (mut w, mut h) = ([1i32; 8], [1i32; 8]);
+    for l in 0..8 {
+        if mask >> l & 1 != 0 {
+            let img = tex.level(0, level[l]);
+            if !img.width().is_power_of_two() || !img.height().is_power_of_two() {
+                return None;
+            }
+            (w[l], h[l]) = (img.width() as i32, img.height() as i32);
+        }
+    }
+    let zero = f32x8::splat(0.0);
+    let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
+    let x = sanitize8(f32x8::new(*u)) * i32x8::new(w).round_float() - f32x8::splat(0.5);
+    let y = sanitize8(f32x8::new(*v)) * i32x8::new(h).round_float() - f32x8::splat(0.5);
+    let (fx, fy) = (floor(x), floor(y));
+    // Within ±2^30 the fraction is finite and the i32 index exact.
+    let limit = f32x8::splat(1_073_741_824.0);
+    if (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8 & mask != mask {
+        return None;
+    }
+    let (s, t) = ((x - fx).to_array(), (y - fy).to_array());
+    let (x0, y0) = (fx.trunc_int().to_array(), fy.trunc_int().to_array());
+    let mut out = [[0.0f32; 4]; 8];
+    let one = f32x4::splat(1.0);
+    for l in 0..8 {
+        if mask >> l & 1 == 0 {
+            continue;
+        }
+        let img = tex.level(0, level[l]);
+        let xi0 = wrap_pow2(x0[l], w[l], sampler.wrap_u) as u32;
+        let xi1 = wrap_pow2(x0[l] + 1, w[l], sampler.wrap_u) as u32;
+        let yi0 = wrap_pow2(y0[l], h[l], sampler.wrap_v) as u32;
+        let yi1 = wrap_pow2(y0[l] + 1, h[l], sampler.wrap_v) as u32;
+        // p1 top-left, p3 its right neighbour, p2 below p1, p4 diagonal; the
+        // four channels of a texel side by side.
+        let p1 = f32x4::new(img.texel(xi0, yi0));
+        let p3 = f32x4::new(img.texel(xi1, yi0));
+        let p2 = f32x4::new(img.texel(xi0, yi1));
+        let p4 = f32x4::new(img.texel(xi1, yi1));
+        let (s, t) = (f32x4::splat(s[l]), f32x4::splat(t[l]));
+        let top = (one - s) * p1 + s * p3;
+        let bottom = (one - s) * p2 + s * p4;
+        out[l] = ((one - t) * top + t * bottom).to_array();
+    }
+    Some(out)
+}
+
+/// [`sample_texture`] for the lanes `mask` of eight at once, when
+/// [`sample8_applies`]: the same f32 operations in the same order, so every
+/// lane's result is bit-identical, with the per-texel arithmetic on arrays
+/// the compiler vectorises. `None` when a lane leaves the fast path (a level
+/// side that is not a power of two, or a coordinate beyond ±2^30 texels):
+/// sample those lanes one by one.
+pub fn sample8_bilinear(
+    tex: &Texture,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    lambda: &[f32; 8],
+    mask: u8,
+) -> Option<Samples8> {
+    let last = tex.levels() - 1;
+    let mut first = [0usize; 8];
+    let mut second = [0usize; 8];
+    let mut blend = [0.0f32; 8];
+    let mut two = 0u8;
+    let mut out = Samples8 { rgba: [[0.0; 8]; 4], taps: [0; 8], lod: [0.0; 8], minified: [false; 8] };
+    for l in 0..8 {
+        if mask >> l & 1 == 0 {
+            continue;
+        }
+        let lod = final_lod(sampler, lambda[l]);
+        out.lod[l] = lod;
+        out.taps[l] = 4;
+        if lod <= 0.0 {
+            continue;
+        }
+        out.minified[l] = true;
+        match sampler.mip {
+            MipMode::None => {}
+            MipMode::Nearest => first[l] = if lod <= 0.5 { 0 } else { ((lod - 0.5).ceil() as usize).min(last) },
+            MipMode::Linear => {
+                let d1 = (lod.floor() as usize).min(last);
+                first[l] = d1;
+                if d1 < last {
+                    second[l] = d1 + 1;
+                    blend[l] = lod - lod.floor();
+                    two |= 1 << l;
+                    out.taps[l] = 8;
+                }
+            }
+        }
+    }
+    let a = bilinear8(tex, sampler, &first, u, v, mask)?;
+    let b = if two == 0 { [[0.0; 4]; 8] } else { bilinear8(tex, sampler, &second, u, v, two)? };
+    let one = wide::f32x4::splat(1.0);
+    for l in 0..8 {
+        let rgba = if two >> l & 1 != 0 {
+            let f = wide::f32x4::splat(blend[l]);
+            ((one - f) * wide::f32x4::new(a[l]) + f * wide::f32x4::new(b[l])).to_array()
+        } else {
+            a[l]
+        };
+        for c in 0..4 {
+            out.rgba[c][l] = rgba[c];
+        }
+    }
+    Some(out)
 }

@@ -740,7 +740,7 @@ fn bias_and_clamps() {
 /// Wrap modes on integer texel positions, the f32 code against OpenGL's formulas.
 #[test]
 fn wrap_index_matches_the_gl_formulas() {
-    for size in 1..=9u32 {
+    for size in (1..=9u32).chain([16, 64, 256, 1 << 14, 1000]) {
         for i in (-40i64..40).chain([i64::MIN, i64::MIN + 1, i64::MAX - 1, i64::MAX]) {
             for (w, r) in [
                 (Wrap::Repeat, reference::Wrap::Repeat),

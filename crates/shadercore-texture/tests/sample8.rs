@@ -1,0 +1,82 @@
+//! The eight-lane bilinear/trilinear fast path against the lane-by-lane
+//! sampler it stands in for: every lane's colour, taps, LOD and
+//! minification bit-identical, on power-of-two textures of any shape, every
+//! wrap and mip mode, and coordinates well past the texture (including NaN,
+//! ±Inf and values beyond the ±2^30-texel window, where it must decline).
+
+use proptest::prelude::*;
+use shadercore_texture::{sample8_applies, sample8_bilinear, sample_texture, Filter, MipMode, Sampler, Texture, Wrap};
+
+fn texture(log_w: u32, log_h: u32, seed: u32) -> Texture {
+    let (w, h) = (1u32 << log_w, 1u32 << log_h);
+    let texels = (0..w * h)
+        .map(|i| {
+            let x = i.wrapping_mul(2_654_435_761).wrapping_add(seed);
+            [(x & 0xff) as f32 / 255.0, (x >> 8 & 0xff) as f32 / 255.0, (x >> 16 & 0xff) as f32 / 64.0 - 2.0, 1.0]
+        })
+        .collect();
+    let mut t = Texture::new(w, h, texels).unwrap();
+    t.build_mips();
+    t
+}
+
+fn coordinate() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        8 => -3.0f32..3.0,
+        1 => -1e6f32..1e6,
+        1 => prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(f32::NEG_INFINITY), Just(1e12f32), Just(0.0f32), Just(1.0f32)],
+    ]
+}
+
+fn wrap() -> impl Strategy<Value = Wrap> {
+    prop_oneof![Just(Wrap::Repeat), Just(Wrap::Clamp), Just(Wrap::Mirror)]
+}
+
+fn mip() -> impl Strategy<Value = MipMode> {
+    prop_oneof![Just(MipMode::None), Just(MipMode::Nearest), Just(MipMode::Linear)]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #[test]
+    fn eight_lanes_equal_lane_by_lane(
+        log_w in 0u32..7, log_h in 0u32..7, seed in any::<u32>(),
+        wrap_u in wrap(), wrap_v in wrap(), mip in mip(),
+        bias in prop_oneof![Just(0.0f32), -2.0f32..2.0],
+        u in prop::array::uniform8(coordinate()), v in prop::array::uniform8(coordinate()),
+        lambda in prop::array::uniform8(prop_oneof![-3.0f32..12.0, Just(f32::NAN), Just(f32::NEG_INFINITY)]),
+        mask in any::<u8>(),
+    ) {
+        let tex = texture(log_w, log_h, seed);
+        let sampler = Sampler { mag: Filter::Bilinear, min: Filter::Bilinear, mip, wrap_u, wrap_v, lod_bias: bias, ..Sampler::default() };
+        prop_assert!(sample8_applies(&tex, &sampler));
+        let in_window = |x: f32| x.is_nan() || x.abs() < 1e5;
+        let expect_some = (0..8).filter(|l| mask >> l & 1 != 0).all(|l| in_window(u[l]) && in_window(v[l]));
+        match sample8_bilinear(&tex, &sampler, &u, &v, &lambda, mask) {
+            None => prop_assert!(!expect_some, "declined lanes inside the window"),
+            Some(r) => {
+                for l in (0..8).filter(|l| mask >> l & 1 != 0) {
+                    let want = sample_texture(&tex, &sampler, [u[l], v[l], 0.0], lambda[l]);
+                    let got = [r.rgba[0][l], r.rgba[1][l], r.rgba[2][l], r.rgba[3][l]];
+                    prop_assert_eq!(got.map(f32::to_bits), want.rgba.map(f32::to_bits), "lane {}", l);
+                    prop_assert_eq!(r.taps[l], want.taps);
+                    prop_assert_eq!(r.lod[l].to_bits(), want.lod.to_bits());
+                    prop_assert_eq!(r.minified[l], want.minified);
+                }
+            }
+        }
+    }
+}
+
+/// Sides that are not powers of two, and filters other than bilinear, take
+/// the lane-by-lane path.
+#[test]
+fn declines_what_it_does_not_cover() {
+    let mut odd = Texture::new(3, 4, vec![[0.5; 4]; 12]).unwrap();
+    odd.build_mips();
+    let s = Sampler { mag: Filter::Bilinear, min: Filter::Bilinear, ..Sampler::default() };
+    assert!(sample8_bilinear(&odd, &s, &[0.3; 8], &[0.3; 8], &[0.0; 8], 0xff).is_none());
+    let tex = texture(2, 2, 1);
+    assert!(!sample8_applies(&tex, &Sampler { min: Filter::Nearest, ..s }));
+    assert!(!sample8_applies(&tex, &Sampler { mag: Filter::Nearest, ..s }));
+}
