@@ -410,8 +410,8 @@ pub fn sample8_bilinear(
         } else {
             a[l]
         };
-        for c in 0..4 {
-            out.rgba[c][l] = rgba[c];
+        for (channel, value) in out.rgba.iter_mut().zip(rgba) {
+            channel[l] = value;
         }
     }
     Some(out)
