@@ -10,7 +10,7 @@
 # Configurations, interleaved per shader and round to spread the machine's drift:
 #   llvmpipe LP_NUM_THREADS=1 and default threads (1024x1024), softpipe (SP_SIZE,
 #   256x256 as run.sh), ours functional at --lanes 8 and 64 with --threads 1 and
-#   all cores, ours cycle mode at 64 lanes (1 thread and all cores).
+#   all cores, ours cycle mode at 64 lanes (one simulated core: one thread).
 # Every cell is the median over ROUNDS rounds. Ratios are ours / llvmpipe at
 # the same thread count. Then our 1024x1024 framebuffer (functional, 64 lanes,
 # all cores) is checked pixel by pixel against the f64 reference
@@ -104,7 +104,8 @@ ours_run() {
 
 OURS_CONFIGS=("functional 8 1 ours_f8_1t" "functional 64 1 ours_f64_1t"
               "functional 8 $NPROC ours_f8_all" "functional 64 $NPROC ours_f64_all")
-[ "${NO_CYCLE:-0}" = 1 ] || OURS_CONFIGS+=("cycle 64 1 ours_c64_1t" "cycle 64 $NPROC ours_c64_all")
+# Cycle mode simulates one core, so it runs on one thread (`screen` ignores --threads there).
+[ "${NO_CYCLE:-0}" = 1 ] || OURS_CONFIGS+=("cycle 64 1 ours_c64_1t")
 
 for round in $(seq 1 "$ROUNDS"); do
   echo "round $round/$ROUNDS" >&2
@@ -131,7 +132,7 @@ done
 
 # ---- table ----------------------------------------------------------------
 median() { [ -s "$1" ] && sort -g "$1" | awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }' || echo ""; }
-COLS=(softpipe llvmpipe_1t llvmpipe_all ours_f8_1t ours_f64_1t ours_f8_all ours_f64_all ours_c64_1t ours_c64_all)
+COLS=(softpipe llvmpipe_1t llvmpipe_all ours_f8_1t ours_f64_1t ours_f8_all ours_f64_all ours_c64_1t)
 echo
 echo "Fragments per second, M = 1e6 (median of $ROUNDS interleaved rounds; $NPROC cores; softpipe at $SP_SIZE, the rest at $LP_SIZE)"
 echo "ours = shadercore screen (f = functional, c = cycle mode; 8/64 = lanes; 1t = --threads 1, all = --threads $NPROC)"
@@ -147,8 +148,8 @@ done
 echo
 echo "Ratios: ours / llvmpipe at the same thread count (1t: LP_NUM_THREADS=1; all: default = $NPROC threads), and ours / softpipe"
 RCOLS=("ours_f8_1t llvmpipe_1t" "ours_f64_1t llvmpipe_1t" "ours_c64_1t llvmpipe_1t"
-       "ours_f8_all llvmpipe_all" "ours_f64_all llvmpipe_all" "ours_c64_all llvmpipe_all"
-       "ours_f64_1t softpipe")
+       "ours_f8_all llvmpipe_all" "ours_f64_all llvmpipe_all"
+       "ours_f64_1t softpipe" "ours_c64_1t ours_f64_1t" "ours_f64_all ours_f64_1t")
 printf "%-22s" shader; for rc in "${RCOLS[@]}"; do read -r a b <<<"$rc"; printf " %24s" "$a/$b"; done; echo
 for s in "${SH[@]}"; do
   printf "%-22s" "$s"
