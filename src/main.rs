@@ -108,6 +108,9 @@ enum Command {
         /// Interpolate varyings linearly in screen space, to show the lecture's "Affine" artifact.
         #[arg(long)]
         affine: bool,
+        /// Threads that shade in functional mode [default: all cores]; results do not depend on it
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+        threads: Option<u64>,
     },
     /// Measure speed against accuracy: every combination of fidelity mode, precision and filter on a scene.
     #[command(
@@ -355,8 +358,8 @@ fn main() -> ExitCode {
         Command::Trace { program, batch, core, group, cycles, trace } => {
             cmd_trace(&program, &batch, &core, group, &cycles, trace.as_deref())
         }
-        Command::Render { scene, image, core, stats, trace, affine } => {
-            cmd_render(&scene, image.as_deref(), &core, stats.as_deref(), trace.as_deref(), affine)
+        Command::Render { scene, image, core, stats, trace, affine, threads } => {
+            cmd_render(&scene, image.as_deref(), &core, stats.as_deref(), trace.as_deref(), affine, threads)
         }
         Command::Tradeoff { scene, modes, precisions, filters, reps, size, core, json, csv } => cmd_tradeoff(
             &scene,
@@ -826,9 +829,10 @@ fn cmd_render(
     stats_path: Option<&Path>,
     trace_path: Option<&Path>,
     affine: bool,
+    threads: Option<u64>,
 ) -> Result<(), Failure> {
     use shadercore_scene::raster::RasterOptions;
-    use shadercore_scene::render::{prepare, render, RenderOptions};
+    use shadercore_scene::render::{prepare, render_on, RenderOptions};
     let s = settings(core)?;
     if matches!(s.mode, Mode::Analytical | Mode::Sampled) {
         return Err(Failure(
@@ -846,7 +850,11 @@ fn cmd_render(
     };
     let prepared = prepare(&scene, &options).map_err(Failure)?;
     let mut rec = trace::Recorder::new(if trace_path.is_some() { 0..u64::MAX } else { 0..0 }, usize::MAX);
-    let rendered = render(&scene, &prepared, &options, &mut rec).map_err(Failure)?;
+    let threads = threads.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |n| n as usize);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let start = std::time::Instant::now();
+    let rendered = render_on(&scene, &prepared, &options, &mut rec, (threads > 1).then_some(&pool)).map_err(Failure)?;
+    let shading_seconds = start.elapsed().as_secs_f64();
     let (w, h) = (prepared.width, prepared.height);
     let png = match image {
         Some(_) => {
@@ -898,6 +906,8 @@ fn cmd_render(
     );
     println!("modelled: {}", prepared.modelled.join("; "));
     print!("{}", stats_table(&scene_path.display().to_string(), &rendered.stats, rendered.cycle.as_ref()));
+    let used = if rendered.cycle.is_some() { 1 } else { threads };
+    println!("shading: {shading_seconds:.4} s on {used} thread(s) (the core's work; not parsing, rasterizing or PNG encoding)");
     Ok(())
 }
 

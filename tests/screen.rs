@@ -194,3 +194,27 @@ fn malformed_screen_files_name_the_place() {
         assert!(!png.exists(), "case {k}: an image was written");
     }
 }
+
+/// `render --threads`: the scene's image and statistics do not depend on the
+/// thread count (functional mode shades a draw's groups on all threads).
+#[test]
+fn render_is_identical_on_one_and_two_threads() {
+    let dir = scratch("render-threads");
+    let scene = root().join("programs/scenes/multi_light.scene.json");
+    let mut outputs = Vec::new();
+    for threads in ["1", "2", "3"] {
+        let (png, stats) = (dir.join(format!("{threads}.png")), dir.join(format!("{threads}.json")));
+        let out = bin()
+            .args(["render"])
+            .arg(&scene)
+            .args(["--mode", "functional", "--lanes", "16", "--threads", threads, "--image"])
+            .arg(&png)
+            .arg("--stats")
+            .arg(&stats)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        outputs.push((std::fs::read(&png).unwrap(), std::fs::read(&stats).unwrap()));
+    }
+    assert!(outputs.windows(2).all(|w| w[0] == w[1]), "render output depends on --threads");
+}

@@ -363,6 +363,21 @@ impl Context {
         }
     }
 
+    /// [`Context::store`] into lists: each fragment's index, its outputs in
+    /// order, and whether it was killed (for runs split between threads).
+    pub fn store_list(&self, kernel: &Kernel, indices: &mut Vec<usize>, values: &mut Vec<f32>, killed: &mut Vec<bool>) {
+        let stride = self.chunks * CHUNK;
+        let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
+        let base = kernel.output_base() as usize;
+        for (lane, src) in self.sources.iter().enumerate() {
+            if let LaneSource::Fragment(i) = *src {
+                indices.push(i);
+                values.extend(kernel.outputs.iter().map(|&o| regs[(base + o as usize) * stride + lane]));
+                killed.push(self.alive & (1 << lane) == 0);
+            }
+        }
+    }
+
     /// Helper lanes of the loaded group.
     pub fn helper_mask(&self) -> u64 {
         self.helper_mask

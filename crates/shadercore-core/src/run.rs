@@ -225,6 +225,76 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
     Ok(RunResult { outputs, stats })
 }
 
+/// [`run_kernel`] on `pool`'s threads (on this thread without one): runs of
+/// consecutive groups per task, each with its own context and counts, the
+/// results put in place in group order. Outputs and statistics are
+/// bit-identical to [`run_kernel`]'s whatever the thread count: each group
+/// runs exactly as it would alone, and counts are integer sums.
+pub fn run_kernel_on(
+    kernel: &Kernel,
+    batch: &Batch,
+    config: &RunConfig,
+    pool: Option<&rayon::ThreadPool>,
+) -> Result<RunResult, RunError> {
+    use rayon::prelude::*;
+    let Some(pool) = pool.filter(|p| p.current_num_threads() > 1) else {
+        return run_kernel(kernel, batch, config);
+    };
+    let prepared = prepare_textures(kernel, batch)?;
+    let env = environment(batch, &prepared);
+    let lanes = config.lanes;
+    let n = batch.fragments;
+    let layout = Layout::new(batch, lanes);
+    let groups = layout.groups;
+    // A few tasks per thread, to even out groups of unequal cost.
+    let tasks = (8 * pool.current_num_threads()).clamp(1, groups.max(1));
+    let per = groups.div_ceil(tasks).max(1);
+    struct Part {
+        counts: Counts,
+        indices: Vec<usize>,
+        values: Vec<f32>,
+        killed: Vec<bool>,
+    }
+    let parts: Vec<Result<Part, RunError>> = pool.install(|| {
+        (0..tasks)
+            .into_par_iter()
+            .map(|t| {
+                let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
+                let mut part =
+                    Part { counts: Counts::new(lanes), indices: Vec::new(), values: Vec::new(), killed: Vec::new() };
+                for g in t * per..((t + 1) * per).min(groups) {
+                    ctx.load(kernel, batch, &layout, g);
+                    ctx.run_group(kernel, &env, &mut part.counts).map_err(RunError::Exec)?;
+                    ctx.store_list(kernel, &mut part.indices, &mut part.values, &mut part.killed);
+                }
+                Ok(part)
+            })
+            .collect()
+    });
+    let k = kernel.outputs.len();
+    let mut outputs =
+        Outputs { registers: kernel.outputs.clone(), values: vec![vec![0.0; n]; k], killed: vec![false; n] };
+    let mut counts = Counts::new(lanes);
+    for part in parts {
+        let part = part?;
+        counts.add(&part.counts);
+        for (j, &i) in part.indices.iter().enumerate() {
+            for (out, &v) in outputs.values.iter_mut().zip(&part.values[j * k..(j + 1) * k]) {
+                out[i] = v;
+            }
+            outputs.killed[i] = part.killed[j];
+        }
+    }
+    let stats = Stats::from_counts(
+        &counts,
+        n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()),
+        lanes,
+        groups,
+        helper_lanes(&layout, batch),
+    );
+    Ok(RunResult { outputs, stats })
+}
+
 /// What a run of `kernel` on `batch` models, in words, for the statistics:
 /// only the units the program uses are built.
 pub fn modelled(kernel: &Kernel, batch: &Batch, cycle: Option<&crate::cycle::CycleConfig>) -> Vec<String> {

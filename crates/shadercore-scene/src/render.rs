@@ -7,7 +7,7 @@ use crate::raster::{self, Camera, DepthBuffer, Fragment, RasterOptions, RasterSt
 use crate::scene::{Light, LightKind, Scene, TextureSource};
 use glam::{Mat4, Vec3};
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, Observer};
-use shadercore_core::{run_kernel, Batch, Kernel, RunConfig, Stats};
+use shadercore_core::{Batch, Kernel, RunConfig, Stats};
 use shadercore_isa::{BindingKind, Program};
 use shadercore_texture::Texture;
 
@@ -355,6 +355,19 @@ pub fn render(
     options: &RenderOptions,
     observer: &mut impl Observer,
 ) -> Result<Rendered, String> {
+    render_on(scene, prepared, options, observer, None)
+}
+
+/// [`render`], shading each draw's groups on `pool`'s threads in functional
+/// mode (the cycle model is one core, so it runs on this thread). The image
+/// and statistics are bit-identical whatever the thread count.
+pub fn render_on(
+    scene: &Scene,
+    prepared: &Prepared,
+    options: &RenderOptions,
+    observer: &mut impl Observer,
+    pool: Option<&rayon::ThreadPool>,
+) -> Result<Rendered, String> {
     let mut stats = Stats::empty(options.run.lanes);
     let mut cycle: Option<CycleStats> = None;
     let mut all_outputs = Vec::with_capacity(prepared.draws.len());
@@ -368,7 +381,8 @@ pub fn render(
         let name = scene.materials[d.material].program_path.display().to_string();
         let (outputs, s, c) = match &options.cycle {
             None => {
-                let r = run_kernel(&kernel, &d.batch, &options.run).map_err(|e| format!("{name}: {e}"))?;
+                let r = shadercore_core::run::run_kernel_on(&kernel, &d.batch, &options.run, pool)
+                    .map_err(|e| format!("{name}: {e}"))?;
                 (r.outputs, r.stats, None)
             }
             Some(cfg) => {
