@@ -109,6 +109,26 @@ fn same_framebuffer_and_counts_at_every_lane_count_thread_count_and_mode() {
     }
 }
 
+/// Inputs are bit-identical whatever block a pixel falls in: scaled by 2^20
+/// before `fract`, a last-bit difference in an input would show.
+#[test]
+fn inputs_are_bit_identical_at_every_lane_count() {
+    let dir = scratch("bits");
+    let program = dir.join("amplify.sasm");
+    std::fs::write(
+        &program,
+        "<amplify>:\n.in v0..v1 xy\n.out o0..o3 color\nmul r0, v0, l(1048576.0)\nfract o0, r0\nmul r1, v1, l(1048576.0)\nfract o1, r1\nmov o2, l(0.0)\nmov o3, l(1.0)\n",
+    )
+    .unwrap();
+    let path = dir.join("tri.screen.json");
+    write_screen(&path, 203, 117, &[[-0.93, -1.0], [1.0, -0.41], [0.17, 0.99]], &[[0, 1, 2]]);
+    let (reference, _) = screen(&program, &path, &["--mode", "functional", "--lanes", "64"], &dir, "64");
+    for lanes in ["8", "16", "32"] {
+        let (png, _) = screen(&program, &path, &["--mode", "functional", "--lanes", lanes], &dir, lanes);
+        assert!(png == reference, "lanes {lanes}: an input differs from the 64-lane run");
+    }
+}
+
 #[test]
 fn triangles_that_tile_the_screen_cover_every_pixel_once() {
     let dir = scratch("tiling");

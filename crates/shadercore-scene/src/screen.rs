@@ -464,13 +464,17 @@ impl<'a> Raster<'a> {
     fn load(&self, ctx: &mut Context, kernel: &Kernel, job: &Job, group: usize) {
         let s = &self.setups[job.setup];
         let first = job.y0 as usize * self.screen.width as usize + job.x0 as usize;
-        let (fx, fy) = (f32x8::splat(job.x0 as f32 - s.origin.0), f32x8::splat(job.y0 as f32 - s.origin.1));
+        // Pixel centres first (exact: integers plus ½ below 2^23), then their
+        // offset from the triangle's origin, so a pixel's inputs depend on its
+        // coordinates only, never on the block it falls in.
+        let (bx, by) = (f32x8::splat(job.x0 as f32), f32x8::splat(job.y0 as f32));
+        let (ox, oy) = (f32x8::splat(s.origin.0), f32x8::splat(s.origin.1));
         let grid = &self.grid;
         ctx.load_direct(kernel, group, first, job.active, job.helpers, true, |reg, dst| {
             let p = s.planes[reg as usize];
             let (v0, dx, dy) = (f32x8::splat(p.v0), f32x8::splat(p.dx), f32x8::splat(p.dy));
             for (c, out) in dst.chunks_exact_mut(CHUNK).enumerate() {
-                let v = v0 + dx * (grid.x[c] + fx) + dy * (grid.y[c] + fy);
+                let v = v0 + dx * ((grid.x[c] + bx) - ox) + dy * ((grid.y[c] + by) - oy);
                 out.copy_from_slice(&v.to_array());
             }
         });
