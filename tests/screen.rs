@@ -93,17 +93,21 @@ fn same_framebuffer_and_counts_at_every_lane_count_thread_count_and_mode() {
         assert!(px.chunks(4).all(|p| p[3] == 255), "{shader}: a pixel was not shaded");
         assert_eq!(stats0["fragments"], 96 * 80);
         for lanes in ["8", "16", "32", "64"] {
+            let mut at_lanes: Option<serde_json::Value> = None;
             for (mode, threads) in [("functional", "1"), ("functional", "2"), ("cycle", "1")] {
                 let tag = format!("{shader}-{lanes}-{mode}-{threads}");
                 let (png, stats) =
                     screen(&program, &path, &["--mode", mode, "--lanes", lanes, "--threads", threads], &dir, &tag);
                 assert!(png == png0, "{tag}: framebuffer differs");
-                if lanes == "64" {
-                    assert_eq!(stats, stats0, "{tag}: counts differ");
-                } else {
-                    // Counts per lane depend on W; the fragments and their work do not.
-                    assert_eq!(stats["fragments"], stats0["fragments"], "{tag}");
+                // Counts depend on W, never on threads or mode.
+                assert_eq!(stats["fragments"], stats0["fragments"], "{tag}");
+                match &at_lanes {
+                    None => at_lanes = Some(stats),
+                    Some(first) => assert_eq!(&stats, first, "{tag}: counts differ from functional on one thread"),
                 }
+            }
+            if lanes == "64" {
+                assert_eq!(at_lanes.as_ref(), Some(&stats0));
             }
         }
     }
