@@ -364,6 +364,21 @@ impl Context {
         }
     }
 
+    /// [`Context::store`] into lists: each fragment's index, its outputs in
+    /// order, and whether it was killed (for runs split between threads).
+    pub fn store_list(&self, kernel: &Kernel, indices: &mut Vec<usize>, values: &mut Vec<f32>, killed: &mut Vec<bool>) {
+        let stride = self.chunks * CHUNK;
+        let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
+        let base = kernel.output_base() as usize;
+        for (lane, src) in self.sources.iter().enumerate() {
+            if let LaneSource::Fragment(i) = *src {
+                indices.push(i);
+                values.extend(kernel.outputs.iter().map(|&o| regs[(base + o as usize) * stride + lane]));
+                killed.push(self.alive & (1 << lane) == 0);
+            }
+        }
+    }
+
     /// Helper lanes of the loaded group.
     pub fn helper_mask(&self) -> u64 {
         self.helper_mask
@@ -573,6 +588,44 @@ impl Context {
         let mut active = exec;
         let mut texels = 0u64;
         let kind_index = Counts::sample_kind(&sampler, kind);
+        if !collect && shadercore_texture::sample8_applies(tex, &sampler) {
+            // Eight lanes at a time where the texture allows it; bit-identical
+            // to the lane-by-lane loop below, which takes any lane left over.
+            for chunk in 0..self.chunks {
+                let base = chunk * CHUNK;
+                let mask = ((exec >> base) & 0xff) as u8;
+                if mask == 0 {
+                    continue;
+                }
+                let lanes8 = |at: usize| -> [f32; 8] {
+                    let mut x = [0.0; 8];
+                    x.copy_from_slice(&regs[at + base..at + base + CHUNK]);
+                    x
+                };
+                let (u, v) = (lanes8(c_at), lanes8(c_at + stride));
+                let mut lam = [0.0f32; 8];
+                lam.copy_from_slice(&lambda[base..base + CHUNK]);
+                let Some(r) = shadercore_texture::sample8_bilinear(tex, &sampler, &u, &v, &lam, mask) else {
+                    continue;
+                };
+                for (k, values) in r.rgba.iter().enumerate() {
+                    let dst = &mut regs[d_at + k * stride + base..d_at + k * stride + base + CHUNK];
+                    for (i, (d, &value)) in dst.iter_mut().zip(values).enumerate() {
+                        if mask >> i & 1 != 0 {
+                            *d = if round { f16::scalar::round(value) } else { value };
+                        }
+                    }
+                }
+                let mut m = mask;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    texels += r.taps[i] as u64;
+                    counts.record_sample(kind_index, r.minified[i], r.lod[i]);
+                }
+                active &= !((mask as u64) << base);
+            }
+        }
         while active != 0 {
             let l = active.trailing_zeros() as usize;
             active &= active - 1;
