@@ -414,7 +414,15 @@ fn main() -> ExitCode {
 }
 
 fn read_text(path: &Path, what: &str) -> Result<String, Failure> {
-    std::fs::read_to_string(path).map_err(|e| Failure(format!("{}: cannot read the {what}: {e}", path.display())))
+    let bytes = std::fs::read(path).map_err(|e| Failure(format!("{}: cannot read the {what}: {e}", path.display())))?;
+    String::from_utf8(bytes).map_err(|e| {
+        // Name the place of the first byte that is not UTF-8, as for any other error in the file.
+        let good = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+        let line = good.iter().filter(|&&b| b == b'\n').count() + 1;
+        let line_start = good.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let column = String::from_utf8_lossy(&good[line_start..]).chars().count() + 1;
+        Failure(format!("{}:{line}:{column}: the {what} is not UTF-8 text", path.display()))
+    })
 }
 
 fn assemble_file(path: &Path) -> Result<shadercore_isa::Assembled, Failure> {

@@ -155,21 +155,27 @@ fn screen_renders_are_the_same_on_one_thread_and_two_and_at_any_lane_count() {
 }
 
 #[test]
-fn scene_renders_and_their_statistics_are_the_same_every_time() {
+fn scene_renders_and_their_statistics_are_the_same_every_time_and_on_any_thread_count() {
     let dir = scratch("render");
-    for k in 0..2 {
+    for (k, threads) in [(0, "1"), (1, "1"), (2, "2")] {
         let (image, stats) = (dir.join(format!("{k}.png")), dir.join(format!("{k}.json")));
         ok(&[
             "render",
             "programs/scenes/textured_diffuse.scene.json",
+            "--mode",
+            "functional",
+            "--threads",
+            threads,
             "--image",
             image.to_str().unwrap(),
             "--stats",
             stats.to_str().unwrap(),
         ]);
     }
-    assert!(read(&dir.join("0.png")) == read(&dir.join("1.png")), "the images differ");
-    assert_eq!(untimed(&dir.join("0.json")), untimed(&dir.join("1.json")), "the statistics differ");
+    for k in [1, 2] {
+        assert!(read(&dir.join("0.png")) == read(&dir.join(format!("{k}.png"))), "image {k} differs");
+        assert_eq!(untimed(&dir.join("0.json")), untimed(&dir.join(format!("{k}.json"))), "statistics {k} differ");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
