@@ -91,6 +91,10 @@ enum Command {
         /// Also write a Chrome trace of the whole run (Perfetto, chrome://tracing); 1 cycle = 1 µs.
         #[arg(long, value_name = "FILE.json")]
         trace: Option<PathBuf>,
+        /// With --trace: record only the cycles A..B (any length; with the --cycles window),
+        /// for a run whose whole trace would pass the size limit.
+        #[arg(long, value_name = "A..B", requires = "trace")]
+        trace_window: Option<String>,
     },
     /// Render a scene (camera, meshes, materials, lights) with its programs on the simulated core.
     #[command(
@@ -381,8 +385,8 @@ fn main() -> ExitCode {
         Command::Run { program, batch, core, out, image, trace } => {
             cmd_run(&program, &batch, &core, out.as_deref(), image.as_deref(), trace.as_deref())
         }
-        Command::Trace { program, batch, core, group, cycles, trace } => {
-            cmd_trace(&program, &batch, &core, group, &cycles, trace.as_deref())
+        Command::Trace { program, batch, core, group, cycles, trace, trace_window } => {
+            cmd_trace(&program, &batch, &core, group, &cycles, trace.as_deref(), trace_window.as_deref())
         }
         Command::Render { scene, image, core, stats, trace, affine, threads } => {
             cmd_render(&scene, image.as_deref(), &core, stats.as_deref(), trace.as_deref(), affine, threads)
@@ -630,8 +634,8 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
 fn chrome_bytes(rec: &trace::Recorder, program: &Program, slots: usize) -> Result<Vec<u8>, Failure> {
     if rec.overflow {
         return Err(Failure(format!(
-            "the trace would hold more than {} events: trace a smaller batch, or watch a window of the run with \
-             `shadercore trace ... --cycles A..B` (no --trace)",
+            "the trace would hold more than {} events: record a window of cycles with \
+             `shadercore trace PROGRAM --batch BATCH --trace FILE --trace-window A..B`",
             trace::MAX_TRACE_EVENTS
         )));
     }
@@ -837,6 +841,7 @@ fn cmd_trace(
     group: usize,
     cycles: &str,
     trace_path: Option<&Path>,
+    trace_window: Option<&str>,
 ) -> Result<(), Failure> {
     let mut s = settings(core)?;
     s.mode = Mode::Cycle;
@@ -855,8 +860,16 @@ fn cmd_trace(
             s.run.lanes
         )));
     }
-    let record_all = trace_path.is_some();
-    let mut rec = trace::Recorder::new(if record_all { 0..u64::MAX } else { window.clone() }, group);
+    // The recorder keeps the timeline's window and, for --trace, the whole run or the --trace-window.
+    let recorded = match (trace_path, trace_window) {
+        (Some(_), Some(t)) => {
+            let w = trace::parse_window(t).map_err(|e| Failure(e.replacen("--cycles", "--trace-window", 1)))?;
+            w.start.min(window.start)..w.end.max(window.end)
+        }
+        (Some(_), None) => 0..u64::MAX,
+        (None, _) => window.clone(),
+    };
+    let mut rec = trace::Recorder::new(recorded, group);
     let Executed { stats, cycle, .. } = execute(&kernel, &batch, &s, &mut rec, program_path, batch_path)?;
     let cycle = cycle.ok_or_else(|| Failure("internal error: the trace did not run in cycle mode".into()))?;
     if let Some(path) = trace_path {

@@ -215,7 +215,8 @@ pub fn timeline(rec: &Recorder, slots: usize) -> String {
             rows[slot][c] = 'T';
         }
     }
-    for r in &rec.issues {
+    // The recorder may hold more than the window (a --trace of the whole run): show only the window.
+    for r in rec.issues.iter().filter(|r| (a..b).contains(&r.cycle)) {
         let c = (r.cycle - a) as usize;
         rows[r.slot][c] = 'I';
         fetch[c] = slot_char(r.slot);

@@ -80,3 +80,38 @@ fn error_table() {
     assert!(problems.is_empty(), "{} of {} cases fail:\n\n{}", problems.len(), cases.len(), problems.join("\n\n"));
     insta::assert_snapshot!(rendered.join("\n\n"));
 }
+
+#[test]
+fn a_trace_past_its_size_limit_asks_for_a_window_and_the_window_works() {
+    let dir = std::env::temp_dir().join(format!("shadercore-errors-trace-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("trace.json");
+    let base = ["trace", "tests/errors/long_loop.sasm", "--batch", "tests/errors/ok.batch.json", "--trace"];
+    let mut args: Vec<&str> = base.to_vec();
+    args.push(file.to_str().unwrap());
+    let (status, _, stderr) = shadercore(&args);
+    assert_eq!(status, 1, "{stderr}");
+    assert!(stderr.contains("more than 2000000 events") && stderr.contains("--trace-window A..B"), "{stderr}");
+    assert!(!file.exists(), "a failed trace wrote its file");
+    args.extend(["--trace-window", "1000..5000"]);
+    let (status, _, stderr) = shadercore(&args);
+    assert_eq!(status, 0, "{stderr}");
+    let trace: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    let events = trace["traceEvents"].as_array().unwrap();
+    assert!(events.len() > 1000 && events.len() < 20_000, "{} events", events.len());
+    // A whole-run trace of a run longer than the timeline's window (this panicked: the
+    // timeline indexed the issues recorded outside its window).
+    let (status, stdout, stderr) = shadercore(&[
+        "trace",
+        "programs/latency.sasm",
+        "--batch",
+        "programs/latency.batch.json",
+        "--cycles",
+        "50..90",
+        "--trace",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(status, 0, "{stderr}");
+    assert!(stdout.contains("cycles 50..90"), "{stdout}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
