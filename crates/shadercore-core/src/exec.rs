@@ -353,6 +353,26 @@ impl Context {
         let stride = self.chunks * CHUNK;
         let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
         let base = kernel.output_base() as usize;
+        if !self.quads {
+            // A list batch: lane l holds fragment first + l, for a prefix of the lanes.
+            let count = self
+                .sources
+                .iter()
+                .enumerate()
+                .take_while(|&(l, s)| *s == LaneSource::Fragment(self.first + l))
+                .count();
+            if self.sources[count..].iter().all(|s| *s == LaneSource::Empty) {
+                let first = self.first;
+                for (k, &o) in kernel.outputs.iter().enumerate() {
+                    let at = (base + o as usize) * stride;
+                    values[k][first..first + count].copy_from_slice(&regs[at..at + count]);
+                }
+                for (lane, k) in killed[first..first + count].iter_mut().enumerate() {
+                    *k = self.alive & (1 << lane) == 0;
+                }
+                return;
+            }
+        }
         for (lane, src) in self.sources.iter().enumerate() {
             if let LaneSource::Fragment(i) = *src {
                 for (k, &o) in kernel.outputs.iter().enumerate() {
