@@ -149,8 +149,9 @@ pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, Strin
             let m = &scene.materials[d.material];
             let path = m.program_path.display().to_string();
             let src = std::fs::read_to_string(&m.program_path)
-                .map_err(|e| format!("{path}: cannot read the program: {e}"))?;
-            let a = shadercore_isa::assemble(&path, &src).map_err(|d| d.to_string())?;
+                .map_err(|e| format!("{}: {}: cannot read its program {path}: {e}", scene.file, m.path))?;
+            let a = shadercore_isa::assemble(&path, &src)
+                .map_err(|d| format!("{}: {}: its program {path} does not assemble:\n{d}", scene.file, m.path))?;
             programs[d.material] = Some(a.program);
         }
     }
