@@ -15,7 +15,9 @@
 //!   It reproduces the issue counts of the ISA's counting rules.
 //!
 //! Arithmetic uses the scalar specification in [`shadercore_core::math::scalar`]
-//! and plain f32 operations otherwise; `sample` calls [`shadercore_texture::sample`].
+//! and plain f32 operations otherwise; `sample`, `sample_l` and `sample_b` call
+//! [`shadercore_texture::sample_texture`] at the LOD a list of fragments has
+//! (0, or the explicit b); `ddx`/`ddy` are +0, as a list has no quads.
 //!
 //! The [`Precision`] of [`Interpreter::with_precision`] is applied the way the
 //! ISA manual's Precision section defines it, here per scalar value:
@@ -29,10 +31,10 @@ use shadercore_core::math::scalar as spec;
 use shadercore_core::math::{f16, fast};
 use shadercore_core::{Batch, Precision, Stats};
 use shadercore_isa::{
-    Instruction, Opcode, Operand, Program, Reg, RegFile, Src, SrcBase, INPUT_REGISTERS, OUTPUT_REGISTERS,
+    Instruction, OpClass, Opcode, Operand, Program, Reg, RegFile, Src, SrcBase, INPUT_REGISTERS, OUTPUT_REGISTERS,
     TEMP_REGISTERS,
 };
-use shadercore_texture::{Filter, Sampler, Texture};
+use shadercore_texture::{Sampler, Texture, TextureKind};
 use std::collections::BTreeMap;
 
 /// The default per-fragment (and per-group) instruction budget.
@@ -373,8 +375,8 @@ impl<'p> Interpreter<'p> {
         Ok(x != 0.0)
     }
 
-    /// Executes an ALU instruction or `sample` on one lane.
-    fn simple(&self, pc: usize, lane: &mut Lane, env: &Env) -> Result<(), InterpError> {
+    /// Executes an ALU instruction or a sample on one lane; returns the texels it read.
+    fn simple(&self, pc: usize, lane: &mut Lane, env: &Env) -> Result<u64, InterpError> {
         let instr = self.instr(pc);
         let half = self.half();
         let fast = self.precision == Precision::Fast;
@@ -421,32 +423,52 @@ impl<'p> Interpreter<'p> {
             Opcode::Sle => cmp(|x, y| x <= y)?,
             Opcode::Seq => cmp(|x, y| x == y)?,
             Opcode::Sne => cmp(|x, y| x != y)?,
-            Opcode::Sample => {
-                let coord = src_at(instr, 1, pc)?;
-                let (u, v) = match coord.base {
-                    SrcBase::Reg(r) => (lane.get(r, pc)?, lane.get(r.offset(1), pc)?),
-                    _ => return Err(operand_error(pc, "sample coordinates must be registers")),
-                };
-                let (t, s) = match (instr.operands.get(2), instr.operands.get(3)) {
-                    (Some(Operand::Tex(t)), Some(Operand::Sampler(s))) => (*t, *s),
-                    _ => return Err(operand_error(pc, "sample needs a texture and a sampler")),
-                };
-                let unbound = InterpError::Unbound { pc, texture: t, sampler: s };
-                let tex = env.textures.get(t as usize).copied().flatten();
-                let sampler = env.samplers.get(s as usize).copied().flatten();
-                let (Some(tex), Some(sampler)) = (tex, sampler) else {
-                    return Err(unbound);
-                };
-                let texel = shadercore_texture::sample(tex, sampler, u, v);
-                let d = dst_of(instr, pc)?;
-                for (k, x) in texel.into_iter().enumerate() {
-                    lane.set(d.offset(k as u8), self.store(x), pc)?;
-                }
-                return Ok(());
+            // A list of fragments has no quads: the derivatives are +0.
+            Opcode::Ddx | Opcode::Ddy => {
+                a(1)?;
+                0.0
             }
+            Opcode::Sample | Opcode::SampleL | Opcode::SampleB => return self.sample(pc, lane, env),
             op => return Err(operand_error(pc, &format!("{op} is not an ALU instruction"))),
         };
-        lane.set(dst_of(instr, pc)?, self.store(value), pc)
+        lane.set(dst_of(instr, pc)?, self.store(value), pc)?;
+        Ok(0)
+    }
+
+    /// `sample`, `sample_l` and `sample_b` on one lane of a list of fragments,
+    /// where the LOD from derivatives is 0: λ is 0, b, or 0 + b, before the
+    /// sampler's bias and clamps. A cube map or a comparison also reads c+2.
+    /// Returns the texels read.
+    fn sample(&self, pc: usize, lane: &mut Lane, env: &Env) -> Result<u64, InterpError> {
+        let instr = self.instr(pc);
+        let opcode = instr.opcode;
+        let coord = src_at(instr, 1, pc)?;
+        let SrcBase::Reg(r) = coord.base else {
+            return Err(operand_error(pc, "sample coordinates must be registers"));
+        };
+        let lambda = match opcode {
+            Opcode::Sample => 0.0,
+            Opcode::SampleL => lane.read(src_at(instr, 2, pc)?, 0, env, pc, self.half())?,
+            _ => 0.0 + lane.read(src_at(instr, 2, pc)?, 0, env, pc, self.half())?,
+        };
+        let at = if opcode == Opcode::Sample { 2 } else { 3 };
+        let (t, s) = match (instr.operands.get(at), instr.operands.get(at + 1)) {
+            (Some(Operand::Tex(t)), Some(Operand::Sampler(s))) => (*t, *s),
+            _ => return Err(operand_error(pc, "sample needs a texture and a sampler")),
+        };
+        let tex = env.textures.get(t as usize).copied().flatten();
+        let sampler = env.samplers.get(s as usize).copied().flatten();
+        let (Some(tex), Some(sampler)) = (tex, sampler) else {
+            return Err(InterpError::Unbound { pc, texture: t, sampler: s });
+        };
+        let three = tex.kind() == TextureKind::Cube || sampler.compare.is_some();
+        let c = [lane.get(r, pc)?, lane.get(r.offset(1), pc)?, if three { lane.get(r.offset(2), pc)? } else { 0.0 }];
+        let result = shadercore_texture::sample_texture(tex, &sampler, c, lambda);
+        let d = dst_of(instr, pc)?;
+        for (k, x) in result.rgba.into_iter().enumerate() {
+            lane.set(d.offset(k as u8), self.store(x), pc)?;
+        }
+        Ok(result.taps as u64)
     }
 
     /// Runs one fragment alone. `budget` caps the instructions it may execute
@@ -673,21 +695,12 @@ impl Group<'_, '_, '_, '_> {
             match node {
                 Node::Simple(pc) => {
                     self.issue(*pc, active)?;
+                    let mut texels = 0;
                     for l in members(active) {
-                        self.interp.simple(*pc, &mut self.lanes[l], self.env)?;
+                        texels += self.interp.simple(*pc, &mut self.lanes[l], self.env)?;
                     }
-                    if self.interp.instr(*pc).opcode == Opcode::Sample {
-                        let s = match self.interp.instr(*pc).operands.get(3) {
-                            Some(Operand::Sampler(s)) => *s as usize,
-                            _ => unreachable!("checked by simple()"),
-                        };
-                        // LOD 0 (a list batch): the magnification filter's taps.
-                        let per_lane = match self.env.samplers[s].map(|s| s.mag) {
-                            Some(Filter::Nearest) => 1,
-                            Some(Filter::Bilinear) => 4,
-                            None => unreachable!("checked by simple()"),
-                        };
-                        self.counts.texels += per_lane * active.count_ones() as u64;
+                    if self.interp.instr(*pc).opcode.class() == OpClass::Tex {
+                        self.counts.texels += texels;
                         self.counts.texture_requests += 1;
                     }
                 }

@@ -1,0 +1,149 @@
+//! The whole pipeline on generated valid programs and batches, differentially.
+//!
+//! From the bytes, [`crate::gen`] builds a program, a batch (a list of
+//! fragments, an image or a quad list), a lane count W, a precision, an
+//! instruction budget and a cycle-model configuration. Then:
+//!
+//! 1. the functional run and the cycle-level run agree: both fail with the
+//!    same error (for the budget: both stop on it; which group is first may
+//!    differ, as the cycle model interleaves groups), or both succeed with
+//!    bit-identical outputs, killed flags and exact counts;
+//! 2. on a list of fragments, the functional run agrees with the scalar
+//!    interpreter of `shadercore-reference` (`interp.rs`), which runs each
+//!    fragment alone with sequential control flow (no masks, no vectors) and
+//!    recomputes the counts in a separate group-level walk: every output
+//!    lane by lane (bit for bit; any NaN equals any NaN, as the executor
+//!    property tests and the ISA manual leave NaN payloads unspecified), the
+//!    killed flags, and every count; when the core stops on the budget, the
+//!    group-level walk does too;
+//! 3. the outputs do not depend on W: the runs at 8 and at 64 lanes give
+//!    bit-identical outputs (unless one of them stops on the budget, which
+//!    counts issues per group and so does depend on W).
+
+use crate::gen;
+use arbitrary::Unstructured;
+use shadercore_core::cycle::run_cycle_program;
+use shadercore_core::{run_functional, Batch, ExecError, Outputs, RunConfig, RunError};
+use shadercore_isa::{validate, Program};
+use shadercore_reference::interp::{same_value, InterpError, Interpreter};
+
+/// One generated case.
+#[derive(Debug)]
+pub struct Case {
+    pub program: Program,
+    pub batch: Batch,
+    pub shape: gen::Shape,
+    pub run: RunConfig,
+    pub cycle: shadercore_core::cycle::CycleConfig,
+}
+
+impl Case {
+    pub fn generate(u: &mut Unstructured) -> arbitrary::Result<Case> {
+        let program = gen::program(u)?;
+        let (batch, shape) = gen::batch(u)?;
+        let lanes = gen::lanes(u, shape)?;
+        let run = RunConfig { lanes, max_issues: u.int_in_range(16u64..=3000)?, precision: gen::precision(u)? };
+        let cycle = gen::cycle_config(u)?;
+        Ok(Case { program, batch, shape, run, cycle })
+    }
+}
+
+/// The pipeline target: see the module documentation.
+pub fn pipeline(data: &[u8]) {
+    let mut u = Unstructured::new(data);
+    let Ok(case) = Case::generate(&mut u) else { return };
+    check(&case);
+}
+
+fn is_budget(e: &RunError) -> bool {
+    matches!(e, RunError::Exec(ExecError::Budget { .. }))
+}
+
+/// Outputs equal bit for bit (NaN payloads included: both sides run the same executor).
+fn same_bits(a: &Outputs, b: &Outputs) -> bool {
+    a.registers == b.registers
+        && a.killed == b.killed
+        && a.values.len() == b.values.len()
+        && a.values.iter().zip(&b.values).all(|(x, y)| {
+            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())
+        })
+}
+
+/// Checks every property of one case; panics with the case on a violation.
+pub fn check(case: &Case) {
+    let Case { program, batch, shape, run, cycle } = case;
+    if let Err(e) = validate(program) {
+        panic!("the generator made an invalid program: {e:?}\n{program}");
+    }
+    let what = || format!("{shape:?} of {} fragments, {run:?}, {cycle:?}\n{program}", batch.fragments);
+    let functional = run_functional(program, batch, run);
+    let cycled = run_cycle_program(program, batch, run, cycle);
+
+    // 1. Functional and cycle-level runs agree.
+    match (&functional, &cycled) {
+        (Ok(f), Ok(c)) => {
+            assert!(same_bits(&f.outputs, &c.outputs), "functional and cycle outputs differ: {}", what());
+            assert_eq!(f.stats, c.stats, "functional and cycle counts differ: {}", what());
+        }
+        (Err(a), Err(b)) if is_budget(a) && is_budget(b) => {}
+        (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "different errors: {}", what()),
+        (f, c) => panic!(
+            "one mode failed: functional {:?}, cycle {:?}: {}",
+            f.as_ref().err(),
+            c.as_ref().err(),
+            what()
+        ),
+    }
+
+    // 2. The scalar interpreter, lane by lane, on lists of fragments.
+    if *shape == gen::Shape::List {
+        let interp = Interpreter::with_precision(program, run.precision)
+            .unwrap_or_else(|e| panic!("the interpreter rejects a valid program: {e}: {}", what()));
+        match &functional {
+            Ok(f) => {
+                let group = interp
+                    .group_run(batch, run.lanes, run.max_issues)
+                    .unwrap_or_else(|e| panic!("the core finished, the group walk did not: {e}: {}", what()));
+                let diff = group.diff_stats(&f.stats);
+                assert!(diff.is_empty(), "counts differ from the interpreter's: {diff:#?}: {}", what());
+                // A fragment executes at most what its group issued.
+                let scalar = interp
+                    .run_batch(batch, run.max_issues)
+                    .unwrap_or_else(|e| panic!("the core finished, a fragment did not: {e}: {}", what()));
+                for (fr, want) in scalar.iter().enumerate() {
+                    assert_eq!(f.outputs.killed[fr], want.killed, "fragment {fr}: killed flag: {}", what());
+                    assert_eq!(group.fragments[fr].killed, want.killed, "fragment {fr}: group walk's killed flag");
+                    for (k, &o) in f.outputs.registers.iter().enumerate() {
+                        let (got, exp) = (f.outputs.values[k][fr], want.outputs[o as usize]);
+                        assert!(
+                            same_value(got, exp),
+                            "fragment {fr}: o{o} is {got:?} ({:#x}) on the core, {exp:?} ({:#x}) in the interpreter: {}",
+                            got.to_bits(),
+                            exp.to_bits(),
+                            what()
+                        );
+                    }
+                }
+            }
+            Err(e) if is_budget(e) => {
+                let group = interp.group_run(batch, run.lanes, run.max_issues);
+                assert!(
+                    matches!(group, Err(InterpError::Budget { .. })),
+                    "the core stopped on the budget, the group walk gave {:?}: {}",
+                    group.map(|g| g.counts),
+                    what()
+                );
+            }
+            // Binding errors (a cube map with a comparison sampler): the interpreter does not check these.
+            Err(_) => {}
+        }
+    }
+
+    // 3. The outputs do not depend on W.
+    if functional.is_ok() {
+        let at = |lanes| run_functional(program, batch, &RunConfig { lanes, ..*run });
+        if let (Ok(a), Ok(b)) = (at(8), at(64)) {
+            assert!(same_bits(&a.outputs, &b.outputs), "outputs at 8 and 64 lanes differ: {}", what());
+        }
+    }
+}
