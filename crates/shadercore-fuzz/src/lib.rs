@@ -57,10 +57,11 @@ pub fn asm(data: &[u8]) {
             assert!(d.error_count() > 0, "rejected without an error");
             let rendered = d.to_string();
             assert!(rendered.starts_with("fuzz.sasm:"), "{rendered}");
+            let lines = text.split('\n').count();
             for diag in &d.list {
                 let (line, col) = d.line_col(diag.span.start);
                 assert!(line >= 1 && col >= 1);
-                assert!(line <= text.split('\n').count(), "line {line} past the end:\n{rendered}");
+                assert!(line <= lines, "line {line} past the end:\n{rendered}");
             }
         }
     }

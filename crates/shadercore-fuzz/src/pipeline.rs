@@ -51,8 +51,24 @@ impl Case {
 /// The pipeline target: see the module documentation.
 pub fn pipeline(data: &[u8]) {
     let mut u = Unstructured::new(data);
-    let Ok(case) = Case::generate(&mut u) else { return };
-    check(&case);
+    if let Ok(case) = Case::generate(&mut u) {
+        check(&case);
+    }
+}
+
+/// Which comparisons a case reached (for the test that the generator reaches them all).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Reached {
+    /// Both modes finished and were compared.
+    pub modes_compared: bool,
+    /// Both modes stopped on the budget.
+    pub budget: bool,
+    /// Both modes refused the binding in the same words.
+    pub refused: bool,
+    /// Outputs and counts were compared with the scalar interpreter.
+    pub interpreter: bool,
+    /// Outputs at 8 and 64 lanes were compared.
+    pub widths: bool,
 }
 
 fn is_budget(e: &RunError) -> bool {
@@ -70,7 +86,8 @@ fn same_bits(a: &Outputs, b: &Outputs) -> bool {
 }
 
 /// Checks every property of one case; panics with the case on a violation.
-pub fn check(case: &Case) {
+pub fn check(case: &Case) -> Reached {
+    let mut reached = Reached::default();
     let Case { program, batch, shape, run, cycle } = case;
     if let Err(e) = validate(program) {
         panic!("the generator made an invalid program: {e:?}\n{program}");
@@ -84,9 +101,13 @@ pub fn check(case: &Case) {
         (Ok(f), Ok(c)) => {
             assert!(same_bits(&f.outputs, &c.outputs), "functional and cycle outputs differ: {}", what());
             assert_eq!(f.stats, c.stats, "functional and cycle counts differ: {}", what());
+            reached.modes_compared = true;
         }
-        (Err(a), Err(b)) if is_budget(a) && is_budget(b) => {}
-        (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "different errors: {}", what()),
+        (Err(a), Err(b)) if is_budget(a) && is_budget(b) => reached.budget = true,
+        (Err(a), Err(b)) => {
+            assert_eq!(a.to_string(), b.to_string(), "different errors: {}", what());
+            reached.refused = true;
+        }
         (f, c) => panic!(
             "one mode failed: functional {:?}, cycle {:?}: {}",
             f.as_ref().err(),
@@ -124,6 +145,7 @@ pub fn check(case: &Case) {
                         );
                     }
                 }
+                reached.interpreter = true;
             }
             Err(e) if is_budget(e) => {
                 let group = interp.group_run(batch, run.lanes, run.max_issues);
@@ -144,6 +166,47 @@ pub fn check(case: &Case) {
         let at = |lanes| run_functional(program, batch, &RunConfig { lanes, ..*run });
         if let (Ok(a), Ok(b)) = (at(8), at(64)) {
             assert!(same_bits(&a.outputs, &b.outputs), "outputs at 8 and 64 lanes differ: {}", what());
+            reached.widths = true;
         }
+    }
+    reached
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Random byte strings reach every comparison, on every batch shape, and
+    /// the generated programs use every opcode: the target tests what it claims.
+    #[test]
+    fn random_bytes_reach_every_check() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let mut total = Reached::default();
+        let mut shapes = std::collections::BTreeSet::new();
+        let mut opcodes = std::collections::BTreeSet::new();
+        for _ in 0..400 {
+            let len = 64 + (next() % 700) as usize;
+            let data: Vec<u8> = (0..len).map(|_| next() as u8).collect();
+            let case = Case::generate(&mut Unstructured::new(&data)).unwrap();
+            opcodes.extend(case.program.instructions.iter().map(|i| i.opcode));
+            shapes.insert(format!("{:?}", case.shape));
+            let r = check(&case);
+            total.modes_compared |= r.modes_compared;
+            total.budget |= r.budget;
+            total.refused |= r.refused;
+            total.interpreter |= r.interpreter;
+            total.widths |= r.widths;
+        }
+        let all = Reached { modes_compared: true, budget: true, refused: true, interpreter: true, widths: true };
+        assert_eq!(total, all);
+        assert_eq!(shapes.len(), 3, "{shapes:?}");
+        let missing: Vec<_> = shadercore_isa::Opcode::ALL.iter().filter(|o| !opcodes.contains(o)).collect();
+        assert!(missing.is_empty(), "never generated: {missing:?}");
     }
 }

@@ -537,7 +537,12 @@ fn strip_pc(message: &str) -> String {
 /// The nearest spelling to an unknown mnemonic, if one is close.
 pub fn suggest(word: &str) -> Option<&'static str> {
     let lower = word.to_ascii_lowercase();
+    let chars = lower.chars().count();
     Opcode::spellings()
+        // The distance is at least the difference in length: skip the
+        // quadratic distance for spellings that cannot be within 2 (a long
+        // junk word on every line made assembling slow; found by fuzzing).
+        .filter(|(s, _)| chars.abs_diff(s.len()) <= 2)
         .map(|(s, _)| (strsim::damerau_levenshtein(&lower, s), s))
         .filter(|&(d, s)| d <= 2 && d < s.len())
         .min()
@@ -562,5 +567,23 @@ pub fn usage(opcode: Opcode) -> String {
         opcode.mnemonic().to_string()
     } else {
         format!("{} {}", opcode.mnemonic(), parts.join(", "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::suggest;
+
+    /// The length filter in `suggest` keeps every spelling within distance 2.
+    #[test]
+    fn suggestions_within_two_edits() {
+        assert_eq!(suggest("mvo"), Some("mov"));
+        assert_eq!(suggest("SAMPEL"), Some("sample"));
+        assert_eq!(suggest("sample_"), Some("sample"));
+        assert_eq!(suggest("endlop"), Some("endloop"));
+        assert_eq!(suggest("brk"), Some("break"));
+        // Far longer than any spelling (the fuzzer's slow unit): no suggestion.
+        assert_eq!(suggest(&"\0".repeat(5000)), None);
+        assert_eq!(suggest(&"é".repeat(9)), None);
     }
 }
