@@ -58,7 +58,8 @@ pub fn asm(data: &[u8]) {
             let rendered = d.to_string();
             assert!(rendered.starts_with("fuzz.sasm:"), "{rendered}");
             let lines = text.split('\n').count();
-            for diag in &d.list {
+            // line_col is linear in the text: check a few, not all.
+            for diag in d.list.iter().take(8) {
                 let (line, col) = d.line_col(diag.span.start);
                 assert!(line >= 1 && col >= 1);
                 assert!(line <= lines, "line {line} past the end:\n{rendered}");

@@ -62,16 +62,27 @@ impl Diagnostics {
 
     /// 1-based line and column (in characters) of a byte offset.
     pub fn line_col(&self, offset: usize) -> (usize, usize) {
+        self.line_col_in(&self.line_starts(), offset)
+    }
+
+    /// The byte offset where each line starts (line 1 at 0).
+    fn line_starts(&self) -> Vec<usize> {
+        std::iter::once(0).chain(self.source.match_indices('\n').map(|(i, _)| i + 1)).collect()
+    }
+
+    /// [`Diagnostics::line_col`] with the line starts computed once: rendering
+    /// every diagnostic stays linear in the source (counting the newlines
+    /// before each one was quadratic on a long file with an error on every
+    /// line; found by fuzzing).
+    fn line_col_in(&self, starts: &[usize], offset: usize) -> (usize, usize) {
         let offset = floor_char_boundary(&self.source, offset.min(self.source.len()));
-        let before = &self.source[..offset];
-        let line = before.matches('\n').count() + 1;
-        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-        let col = self.source[line_start..offset].chars().count() + 1;
+        let line = starts.partition_point(|&s| s <= offset);
+        let col = self.source[starts[line - 1]..offset].chars().count() + 1;
         (line, col)
     }
 
-    fn render_one(&self, d: &Diagnostic, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let (line, col) = self.line_col(d.span.start);
+    fn render_one(&self, d: &Diagnostic, starts: &[usize], f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (line, col) = self.line_col_in(starts, d.span.start);
         let severity = match d.severity {
             Severity::Error => "error",
             Severity::Note => "note",
@@ -93,7 +104,7 @@ impl Diagnostics {
         }
         writeln!(f)?;
         for note in &d.notes {
-            self.render_one(note, f)?;
+            self.render_one(note, starts, f)?;
         }
         Ok(())
     }
@@ -108,8 +119,9 @@ fn floor_char_boundary(s: &str, mut i: usize) -> usize {
 
 impl fmt::Display for Diagnostics {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let starts = self.line_starts();
         for d in &self.list {
-            self.render_one(d, f)?;
+            self.render_one(d, &starts, f)?;
         }
         let n = self.error_count();
         write!(f, "{n} error{} in {}", if n == 1 { "" } else { "s" }, self.file)
@@ -117,3 +129,23 @@ impl fmt::Display for Diagnostics {
 }
 
 impl std::error::Error for Diagnostics {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// line_col against counting the newlines before the offset, at every offset.
+    #[test]
+    fn line_col_at_every_offset() {
+        let source = "mov r0, v0\n\n\té\u{1F600} add\r\nx\n".to_string();
+        let d = Diagnostics { file: "t.sasm".into(), source: source.clone(), list: Vec::new() };
+        for offset in 0..=source.len() + 2 {
+            let o = floor_char_boundary(&source, offset.min(source.len()));
+            let before = &source[..o];
+            let line = before.matches('\n').count() + 1;
+            let start = before.rfind('\n').map_or(0, |i| i + 1);
+            let col = source[start..o].chars().count() + 1;
+            assert_eq!(d.line_col(offset), (line, col), "offset {offset}");
+        }
+    }
+}
