@@ -636,7 +636,6 @@ pub fn simulate(
     Ok((counts, cycle))
 }
 
-
 /// Recomputes when a running slot's next instruction can issue (not before `not_before`).
 fn update_ready(slot: &mut Slot, kernel: &Kernel, not_before: u64) {
     let pc = slot.ctx.pc();

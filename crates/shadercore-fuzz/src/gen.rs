@@ -13,6 +13,7 @@ use arbitrary::{Result, Unstructured};
 use shadercore_core::cycle::{CycleConfig, Scheduler, TexturePolicy};
 use shadercore_core::{Batch, Precision};
 use shadercore_isa::{Instruction, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase};
+use shadercore_scene::screen::Screen;
 use shadercore_texture::cache::CacheConfig;
 use shadercore_texture::{Compare, Filter, MipMode, Sampler, Texture, Wrap};
 
@@ -184,8 +185,14 @@ impl ProgramGen<'_, '_> {
                     let counter = reg(RegFile::Temp, COUNTER + loops as u8);
                     let test = reg(RegFile::Temp, COUNTER_TEST + loops as u8);
                     let exit = [
-                        Instruction::new(Opcode::Add, vec![Operand::Dst(counter), Operand::Src(Src::reg(counter)), imm(1.0)]),
-                        Instruction::new(Opcode::Sge, vec![Operand::Dst(test), Operand::Src(Src::reg(counter)), imm(trips)]),
+                        Instruction::new(
+                            Opcode::Add,
+                            vec![Operand::Dst(counter), Operand::Src(Src::reg(counter)), imm(1.0)],
+                        ),
+                        Instruction::new(
+                            Opcode::Sge,
+                            vec![Operand::Dst(test), Operand::Src(Src::reg(counter)), imm(trips)],
+                        ),
                         Instruction::new(Opcode::Breakc, vec![Operand::Src(Src::reg(test))]),
                     ];
                     if counted {
@@ -228,9 +235,7 @@ fn side(u: &mut Unstructured) -> Result<u32> {
 }
 
 fn texels(u: &mut Unstructured, n: usize) -> Result<Vec<[f32; 4]>> {
-    (0..n)
-        .map(|_| Ok([0, 1, 2, 3].map(|_| u.int_in_range(-16i32..=16).unwrap_or(0) as f32 / 8.0)))
-        .collect()
+    (0..n).map(|_| Ok([0, 1, 2, 3].map(|_| u.int_in_range(-16i32..=16).unwrap_or(0) as f32 / 8.0))).collect()
 }
 
 fn color_texture(u: &mut Unstructured) -> Result<Texture> {
@@ -282,10 +287,13 @@ pub enum Shape {
     Image,
     /// A rasterizer's quad list with helper lanes.
     QuadList,
+    /// Screen-space triangles for the streaming rasterizer of
+    /// `shadercore_scene::screen` (the batch holds only the uniforms).
+    Screen,
 }
 
 pub fn batch(u: &mut Unstructured) -> Result<(Batch, Shape)> {
-    let shape = *u.choose(&[Shape::List, Shape::List, Shape::Image, Shape::QuadList])?;
+    let shape = *u.choose(&[Shape::List, Shape::List, Shape::Image, Shape::QuadList, Shape::Screen])?;
     let mut b = match shape {
         Shape::List => Batch::new(u.int_in_range(1usize..=140)?),
         Shape::Image => {
@@ -301,15 +309,14 @@ pub fn batch(u: &mut Unstructured) -> Result<(Batch, Shape)> {
             b.quad_helpers = Some(helpers);
             b
         }
+        Shape::Screen => Batch::new(0),
     };
     let n = b.fragments;
     for k in 0..16 {
-        if u.ratio(4u8, 5)? {
+        if shape != Shape::Screen && u.ratio(4u8, 5)? {
             let ramp = u.ratio(1u8, 3)?;
             let (a, d) = (f32_value(u)?, u.int_in_range(-8i32..=8)? as f32 / 16.0);
-            let column = (0..n)
-                .map(|f| if ramp { a + d * f as f32 } else { f32_value(u).unwrap_or(0.0) })
-                .collect();
+            let column = (0..n).map(|f| if ramp { a + d * f as f32 } else { f32_value(u).unwrap_or(0.0) }).collect();
             b.set_input(k, column);
         }
     }
@@ -350,8 +357,39 @@ pub fn batch(u: &mut Unstructured) -> Result<(Batch, Shape)> {
     Ok((b, shape))
 }
 
+/// A position coordinate: mostly on or near the image, sometimes far
+/// outside it (finite, as a screen file's are).
+fn coordinate(u: &mut Unstructured) -> Result<f32> {
+    Ok(match u.int_in_range(0u8..=9)? {
+        0..=6 => u.int_in_range(-20i32..=20)? as f32 / 16.0,
+        7 => *u.choose(&[0.0, -0.0, 1e-30, 3.0, -3.0, 1e6, -1e6, 1e30, -1e30, f32::MAX, f32::MIN, 0.999_999_94])?,
+        _ => Some(f32::from_bits(u.arbitrary()?)).filter(|x| x.is_finite()).unwrap_or(0.5),
+    })
+}
+
+/// A small screen of triangles over `uniforms` (constants, textures, samplers).
+pub fn screen(u: &mut Unstructured, uniforms: Batch) -> Result<Screen> {
+    let (width, height) = (u.int_in_range(1u32..=24)?, u.int_in_range(1u32..=20)?);
+    let vertices = u.int_in_range(3usize..=8)?;
+    let positions = (0..vertices).map(|_| Ok([coordinate(u)?, coordinate(u)?])).collect::<Result<Vec<_>>>()?;
+    let last = vertices as u32 - 1;
+    let triangles = (0..u.int_in_range(1usize..=6)?)
+        .map(|_| Ok([u.int_in_range(0..=last)?, u.int_in_range(0..=last)?, u.int_in_range(0..=last)?]))
+        .collect::<Result<Vec<_>>>()?;
+    let mut inputs = Vec::new();
+    for k in 0..16u8 {
+        if u.ratio(3u8, 4)? {
+            let values = (0..vertices)
+                .map(|_| if u.ratio(3u8, 4)? { Ok(u.int_in_range(-32i32..=32)? as f32 / 8.0) } else { f32_value(u) })
+                .collect::<Result<Vec<_>>>()?;
+            inputs.push((k, values));
+        }
+    }
+    Ok(Screen { width, height, positions, triangles, inputs, uniforms })
+}
+
 pub fn lanes(u: &mut Unstructured, shape: Shape) -> Result<usize> {
-    if shape == Shape::List {
+    if matches!(shape, Shape::List | Shape::Screen) {
         u.int_in_range(8usize..=64)
     } else {
         // Quads: whole quads per group.

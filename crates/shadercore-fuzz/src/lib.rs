@@ -9,7 +9,7 @@
 //!
 //! * [`asm`]: the assembler on any text (lossily decoded UTF-8).
 //! * [`batch`]: the batch parser on any text, then a short run over what it built.
-//! * [`scene`]: the scene parser on any text.
+//! * [`scene`]: the scene parser and the screen parser on any text.
 //! * [`png`]: the PNG loader on any bytes, and the 8-bit encode/decode round trip.
 //! * [`pipeline`]: a valid program and batch generated from the bytes, run
 //!   functionally, at the cycle level and by the scalar interpreter of
@@ -135,12 +135,33 @@ pub fn batch(data: &[u8]) {
     }
 }
 
-/// The scene parser: never panics; an error names the file; a scene it
-/// accepts has a camera of positive size and meshes whose materials exist.
+/// The scene and screen parsers on the same text: neither panics; an error
+/// names the file; a scene either accepts has a camera of positive size and
+/// meshes whose materials exist; a screen has a size within the limits,
+/// triangles of existing vertices, finite positions and one value per vertex
+/// for each input.
 pub fn scene(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
     if names_outside_files(&text) {
         return;
+    }
+    match shadercore_scene::screen::parse_screen("fuzz.screen.json", &text, Path::new(NO_FILES)) {
+        Ok(s) => {
+            use shadercore_scene::screen::MAX_SIDE;
+            assert!((1..=MAX_SIDE).contains(&(s.width as u64)) && (1..=MAX_SIDE).contains(&(s.height as u64)));
+            assert!(s.positions.iter().flatten().all(|x| x.is_finite()));
+            assert!(s.triangles.iter().flatten().all(|&i| (i as usize) < s.positions.len()));
+            assert!(s.inputs.windows(2).all(|w| w[0].0 < w[1].0), "inputs not sorted and unique: {:?}", s.inputs);
+            for (r, values) in &s.inputs {
+                assert!(*r < shadercore_isa::INPUT_REGISTERS);
+                assert_eq!(values.len(), s.positions.len());
+            }
+            assert_eq!(s.uniforms.fragments, 0);
+        }
+        Err(e) => {
+            let message = e.to_string();
+            assert!(message.starts_with("fuzz.screen.json:"), "{message}");
+        }
     }
     match shadercore_scene::scene::parse_scene("fuzz.scene.json", &text, Path::new(NO_FILES)) {
         Ok(s) => {

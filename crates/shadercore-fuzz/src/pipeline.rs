@@ -22,10 +22,12 @@
 
 use crate::gen;
 use arbitrary::Unstructured;
-use shadercore_core::cycle::run_cycle_program;
-use shadercore_core::{run_functional, Batch, ExecError, Outputs, RunConfig, RunError};
+use shadercore_core::cycle::{run_cycle_program, CycleConfig, NoObserver};
+use shadercore_core::run::prepare_textures;
+use shadercore_core::{run_functional, Batch, ExecError, Kernel, Outputs, RunConfig, RunError};
 use shadercore_isa::{validate, Program};
 use shadercore_reference::interp::{same_value, InterpError, Interpreter};
+use shadercore_scene::screen::{render_screen, render_screen_cycle, Screen};
 
 /// One generated case.
 #[derive(Debug)]
@@ -34,7 +36,9 @@ pub struct Case {
     pub batch: Batch,
     pub shape: gen::Shape,
     pub run: RunConfig,
-    pub cycle: shadercore_core::cycle::CycleConfig,
+    pub cycle: CycleConfig,
+    /// For [`gen::Shape::Screen`]: the triangles (`batch` holds their uniforms).
+    pub screen: Option<Screen>,
 }
 
 impl Case {
@@ -44,7 +48,11 @@ impl Case {
         let lanes = gen::lanes(u, shape)?;
         let run = RunConfig { lanes, max_issues: u.int_in_range(16u64..=3000)?, precision: gen::precision(u)? };
         let cycle = gen::cycle_config(u)?;
-        Ok(Case { program, batch, shape, run, cycle })
+        let screen = match shape {
+            gen::Shape::Screen => Some(gen::screen(u, batch.clone())?),
+            _ => None,
+        };
+        Ok(Case { program, batch, shape, run, cycle, screen })
     }
 }
 
@@ -69,6 +77,8 @@ pub struct Reached {
     pub interpreter: bool,
     /// Outputs at 8 and 64 lanes were compared.
     pub widths: bool,
+    /// A screen was rendered in both modes, on a thread pool and at 8 and 64 lanes, and compared.
+    pub screen: bool,
 }
 
 fn is_budget(e: &RunError) -> bool {
@@ -80,17 +90,22 @@ fn same_bits(a: &Outputs, b: &Outputs) -> bool {
     a.registers == b.registers
         && a.killed == b.killed
         && a.values.len() == b.values.len()
-        && a.values.iter().zip(&b.values).all(|(x, y)| {
-            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())
-        })
+        && a.values
+            .iter()
+            .zip(&b.values)
+            .all(|(x, y)| x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()))
 }
 
 /// Checks every property of one case; panics with the case on a violation.
 pub fn check(case: &Case) -> Reached {
     let mut reached = Reached::default();
-    let Case { program, batch, shape, run, cycle } = case;
+    let Case { program, batch, shape, run, cycle, screen } = case;
     if let Err(e) = validate(program) {
         panic!("the generator made an invalid program: {e:?}\n{program}");
+    }
+    if let Some(screen) = screen {
+        reached.screen = check_screen(program, screen, run, cycle);
+        return reached;
     }
     let what = || format!("{shape:?} of {} fragments, {run:?}, {cycle:?}\n{program}", batch.fragments);
     let functional = run_functional(program, batch, run);
@@ -108,12 +123,9 @@ pub fn check(case: &Case) -> Reached {
             assert_eq!(a.to_string(), b.to_string(), "different errors: {}", what());
             reached.refused = true;
         }
-        (f, c) => panic!(
-            "one mode failed: functional {:?}, cycle {:?}: {}",
-            f.as_ref().err(),
-            c.as_ref().err(),
-            what()
-        ),
+        (f, c) => {
+            panic!("one mode failed: functional {:?}, cycle {:?}: {}", f.as_ref().err(), c.as_ref().err(), what())
+        }
     }
 
     // 2. The scalar interpreter, lane by lane, on lists of fragments.
@@ -172,6 +184,66 @@ pub fn check(case: &Case) -> Reached {
     reached
 }
 
+/// One pool thread: the banded render's parallel path (bands handed out by
+/// rayon, results gathered in order) on a fuzzer that keeps to one core.
+fn pool() -> &'static rayon::ThreadPool {
+    static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
+    POOL.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a thread pool"))
+}
+
+/// A screen render: functional on the current thread, functional on a thread
+/// pool and streamed into the cycle-level core give bit-identical pixels and
+/// equal counts (or the same error; for the budget: all stop on it), and the
+/// pixels do not depend on W (8 and 64 lanes). Whether the comparisons ran.
+fn check_screen(program: &Program, screen: &Screen, run: &RunConfig, cycle: &CycleConfig) -> bool {
+    let what = || {
+        format!(
+            "screen {}x{}, positions {:?}, triangles {:?}, inputs {:?}, {run:?}, {cycle:?}\n{program}",
+            screen.width, screen.height, screen.positions, screen.triangles, screen.inputs
+        )
+    };
+    let kernel = Kernel::compile(program, &screen.uniforms)
+        .unwrap_or_else(|e| panic!("a valid program does not compile: {e:?}: {}", what()));
+    let prepared = match prepare_textures(&kernel, &screen.uniforms) {
+        Ok(p) => p,
+        // Binding errors (a cube map with a comparison sampler).
+        Err(_) => return false,
+    };
+    let functional = render_screen(&kernel, screen, &prepared, run, None);
+    let pooled = render_screen(&kernel, screen, &prepared, run, Some(pool()));
+    let cycled = render_screen_cycle(&kernel, screen, &prepared, run, cycle, &mut NoObserver);
+    match (&functional, &pooled, &cycled) {
+        (Ok(f), Ok(p), Ok(c)) => {
+            assert!(f.rgba == p.rgba, "pixels differ on a thread pool: {}", what());
+            assert_eq!(f.stats, p.stats, "counts differ on a thread pool: {}", what());
+            assert!(f.rgba == c.rgba, "functional and cycle pixels differ: {}", what());
+            assert_eq!(f.stats, c.stats, "functional and cycle counts differ: {}", what());
+        }
+        (Err(a), Err(b), Err(c)) if is_budget(a) && is_budget(b) && is_budget(c) => return false,
+        (Err(a), Err(b), Err(c)) => {
+            assert_eq!(a.to_string(), b.to_string(), "different errors on a thread pool: {}", what());
+            assert_eq!(a.to_string(), c.to_string(), "different errors: {}", what());
+            return false;
+        }
+        (f, p, c) => panic!(
+            "one render failed: functional {:?}, pooled {:?}, cycle {:?}: {}",
+            f.as_ref().err(),
+            p.as_ref().err(),
+            c.as_ref().err(),
+            what()
+        ),
+    }
+    let at = |lanes| render_screen(&kernel, screen, &prepared, &RunConfig { lanes, ..*run }, None);
+    match (at(8), at(64)) {
+        (Ok(a), Ok(b)) => {
+            assert!(a.rgba == b.rgba, "pixels at 8 and 64 lanes differ: {}", what());
+            assert_eq!(a.stats.fragments, b.stats.fragments, "fragments at 8 and 64 lanes differ: {}", what());
+            true
+        }
+        _ => false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,10 +274,18 @@ mod tests {
             total.refused |= r.refused;
             total.interpreter |= r.interpreter;
             total.widths |= r.widths;
+            total.screen |= r.screen;
         }
-        let all = Reached { modes_compared: true, budget: true, refused: true, interpreter: true, widths: true };
+        let all = Reached {
+            modes_compared: true,
+            budget: true,
+            refused: true,
+            interpreter: true,
+            widths: true,
+            screen: true,
+        };
         assert_eq!(total, all);
-        assert_eq!(shapes.len(), 3, "{shapes:?}");
+        assert_eq!(shapes.len(), 4, "{shapes:?}");
         let missing: Vec<_> = shadercore_isa::Opcode::ALL.iter().filter(|o| !opcodes.contains(o)).collect();
         assert!(missing.is_empty(), "never generated: {missing:?}");
     }

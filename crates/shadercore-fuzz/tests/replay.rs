@@ -24,7 +24,8 @@ fn replay(target: &str, run: fn(&[u8])) {
     for path in corpus.iter().chain(&inputs("regressions", target)) {
         let data = std::fs::read(path).unwrap();
         if let Err(e) = std::panic::catch_unwind(|| run(&data)) {
-            let message = e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()));
+            let message =
+                e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()));
             panic!("{}: {}", path.display(), message.unwrap_or_default());
         }
     }

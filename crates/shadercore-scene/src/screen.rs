@@ -23,8 +23,8 @@
 //!   same whatever the thread count, and counts are integer sums.
 
 use shadercore_batch::json::{self, At, JsonError};
-use shadercore_core::exec::CHUNK;
 use shadercore_core::cycle::{GroupStream, Observer};
+use shadercore_core::exec::CHUNK;
 use shadercore_core::{Batch, Context, Counts, CycleConfig, CycleStats, Kernel, RunConfig, RunError, Stats};
 use shadercore_isa::INPUT_REGISTERS;
 use shadercore_texture::Texture;
