@@ -155,8 +155,10 @@ struct Plane {
 /// A triangle ready to rasterize, in image pixel coordinates (y down).
 struct Setup {
     /// Edge functions in fixed point: e(x, y) = a·x + b·y + c, ≥ 0 inside
-    /// (after the top-left bias), for x, y in sub-pixel units.
-    edges: [(i64, i64, i64); 3],
+    /// (after the top-left bias), for x, y in sub-pixel units. Vertices are
+    /// clamped to ±2^40 sub-pixels, so a and b take 42 bits, c and the sums
+    /// up to 84: they are evaluated in i128 (one 64×64→128 multiply each).
+    edges: [(i64, i64, i128); 3],
     /// Pixel bounds, clipped to the image: [x0, x1) × [y0, y1).
     bounds: (u32, u32, u32, u32),
     origin: (f32, f32),
@@ -176,7 +178,8 @@ fn setup(screen: &Screen, tri: [u32; 3]) -> Option<Setup> {
         (c(q.0), c(q.1))
     };
     let mut f = p.map(fixed);
-    let area = (f[1].0 - f[0].0) * (f[2].1 - f[0].1) - (f[1].1 - f[0].1) * (f[2].0 - f[0].0);
+    let wide = |v: i64| v as i128;
+    let area = wide(f[1].0 - f[0].0) * wide(f[2].1 - f[0].1) - wide(f[1].1 - f[0].1) * wide(f[2].0 - f[0].0);
     if area == 0 {
         return None;
     }
@@ -193,7 +196,7 @@ fn setup(screen: &Screen, tri: [u32; 3]) -> Option<Setup> {
         // (image coordinates, y down, the vertices ordered to make it so).
         let top_left = d.1 < 0 || (d.1 == 0 && d.0 > 0);
         let bias = if top_left { 0 } else { -1 };
-        edges[k] = (-d.1, d.0, d.1 * a.0 - d.0 * a.1 + bias);
+        edges[k] = (-d.1, d.0, wide(d.1) * wide(a.0) - wide(d.0) * wide(a.1) + bias);
     }
     let xs = p.map(|q| q.0);
     let ys = p.map(|q| q.1);
@@ -222,10 +225,16 @@ fn setup(screen: &Screen, tri: [u32; 3]) -> Option<Setup> {
 }
 
 impl Setup {
+    /// The edge functions at the centre of pixel (x, y).
+    #[inline]
+    fn edge_values(&self, x: u32, y: u32) -> [i128; 3] {
+        let (qx, qy) = ((x as i64 * SUBPIXEL + SUBPIXEL / 2) as i128, (y as i64 * SUBPIXEL + SUBPIXEL / 2) as i128);
+        self.edges.map(|(a, b, c)| a as i128 * qx + b as i128 * qy + c)
+    }
+
     #[inline]
     fn inside(&self, x: u32, y: u32) -> bool {
-        let (qx, qy) = (x as i64 * SUBPIXEL + SUBPIXEL / 2, y as i64 * SUBPIXEL + SUBPIXEL / 2);
-        self.edges.iter().all(|&(a, b, c)| a * qx + b * qy + c >= 0)
+        self.edge_values(x, y).iter().all(|&e| e >= 0)
     }
 
     /// Whether every pixel centre of the rectangle [x0, x1) × [y0, y1) is
@@ -237,13 +246,8 @@ impl Setup {
     /// Whether no pixel centre of the rectangle is inside (some edge is
     /// negative at all four corners).
     fn misses(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> bool {
-        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)];
-        self.edges.iter().any(|&(a, b, c)| {
-            corners.iter().all(|&(x, y)| {
-                let (qx, qy) = (x as i64 * SUBPIXEL + SUBPIXEL / 2, y as i64 * SUBPIXEL + SUBPIXEL / 2);
-                a * qx + b * qy + c < 0
-            })
-        })
+        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)].map(|(x, y)| self.edge_values(x, y));
+        (0..3).any(|k| corners.iter().all(|e| e[k] < 0))
     }
 }
 
@@ -661,5 +665,33 @@ fn write_pixels(
         let (dx, dy) = grid.offsets[l];
         let at = ((y0 + dy) as usize * width + (x0 + dx) as usize) * 4;
         rows[at..at + 4].copy_from_slice(&bytes[l]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn screen(width: u32, height: u32, positions: Vec<[f32; 2]>) -> Screen {
+        let triangles = vec![[0, 1, 2]];
+        Screen { width, height, positions, triangles, inputs: Vec::new(), uniforms: Batch::new(0) }
+    }
+
+    /// A triangle far larger than the image (vertices a million image sizes
+    /// away, up to f32::MAX) covers every pixel, with no overflow in the
+    /// fixed-point edge functions (found by the pipeline fuzz target).
+    #[test]
+    fn huge_triangles_cover_the_image() {
+        for r in [1e3f32, 1e6, 1e9, 1e20, f32::MAX] {
+            let s = screen(24, 20, vec![[-r, -r], [r, -r], [0.0, r]]);
+            let t = setup(&s, s.triangles[0]).expect("a triangle of positive area");
+            assert_eq!(t.bounds, (0, 24, 0, 20), "radius {r}");
+            for y in 0..20 {
+                for x in 0..24 {
+                    assert!(t.inside(x, y), "radius {r}: pixel ({x}, {y})");
+                }
+            }
+            assert!(t.covers(0, 0, 24, 20) && !t.misses(0, 0, 24, 20));
+        }
     }
 }
