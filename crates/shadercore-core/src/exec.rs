@@ -289,6 +289,7 @@ impl Context {
     /// run (fragments and helpers), `helpers` the helper lanes among them;
     /// `fill(register, lanes)` gets `chunks × 8` values to write (lanes past
     /// `active` are padding), once per input the kernel reads.
+    #[allow(clippy::too_many_arguments)]
     pub fn load_direct(
         &mut self,
         kernel: &Kernel,
