@@ -3,7 +3,9 @@
 //! modifiers on uniform values folded, jump targets precomputed.
 
 use crate::batch::Batch;
-use shadercore_isa::{validate, Opcode, Operand, OperandKind, Program, RegFile, Src, SrcBase, ValidationError};
+use shadercore_isa::{
+    validate, Instruction, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase, ValidationError,
+};
 
 /// Source modifier bits.
 pub const NEG: u8 = 1;
@@ -92,7 +94,28 @@ impl Kernel {
     /// Compiles `program` with the batch's constant buffer.
     pub fn compile(program: &Program, batch: &Batch) -> Result<Kernel, Vec<ValidationError>> {
         let flow = validate(program)?;
-        let temp_registers = program.temp_registers();
+        // A cube map or a depth comparison also reads the coordinate c+2,
+        // which the program alone does not tell (it depends on the binding).
+        let third = |instr: &Instruction| -> Option<Reg> {
+            let (Some(Operand::Src(Src { base: SrcBase::Reg(c), .. })), Some(t), Some(s)) =
+                (instr.operands.get(1), texture_of(instr), sampler_of(instr))
+            else {
+                return None;
+            };
+            let cube =
+                batch.textures[t as usize].as_ref().is_some_and(|t| t.kind() == shadercore_texture::TextureKind::Cube);
+            let compare = batch.samplers[s as usize].is_some_and(|s| s.compare.is_some());
+            ((cube || compare) && c.index + 2 < c.file.size()).then(|| c.offset(2))
+        };
+        // Temporaries up to the last one read or written, c+2 included: a
+        // c+2 past the program's own temporaries would read an output slot.
+        let temp_registers = program
+            .instructions
+            .iter()
+            .filter_map(third)
+            .filter(|r| r.file == RegFile::Temp)
+            .map(|r| r.index + 1)
+            .fold(program.temp_registers(), u8::max);
         let output_base = TEMP_BASE + temp_registers as u16;
         let uniform_base = output_base + 8;
         let mut uniforms: Vec<f32> = Vec::new();
@@ -123,19 +146,10 @@ impl Kernel {
         for (pc, instr) in program.instructions.iter().enumerate() {
             let mut d = Deps::default();
             let mut reads = instr.read_registers();
-            // A cube map or a depth comparison also reads the coordinate c+2.
-            if let (Some(Operand::Src(Src { base: SrcBase::Reg(c), .. })), Some(t), Some(s)) =
-                (instr.operands.get(1), texture_of(instr), sampler_of(instr))
-            {
-                let cube = batch.textures[t as usize]
-                    .as_ref()
-                    .is_some_and(|t| t.kind() == shadercore_texture::TextureKind::Cube);
-                let compare = batch.samplers[s as usize].is_some_and(|s| s.compare.is_some());
-                if (cube || compare) && c.index + 2 < c.file.size() {
-                    reads.push(c.offset(2));
-                    if c.file == RegFile::Input && !extra_inputs.contains(&(c.index + 2)) {
-                        extra_inputs.push(c.index + 2);
-                    }
+            if let Some(c2) = third(instr) {
+                reads.push(c2);
+                if c2.file == RegFile::Input && !extra_inputs.contains(&c2.index) {
+                    extra_inputs.push(c2.index);
                 }
             }
             for r in &reads {
