@@ -17,8 +17,9 @@
 //!    killed flags, and every count; when the core stops on the budget, the
 //!    group-level walk does too;
 //! 3. the outputs do not depend on W: the runs at 8 and at 64 lanes give
-//!    bit-identical outputs (unless one of them stops on the budget, which
-//!    counts issues per group and so does depend on W).
+//!    bit-identical outputs, any NaN equal to any NaN (unless one of them
+//!    stops on the budget, which counts issues per group and so does depend
+//!    on W).
 
 use crate::gen;
 use arbitrary::Unstructured;
@@ -94,6 +95,17 @@ fn same_bits(a: &Outputs, b: &Outputs) -> bool {
             .iter()
             .zip(&b.values)
             .all(|(x, y)| x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()))
+}
+
+/// Outputs equal bit for bit, except that any NaN equals any NaN.
+fn same_values(a: &Outputs, b: &Outputs) -> bool {
+    a.registers == b.registers
+        && a.killed == b.killed
+        && a.values.len() == b.values.len()
+        && a.values
+            .iter()
+            .zip(&b.values)
+            .all(|(x, y)| x.len() == y.len() && x.iter().zip(y).all(|(&p, &q)| same_value(p, q)))
 }
 
 /// Checks every property of one case; panics with the case on a violation.
@@ -177,7 +189,11 @@ pub fn check(case: &Case) -> Reached {
     if functional.is_ok() {
         let at = |lanes| run_functional(program, batch, &RunConfig { lanes, ..*run });
         if let (Ok(a), Ok(b)) = (at(8), at(64)) {
-            assert!(same_bits(&a.outputs, &b.outputs), "outputs at 8 and 64 lanes differ: {}", what());
+            // Any NaN equals any NaN here: the 8- and 64-lane executors are
+            // different machine code, and the compiler may commute the
+            // operands of a multiply or an add, which picks the other NaN's
+            // payload (the ISA leaves NaN payloads unspecified).
+            assert!(same_values(&a.outputs, &b.outputs), "outputs at 8 and 64 lanes differ: {}", what());
             reached.widths = true;
         }
     }
