@@ -95,7 +95,7 @@ fn same_framebuffer_and_counts_at_every_lane_count_thread_count_and_mode() {
         assert_eq!((w, h), (96, 80));
         assert!(px.chunks(4).all(|p| p[3] == 255), "{shader}: a pixel was not shaded");
         assert_eq!(stats0["fragments"], 96 * 80);
-        for lanes in ["8", "16", "32", "64"] {
+        for lanes in ["8", "13", "16", "24", "32", "64"] {
             let mut at_lanes: Option<serde_json::Value> = None;
             for (mode, threads) in [("functional", "1"), ("functional", "2"), ("cycle", "1")] {
                 let tag = format!("{shader}-{lanes}-{mode}-{threads}");
@@ -130,7 +130,7 @@ fn inputs_are_bit_identical_at_every_lane_count() {
     let path = dir.join("tri.screen.json");
     write_screen(&path, 203, 117, &[[-0.93, -1.0], [1.0, -0.41], [0.17, 0.99]], &[[0, 1, 2]]);
     let (reference, _) = screen(&program, &path, &["--mode", "functional", "--lanes", "64"], &dir, "64");
-    for lanes in ["8", "16", "32"] {
+    for lanes in ["8", "13", "16", "24", "32"] {
         let (png, _) = screen(&program, &path, &["--mode", "functional", "--lanes", lanes], &dir, lanes);
         assert!(png == reference, "lanes {lanes}: an input differs from the 64-lane run");
     }

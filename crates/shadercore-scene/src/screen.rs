@@ -704,8 +704,9 @@ fn write_pixels(
             while bits != 0 {
                 let l = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
+                // Lane offsets are relative to the block (a chunk may span two quad rows).
                 let (dx, dy) = grid.offsets[chunk * CHUNK + l];
-                rows[at(dx - cx, dy - cy)] = px[l];
+                rows[(y0 + dy) as usize * width + (x0 + dx) as usize] = px[l];
             }
         }
     }
