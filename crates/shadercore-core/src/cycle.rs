@@ -374,23 +374,6 @@ pub fn run_cycle_prepared(
     range: Option<std::ops::Range<usize>>,
 ) -> Result<CycleResult, RunError> {
     config.validate().map_err(RunError::Config)?;
-    if kernel.ops.is_empty() {
-        // Nothing to issue: no cycles pass (the outputs are the functional ones, all zero).
-        let r = crate::run::run_kernel(kernel, batch, run)?;
-        let resident = config.resident_contexts(kernel).max(1);
-        let cycle = CycleStats {
-            cycles: 0,
-            contexts: resident,
-            registers_per_context: CycleConfig::registers_per_context(kernel),
-            issue_utilization: 0.0,
-            alu_utilization: 0.0,
-            stall_cycles: StallCycles::default(),
-            context_issued: vec![0; resident],
-            cache: config.cache.map(|_| CacheStats::default()),
-            config: *config,
-        };
-        return Ok(CycleResult { outputs: r.outputs, stats: r.stats, cycle });
-    }
     let mut env = environment(batch, prepared);
     if let Some(c) = &config.cache {
         env.collect_lines = true;
@@ -477,8 +460,28 @@ pub fn simulate(
     stream: &mut impl GroupStream,
 ) -> Result<(Counts, CycleStats), RunError> {
     config.validate().map_err(RunError::Config)?;
-    let mut cache = config.cache.map(Cache::new);
     let lanes = run.lanes;
+    if kernel.ops.is_empty() {
+        // Nothing to issue: no cycles pass; every group still hands back its (zero) outputs.
+        let mut ctx = Context::with_precision(kernel, lanes, run.max_issues, run.precision);
+        while let Some(g) = stream.load_next(&mut ctx, kernel) {
+            stream.finish(&ctx, kernel, g);
+        }
+        let resident = config.resident_contexts(kernel).max(1);
+        let cycle = CycleStats {
+            cycles: 0,
+            contexts: resident,
+            registers_per_context: CycleConfig::registers_per_context(kernel),
+            issue_utilization: 0.0,
+            alu_utilization: 0.0,
+            stall_cycles: StallCycles::default(),
+            context_issued: vec![0; resident],
+            cache: config.cache.map(|_| CacheStats::default()),
+            config: *config,
+        };
+        return Ok((Counts::new(lanes), cycle));
+    }
+    let mut cache = config.cache.map(Cache::new);
     let resident = config.resident_contexts(kernel);
     if resident == 0 {
         return Err(RunError::Config(format!(

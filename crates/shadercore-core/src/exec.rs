@@ -229,19 +229,9 @@ impl Context {
             _ => 0,
         };
         self.group_mask = mask;
-        self.cond = u64::MAX;
-        self.loop_mask = u64::MAX;
-        self.alive = self.group_mask;
-        self.cond_stack.clear();
-        self.loop_stack.clear();
-        self.update_exec();
+        self.start_group(kernel);
         let stride = self.chunks * CHUNK;
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
-        // Temporaries and outputs start at 0 in every group, so results never
-        // depend on which fragments shared a context before.
-        for &slot in &kernel.cleared {
-            regs[slot as usize * stride..(slot as usize + 1) * stride].fill(0.0);
-        }
         let contiguous = !self.quads;
         for &v in &kernel.inputs {
             let dst = &mut regs[v as usize * stride..(v as usize + 1) * stride];
@@ -283,6 +273,24 @@ impl Context {
         }
     }
 
+    /// The state every group starts from, once its lanes (`group_mask`) are
+    /// set: all lanes running, no open blocks, and the registers a path may
+    /// read before writing at 0, so results never depend on which fragments
+    /// shared a context before.
+    fn start_group(&mut self, kernel: &Kernel) {
+        self.cond = u64::MAX;
+        self.loop_mask = u64::MAX;
+        self.alive = self.group_mask;
+        self.cond_stack.clear();
+        self.loop_stack.clear();
+        self.update_exec();
+        let stride = self.chunks * CHUNK;
+        let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
+        for &slot in &kernel.cleared {
+            regs[slot as usize * stride..(slot as usize + 1) * stride].fill(0.0);
+        }
+    }
+
     /// Loads group `group` with inputs the caller computes: a rasterizer that
     /// streams fragments writes each input register's lanes straight into the
     /// register file, with no batch in between. `active` are the lanes that
@@ -310,17 +318,9 @@ impl Context {
         let lanes_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
         self.group_mask = active & lanes_mask;
         self.helper_mask = helpers & self.group_mask;
-        self.cond = u64::MAX;
-        self.loop_mask = u64::MAX;
-        self.alive = self.group_mask;
-        self.cond_stack.clear();
-        self.loop_stack.clear();
-        self.update_exec();
+        self.start_group(kernel);
         let stride = self.chunks * CHUNK;
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
-        for &slot in &kernel.cleared {
-            regs[slot as usize * stride..(slot as usize + 1) * stride].fill(0.0);
-        }
         for &v in &kernel.inputs {
             fill(v, &mut regs[v as usize * stride..(v as usize + 1) * stride]);
         }

@@ -554,28 +554,7 @@ pub fn render_screen_cycle(
         pixels: vec![0u32; screen.width as usize * screen.height as usize],
         counts: BandCounts::new(run.lanes),
     };
-    let (counts, cycle) = if kernel.ops.is_empty() {
-        // Nothing to issue: no cycles pass; every fragment still writes its (zero) outputs.
-        let mut ctx = Context::with_precision(kernel, run.lanes, run.max_issues, run.precision);
-        while let Some(g) = stream.load_next(&mut ctx, kernel) {
-            stream.finish(&ctx, kernel, g);
-        }
-        let resident = config.resident_contexts(kernel).max(1);
-        let cycle = CycleStats {
-            cycles: 0,
-            contexts: resident,
-            registers_per_context: CycleConfig::registers_per_context(kernel),
-            issue_utilization: 0.0,
-            alu_utilization: 0.0,
-            stall_cycles: Default::default(),
-            context_issued: vec![0; resident],
-            cache: config.cache.map(|_| Default::default()),
-            config: *config,
-        };
-        (Counts::new(run.lanes), cycle)
-    } else {
-        shadercore_core::cycle::simulate(kernel, &env, run, config, observer, &mut stream)?
-    };
+    let (counts, cycle) = shadercore_core::cycle::simulate(kernel, &env, run, config, observer, &mut stream)?;
     let t = &stream.counts;
     let stats = Stats::from_counts(&counts, t.fragments as usize, run.lanes, t.groups, t.helpers);
     Ok(ScreenCycleRun { pixels: stream.pixels, stats, cycle })
