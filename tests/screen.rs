@@ -245,3 +245,36 @@ fn render_is_identical_on_one_and_two_threads() {
     }
     assert!(outputs.windows(2).all(|w| w[0] == w[1]), "render output depends on --threads");
 }
+
+/// Two full-screen quads drawn in order: the first one's fragments loop for a
+/// long time, the second one's finish at once. In cycle mode the second
+/// quad's groups finish first, yet the later quad must win every pixel, as
+/// in functional mode (raster output keeps draw order).
+#[test]
+fn later_triangles_win_overlapping_pixels_in_cycle_mode_too() {
+    let dir = scratch("draw-order");
+    let program = dir.join("slow_then_fast.sasm");
+    std::fs::write(
+        &program,
+        ".in v2 slow\n.out o0..o3 color\nmov r0, l(0.0)\nif v2\nloop\nadd r0, r0, l(1.0)\nsge r1, r0, l(40.0)\nbreakc r1\nendloop\nendif\nmov o0, v2\nmov o1, l(0.0)\nmov o2, l(1.0)\nmov o3, l(1.0)\n",
+    )
+    .unwrap();
+    let corners = [[-1.0f32, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
+    let positions: Vec<[f32; 2]> = corners.iter().chain(&corners).copied().collect();
+    let doc = serde_json::json!({
+        "width": 32, "height": 16, "positions": positions,
+        "triangles": [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]],
+        "inputs": { "v2": [1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0] },
+    });
+    let path = dir.join("two_quads.screen.json");
+    std::fs::write(&path, serde_json::to_string(&doc).unwrap()).unwrap();
+    let (functional, _) = screen(&program, &path, &["--mode", "functional", "--lanes", "8"], &dir, "functional");
+    let (_, _, rgba) = decode(&functional);
+    assert!(rgba.chunks(4).all(|p| p == [0, 0, 255, 255]), "the second quad covers every pixel");
+    for contexts in ["2", "8", "16"] {
+        let tag = format!("cycle{contexts}");
+        let (cycle, _) =
+            screen(&program, &path, &["--mode", "cycle", "--lanes", "8", "--contexts", contexts], &dir, &tag);
+        assert_eq!(decode(&cycle).2, rgba, "cycle mode with {contexts} contexts");
+    }
+}

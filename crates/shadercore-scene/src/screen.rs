@@ -551,6 +551,8 @@ pub fn render_screen_cycle(
         raster: &raster,
         pending: Vec::new(),
         next_group: 0,
+        next_write: 0,
+        waiting: Vec::new(),
         pixels: vec![0u32; screen.width as usize * screen.height as usize],
         counts: BandCounts::new(run.lanes),
     };
@@ -567,6 +569,12 @@ struct ScreenStream<'a> {
     /// The jobs resident in a context, by the group number they were given.
     pending: Vec<(usize, Job)>,
     next_group: usize,
+    /// Pixels are written in group order, as a GPU's raster output keeps
+    /// primitive order: where two triangles cover a pixel the later one wins,
+    /// however the contexts interleave. The next group to write, and the
+    /// finished groups waiting for an earlier one (at most one a context).
+    next_write: usize,
+    waiting: Vec<(usize, Job, [u32; 64])>,
     pixels: Vec<u32>,
     counts: BandCounts,
 }
@@ -588,7 +596,18 @@ impl GroupStream for ScreenStream<'_> {
         let (_, job) = self.pending.swap_remove(at);
         let write = job.covered & ctx.alive_mask();
         let w = self.raster.screen.width as usize;
+        if group != self.next_write {
+            let px = lane_pixels(kernel, ctx, self.raster.grid.offsets.len());
+            self.waiting.push((group, Job { covered: write, ..job }, px));
+            return;
+        }
         write_pixels(kernel, ctx, &self.raster.grid, write, &mut self.pixels, w, job.x0, job.y0);
+        self.next_write += 1;
+        while let Some(at) = self.waiting.iter().position(|&(g, _, _)| g == self.next_write) {
+            let (_, job, px) = self.waiting.swap_remove(at);
+            write_lane_pixels(&self.raster.grid, &px, job.covered, &mut self.pixels, w, job.x0, job.y0);
+            self.next_write += 1;
+        }
     }
 }
 
@@ -635,8 +654,40 @@ fn to_u8_i32(v: f32x8) -> i32x8 {
     r.round_int()
 }
 
+/// The output registers that feed R, G, B and A (A is 1 when none does).
+fn output_channels<'c>(kernel: &Kernel, ctx: &'c Context) -> [Option<&'c [f32]>; 4] {
+    std::array::from_fn(|c| kernel.outputs.iter().position(|&o| o as usize == c).map(|k| ctx.output_lanes(kernel, k)))
+}
+
+/// RGBA8 of one chunk's eight lanes, R in the low byte.
+#[inline]
+fn pack_chunk(channel: &[Option<&[f32]>; 4], chunk: usize) -> [u32; 8] {
+    let mut packed = i32x8::splat(0);
+    for (c, values) in channel.iter().enumerate() {
+        let byte = match values {
+            Some(v) => {
+                let v: [f32; 8] = v[chunk * CHUNK..(chunk + 1) * CHUNK].try_into().unwrap_or([0.0; 8]);
+                to_u8_i32(f32x8::new(v))
+            }
+            None => i32x8::splat(if c == 3 { 255 } else { 0 }),
+        };
+        packed |= byte << (8 * c as i32);
+    }
+    packed.to_array().map(|p| p as u32)
+}
+
+/// Every lane's RGBA8 pixel, for a group whose writes must wait their turn.
+fn lane_pixels(kernel: &Kernel, ctx: &Context, lanes: usize) -> [u32; 64] {
+    let channel = output_channels(kernel, ctx);
+    let mut px = [0u32; 64];
+    for chunk in 0..lanes.div_ceil(CHUNK) {
+        px[chunk * CHUNK..(chunk + 1) * CHUNK].copy_from_slice(&pack_chunk(&channel, chunk));
+    }
+    px
+}
+
 /// Writes the lanes `write` of the group at (x0, y0) of a band as RGBA8,
-/// rounding as [`shadercore_batch::image::to_u8`] does.
+/// rounding as [`shadercore_batch::image::to_u8`] does (`width` pixels a row).
 #[allow(clippy::too_many_arguments)]
 fn write_pixels(
     kernel: &Kernel,
@@ -649,27 +700,13 @@ fn write_pixels(
     y0: u32,
 ) {
     let lanes = grid.offsets.len();
-    let channel: [Option<&[f32]>; 4] = std::array::from_fn(|c| {
-        kernel.outputs.iter().position(|&o| o as usize == c).map(|k| ctx.output_lanes(kernel, k))
-    });
+    let channel = output_channels(kernel, ctx);
     for chunk in 0..lanes.div_ceil(CHUNK) {
         let m = (write >> (chunk * CHUNK)) & 0xff;
         if m == 0 {
             continue;
         }
-        // RGBA8 of the chunk's eight lanes, R in the low byte.
-        let mut packed = i32x8::splat(0);
-        for (c, values) in channel.iter().enumerate() {
-            let byte = match values {
-                Some(v) => {
-                    let v: [f32; 8] = v[chunk * CHUNK..(chunk + 1) * CHUNK].try_into().unwrap_or([0.0; 8]);
-                    to_u8_i32(f32x8::new(v))
-                }
-                None => i32x8::splat(if c == 3 { 255 } else { 0 }),
-            };
-            packed |= byte << (8 * c as i32);
-        }
-        let px = packed.to_array().map(|p| p as u32);
+        let px = pack_chunk(&channel, chunk);
         let (cx, cy) = grid.offsets[chunk * CHUNK];
         let at = |dx: u32, dy: u32| (y0 + cy + dy) as usize * width + (x0 + cx + dx) as usize;
         if m == 0xff && grid.row_pairs {
@@ -688,6 +725,17 @@ fn write_pixels(
                 rows[(y0 + dy) as usize * width + (x0 + dx) as usize] = px[l];
             }
         }
+    }
+}
+
+/// Writes lanes `write` of already packed pixels `px` of a block at (x0, y0).
+fn write_lane_pixels(grid: &LaneGrid, px: &[u32; 64], write: u64, rows: &mut [u32], width: usize, x0: u32, y0: u32) {
+    let mut bits = write;
+    while bits != 0 {
+        let l = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        let (dx, dy) = grid.offsets[l];
+        rows[(y0 + dy) as usize * width + (x0 + dx) as usize] = px[l];
     }
 }
 
