@@ -37,6 +37,20 @@ fn finish<const P: u8>(v: f32x8) -> f32x8 {
     }
 }
 
+/// An output value as stored: any NaN as the canonical quiet NaN. Inside the
+/// core a NaN's payload may depend on the machine code (the compiler may
+/// commute a multiply's operands), and the executor runs an instruction from
+/// different copies of its code (a whole ALU run or one step); outputs must
+/// not depend on which.
+#[inline(always)]
+pub fn canonical(x: f32) -> f32 {
+    if x.is_nan() {
+        f32::from_bits(0x7fc0_0000)
+    } else {
+        x
+    }
+}
+
 const fn lane_mask_table() -> [[u32; 8]; 256] {
     let mut t = [[0u32; 8]; 256];
     let mut b = 0;
@@ -366,7 +380,9 @@ impl Context {
                 let first = self.first;
                 for (k, &o) in kernel.outputs.iter().enumerate() {
                     let at = (base + o as usize) * stride;
-                    values[k][first..first + count].copy_from_slice(&regs[at..at + count]);
+                    let dst = &mut values[k][first..first + count];
+                    dst.copy_from_slice(&regs[at..at + count]);
+                    dst.iter_mut().for_each(|x| *x = canonical(*x));
                 }
                 for (lane, k) in killed[first..first + count].iter_mut().enumerate() {
                     *k = self.alive & (1 << lane) == 0;
@@ -377,7 +393,7 @@ impl Context {
         for (lane, src) in self.sources.iter().enumerate() {
             if let LaneSource::Fragment(i) = *src {
                 for (k, &o) in kernel.outputs.iter().enumerate() {
-                    values[k][i] = regs[(base + o as usize) * stride + lane];
+                    values[k][i] = canonical(regs[(base + o as usize) * stride + lane]);
                 }
                 killed[i] = self.alive & (1 << lane) == 0;
             }
@@ -393,7 +409,7 @@ impl Context {
         for (lane, src) in self.sources.iter().enumerate() {
             if let LaneSource::Fragment(i) = *src {
                 indices.push(i);
-                values.extend(kernel.outputs.iter().map(|&o| regs[(base + o as usize) * stride + lane]));
+                values.extend(kernel.outputs.iter().map(|&o| canonical(regs[(base + o as usize) * stride + lane])));
                 killed.push(self.alive & (1 << lane) == 0);
             }
         }
@@ -749,27 +765,29 @@ impl Context {
         counts: &mut Counts,
     ) -> Result<(), ExecError> {
         while self.pc < self.n_ops {
-            self.step_as::<P, N>(kernel, env, counts)?;
+            let pc = self.pc;
+            let end = kernel.blocks.end(pc);
+            let len = (end - pc) as u64;
+            // A straight ALU run within the budget goes in one step; anything
+            // else (and a run that would pass the budget, to stop at its exact pc) one instruction at a time.
+            if len > 1 && self.issued_in_group + len <= self.budget {
+                for op in &kernel.ops[pc..end] {
+                    self.execute_alu::<P, N>(op);
+                }
+                self.issued_in_group += len;
+                counts.issue_run(kernel.blocks.opcodes(pc), len, self.exec, self.helper_mask);
+                self.pc = end;
+            } else {
+                self.step_as::<P, N>(kernel, env, counts)?;
+            }
         }
         Ok(())
     }
 
-    /// [`Context::step`] in precision `P`.
+    /// Runs an ALU instruction (the ISA table's `Alu` class) on the active
+    /// lanes; it changes no mask, counts nothing and cannot fail.
     #[inline(always)]
-    fn step_as<const P: u8, const N: usize>(
-        &mut self,
-        kernel: &Kernel,
-        env: &Env,
-        counts: &mut Counts,
-    ) -> Result<Issue, ExecError> {
-        let pc = self.pc;
-        let op = &kernel.ops[pc];
-        self.issued_in_group += 1;
-        if self.issued_in_group > self.budget {
-            return Err(ExecError::Budget { group: self.group, first_fragment: self.first, pc, budget: self.budget });
-        }
-        let mut issue = Issue { pc: pc as u32, mask: self.exec, texels: 0 };
-        let mut next = pc + 1;
+    fn execute_alu<const P: u8, const N: usize>(&mut self, op: &MicroOp) {
         match op.opcode {
             Opcode::Mov => self.unary::<P, N>(op, |a| a),
             Opcode::Add => self.binary::<P, N>(op, |a, b| a + b),
@@ -813,11 +831,33 @@ impl Context {
             Opcode::Sle => self.binary::<P, N>(op, |a, b| m::bool(a.simd_le(b))),
             Opcode::Seq => self.binary::<P, N>(op, |a, b| m::bool(a.simd_eq(b))),
             Opcode::Sne => self.binary::<P, N>(op, |a, b| m::bool(a.simd_ne(b))),
+            Opcode::Ddx => self.derivative::<P, N>(op, false),
+            Opcode::Ddy => self.derivative::<P, N>(op, true),
+            // Not ALU instructions: `step_as` runs them.
+            _ => debug_assert!(false, "{:?} is not an ALU instruction", op.opcode),
+        }
+    }
+
+    /// [`Context::step`] in precision `P`.
+    #[inline(always)]
+    fn step_as<const P: u8, const N: usize>(
+        &mut self,
+        kernel: &Kernel,
+        env: &Env,
+        counts: &mut Counts,
+    ) -> Result<Issue, ExecError> {
+        let pc = self.pc;
+        let op = &kernel.ops[pc];
+        self.issued_in_group += 1;
+        if self.issued_in_group > self.budget {
+            return Err(ExecError::Budget { group: self.group, first_fragment: self.first, pc, budget: self.budget });
+        }
+        let mut issue = Issue { pc: pc as u32, mask: self.exec, texels: 0 };
+        let mut next = pc + 1;
+        match op.opcode {
             Opcode::Sample | Opcode::SampleL | Opcode::SampleB => {
                 issue.texels = self.sample(op, env, counts, P == P_F16)
             }
-            Opcode::Ddx => self.derivative::<P, N>(op, false),
-            Opcode::Ddy => self.derivative::<P, N>(op, true),
             Opcode::If => {
                 let taken = self.nonzero_lanes(op.src[0]) & self.exec;
                 Self::branch_stat(counts, taken, self.exec);
@@ -894,6 +934,7 @@ impl Context {
                 self.update_exec();
                 next = op.skip as usize;
             }
+            _ => self.execute_alu::<P, N>(op),
         }
         counts.issue(op.opcode, issue.mask, self.helper_mask);
         self.pc = next;

@@ -4,7 +4,7 @@
 
 use crate::batch::Batch;
 use shadercore_isa::{
-    validate, Instruction, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase, ValidationError,
+    validate, Instruction, OpClass, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase, ValidationError,
 };
 
 /// Source modifier bits.
@@ -72,6 +72,65 @@ pub struct Kernel {
     /// live lane before anything reads it, so it is not cleared (outputs are,
     /// if the program can kill: a killed lane's outputs are stored too).
     pub cleared: Vec<u16>,
+    /// The straight runs of ALU instructions, which a functional run issues whole.
+    pub blocks: Blocks,
+}
+
+/// Straight runs of ALU instructions (the ISA table's `Alu` class: no control
+/// flow, texture access or kill). The exec mask cannot change inside one, so
+/// a run issues it without looking at control flow or the budget between its
+/// instructions, and counts it in one step: it issues each instruction under
+/// the same mask. Runs start at 0 or after a non-ALU instruction, which is
+/// where every branch lands.
+#[derive(Clone, Debug, Default)]
+pub struct Blocks {
+    /// Per pc: the end of the run that starts there (pc itself where none starts).
+    end: Vec<u32>,
+    /// Per pc: the range of `opcodes` that counts the run that starts there.
+    summary: Vec<(u32, u32)>,
+    /// Each run's opcodes with their numbers of instructions.
+    opcodes: Vec<(Opcode, u32)>,
+}
+
+impl Blocks {
+    pub fn new(ops: &[MicroOp]) -> Blocks {
+        let alu = |op: &MicroOp| op.opcode.class() == OpClass::Alu;
+        let mut blocks =
+            Blocks { end: (0..ops.len() as u32).collect(), summary: vec![(0, 0); ops.len()], opcodes: Vec::new() };
+        let mut start = 0;
+        while start < ops.len() {
+            if !alu(&ops[start]) {
+                start += 1;
+                continue;
+            }
+            let end = start + ops[start..].iter().take_while(|op| alu(op)).count();
+            let first = blocks.opcodes.len() as u32;
+            for op in &ops[start..end] {
+                let at = blocks.opcodes[first as usize..].iter().position(|&(o, _)| o == op.opcode);
+                match at {
+                    Some(k) => blocks.opcodes[first as usize + k].1 += 1,
+                    None => blocks.opcodes.push((op.opcode, 1)),
+                }
+            }
+            blocks.end[start] = end as u32;
+            blocks.summary[start] = (first, blocks.opcodes.len() as u32);
+            start = end;
+        }
+        blocks
+    }
+
+    /// The end of the run that starts at `pc` (`pc` where none starts).
+    #[inline(always)]
+    pub fn end(&self, pc: usize) -> usize {
+        self.end[pc] as usize
+    }
+
+    /// The opcodes of the run that starts at `pc`, with their numbers of instructions.
+    #[inline(always)]
+    pub fn opcodes(&self, pc: usize) -> &[(Opcode, u32)] {
+        let (a, b) = self.summary[pc];
+        &self.opcodes[a as usize..b as usize]
+    }
 }
 
 pub const INPUT_BASE: u16 = 0;
@@ -206,6 +265,7 @@ impl Kernel {
             ops.push(op);
         }
         Ok(Kernel {
+            blocks: Blocks::new(&ops),
             ops,
             temp_registers,
             inputs: {

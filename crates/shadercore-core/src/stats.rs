@@ -77,6 +77,19 @@ impl Counts {
         self.opcodes[opcode as usize] += 1;
     }
 
+    /// `len` issues under the same `mask`, of the instructions `opcodes` (each with its number).
+    #[inline(always)]
+    pub fn issue_run(&mut self, opcodes: &[(Opcode, u32)], len: u64, mask: u64, helpers: u64) {
+        let active = mask.count_ones();
+        self.issued += len;
+        self.lane_ops += len * active as u64;
+        self.helper_lane_ops += len * (mask & helpers).count_ones() as u64;
+        self.active_lanes_histogram[active as usize] += len;
+        for &(opcode, n) in opcodes {
+            self.opcodes[opcode as usize] += n as u64;
+        }
+    }
+
     /// The [`SAMPLE_KINDS`] index of a sampler on a texture.
     pub fn sample_kind(sampler: &shadercore_texture::Sampler, kind: shadercore_texture::TextureKind) -> usize {
         // SAMPLE_KINDS lists the filter kinds in declaration order, per texture kind.

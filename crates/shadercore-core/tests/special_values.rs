@@ -98,6 +98,13 @@ fn modifiers_on_registers_only_touch_the_sign_bit() {
     let abs = o0("mov o0, |v0|", std::slice::from_ref(&xs), &[]);
     let nabs = o0("mov o0, -|v0|", std::slice::from_ref(&xs), &[]);
     for (k, &x) in xs.iter().enumerate() {
+        if x.is_nan() {
+            // A NaN stays a NaN; outputs store it as the canonical NaN, whatever its sign.
+            for got in [neg[k], abs[k], nabs[k]] {
+                assert_eq!(got.to_bits(), 0x7fc0_0000, "a modified NaN is stored as the canonical NaN");
+            }
+            continue;
+        }
         assert_eq!(neg[k].to_bits(), (-x).to_bits(), "-x of {}", show(x));
         assert_eq!(abs[k].to_bits(), x.abs().to_bits(), "|x| of {}", show(x));
         assert_eq!(nabs[k].to_bits(), (-x.abs()).to_bits(), "-|x| of {}", show(x));

@@ -17,9 +17,9 @@
 //!    killed flags, and every count; when the core stops on the budget, the
 //!    group-level walk does too;
 //! 3. the outputs do not depend on W: the runs at 8 and at 64 lanes give
-//!    bit-identical outputs, any NaN equal to any NaN (unless one of them
-//!    stops on the budget, which counts issues per group and so does depend
-//!    on W).
+//!    bit-identical outputs (a NaN is stored as the canonical NaN), unless
+//!    one of them stops on the budget, which counts issues per group and so
+//!    does depend on W.
 
 use crate::gen;
 use arbitrary::Unstructured;
@@ -86,7 +86,7 @@ fn is_budget(e: &RunError) -> bool {
     matches!(e, RunError::Exec(ExecError::Budget { .. }))
 }
 
-/// Outputs equal bit for bit (NaN payloads included: both sides run the same executor).
+/// Outputs equal bit for bit (NaN payloads included: outputs store the canonical NaN).
 fn same_bits(a: &Outputs, b: &Outputs) -> bool {
     a.registers == b.registers
         && a.killed == b.killed
@@ -95,17 +95,6 @@ fn same_bits(a: &Outputs, b: &Outputs) -> bool {
             .iter()
             .zip(&b.values)
             .all(|(x, y)| x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()))
-}
-
-/// Outputs equal bit for bit, except that any NaN equals any NaN.
-fn same_values(a: &Outputs, b: &Outputs) -> bool {
-    a.registers == b.registers
-        && a.killed == b.killed
-        && a.values.len() == b.values.len()
-        && a.values
-            .iter()
-            .zip(&b.values)
-            .all(|(x, y)| x.len() == y.len() && x.iter().zip(y).all(|(&p, &q)| same_value(p, q)))
 }
 
 /// Checks every property of one case; panics with the case on a violation.
@@ -193,7 +182,7 @@ pub fn check(case: &Case) -> Reached {
             // different machine code, and the compiler may commute the
             // operands of a multiply or an add, which picks the other NaN's
             // payload (the ISA leaves NaN payloads unspecified).
-            assert!(same_values(&a.outputs, &b.outputs), "outputs at 8 and 64 lanes differ: {}", what());
+            assert!(same_bits(&a.outputs, &b.outputs), "outputs at 8 and 64 lanes differ: {}", what());
             reached.widths = true;
         }
     }

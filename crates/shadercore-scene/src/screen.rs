@@ -153,12 +153,17 @@ struct Plane {
 }
 
 /// A triangle ready to rasterize, in image pixel coordinates (y down).
+#[derive(Clone, Copy)]
 struct Setup {
     /// Edge functions in fixed point: e(x, y) = a·x + b·y + c, ≥ 0 inside
     /// (after the top-left bias), for x, y in sub-pixel units. Vertices are
     /// clamped to ±2^40 sub-pixels, so a and b take 42 bits, c and the sums
     /// up to 84: they are evaluated in i128 (one 64×64→128 multiply each).
     edges: [(i64, i64, i128); 3],
+    /// The same edges in i64, when every value on the image fits (any
+    /// triangle within a few thousand images' widths of the screen): one
+    /// multiply-add each instead of a 128-bit one.
+    narrow: Option<[(i64, i64, i64); 3]>,
     /// Pixel bounds, clipped to the image: [x0, x1) × [y0, y1).
     bounds: (u32, u32, u32, u32),
     origin: (f32, f32),
@@ -221,33 +226,64 @@ fn setup(screen: &Screen, tri: [u32; 3]) -> Option<Setup> {
         let dy = (d2 * e1.0 - d1 * e2.0) / det;
         planes[*reg as usize] = Plane { v0: v[0] as f32, dx: dx as f32, dy: dy as f32 };
     }
-    Some(Setup { edges, bounds, origin: (x0 as f32, y0 as f32), planes })
+    // |a|·q + |b|·q + |c| < 2^63 for every pixel centre q on the image.
+    let q = (screen.width.max(screen.height) as i128 + 1) * SUBPIXEL as i128;
+    let fits = edges.iter().all(|&(a, b, c)| (a as i128).abs() * q + (b as i128).abs() * q + c.abs() < 1i128 << 63);
+    let narrow = fits.then(|| edges.map(|(a, b, c)| (a, b, c as i64)));
+    Some(Setup { edges, narrow, bounds, origin: (x0 as f32, y0 as f32), planes })
 }
 
 impl Setup {
-    /// The edge functions at the centre of pixel (x, y).
+    /// The edge functions at the centre of pixel (x, y), by their signs:
+    /// bit k set where edge k is negative (outside).
     #[inline]
-    fn edge_values(&self, x: u32, y: u32) -> [i128; 3] {
-        let (qx, qy) = ((x as i64 * SUBPIXEL + SUBPIXEL / 2) as i128, (y as i64 * SUBPIXEL + SUBPIXEL / 2) as i128);
-        self.edges.map(|(a, b, c)| a as i128 * qx + b as i128 * qy + c)
+    fn outside_edges(&self, x: u32, y: u32) -> u8 {
+        let (qx, qy) = (x as i64 * SUBPIXEL + SUBPIXEL / 2, y as i64 * SUBPIXEL + SUBPIXEL / 2);
+        let mut bits = 0;
+        match &self.narrow {
+            Some(edges) => {
+                for (k, &(a, b, c)) in edges.iter().enumerate() {
+                    bits |= ((a * qx + b * qy + c < 0) as u8) << k;
+                }
+            }
+            None => {
+                for (k, &(a, b, c)) in self.edges.iter().enumerate() {
+                    bits |= ((a as i128 * qx as i128 + b as i128 * qy as i128 + c < 0) as u8) << k;
+                }
+            }
+        }
+        bits
     }
 
     #[inline]
     fn inside(&self, x: u32, y: u32) -> bool {
-        self.edge_values(x, y).iter().all(|&e| e >= 0)
+        self.outside_edges(x, y) == 0
     }
 
-    /// Whether every pixel centre of the rectangle [x0, x1) × [y0, y1) is
-    /// inside (the edge functions are linear, so the corners decide).
+    /// Whether no pixel centre of the rectangle [x0, x1) × [y0, y1) is inside
+    /// (some edge is negative at all four corners), and whether every one is
+    /// (no edge negative at any corner): the edge functions are linear, so the
+    /// corners decide.
+    #[inline]
+    fn classify(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> (bool, bool) {
+        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)];
+        let (mut all, mut any) = (0b111u8, 0u8);
+        for (x, y) in corners {
+            let out = self.outside_edges(x, y);
+            all &= out;
+            any |= out;
+        }
+        (all != 0, any == 0)
+    }
+
+    #[cfg(test)]
     fn covers(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> bool {
-        [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)].iter().all(|&(x, y)| self.inside(x, y))
+        self.classify(x0, y0, x1, y1).1
     }
 
-    /// Whether no pixel centre of the rectangle is inside (some edge is
-    /// negative at all four corners).
+    #[cfg(test)]
     fn misses(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> bool {
-        let corners = [(x0, y0), (x1 - 1, y0), (x0, y1 - 1), (x1 - 1, y1 - 1)].map(|(x, y)| self.edge_values(x, y));
-        (0..3).any(|k| corners.iter().all(|e| e[k] < 0))
+        self.classify(x0, y0, x1, y1).0
     }
 }
 
@@ -423,10 +459,11 @@ impl<'a> Raster<'a> {
                 c.bx += 1;
                 let x0 = bx * bw;
                 let x1 = (x0 + bw).min(self.screen.width);
-                if s.misses(x0, y0, x1, y1) {
+                let (misses, covers) = s.classify(x0, y0, x1, y1);
+                if misses {
                     continue;
                 }
-                let (covered, active) = self.coverage(s, x0, y0, x1, y1);
+                let (covered, active) = self.coverage(s, covers, x0, y0, x1, y1);
                 if covered == 0 {
                     continue;
                 }
@@ -442,9 +479,10 @@ impl<'a> Raster<'a> {
 
     /// The covered lanes of a block and the lanes that run: whole quads run
     /// when any of their pixels is covered.
-    fn coverage(&self, s: &Setup, x0: u32, y0: u32, x1: u32, y1: u32) -> (u64, u64) {
+    /// `covers`: every pixel centre of [x0, x1) × [y0, y1) is inside.
+    fn coverage(&self, s: &Setup, covers: bool, x0: u32, y0: u32, x1: u32, y1: u32) -> (u64, u64) {
         let (bw, bh) = (self.block.width(), self.block.height());
-        if x1 - x0 == bw && y1 - y0 == bh && s.covers(x0, y0, x1, y1) {
+        if x1 - x0 == bw && y1 - y0 == bh && covers {
             let all = if self.lanes == 64 { u64::MAX } else { (1u64 << self.block.lanes()) - 1 };
             return (all, all);
         }
@@ -764,5 +802,35 @@ mod tests {
             }
             assert!(t.covers(0, 0, 24, 20) && !t.misses(0, 0, 24, 20));
         }
+    }
+
+    /// The i64 edge functions, where they are used, give every pixel and
+    /// every block corner the signs of the i128 ones.
+    #[test]
+    fn narrow_edges_agree_with_wide_ones() {
+        let mut narrow_seen = 0;
+        for (k, r) in [0.5f32, 1.0, 3.0, 1e2, 1e4, 1e5].iter().enumerate() {
+            for t in 0..24u32 {
+                // Vertices spread around the screen, some far outside it.
+                let at = |i: u32| {
+                    let a = (t * 7 + i * 13 + k as u32) as f32 * 0.61;
+                    [r * a.cos() * (1.0 + (i as f32) * 0.3), r * (a * 1.7).sin()]
+                };
+                let s = screen(37, 29, vec![at(0), at(1), at(2)]);
+                let Some(fast) = setup(&s, s.triangles[0]) else { continue };
+                let Some(_) = fast.narrow else { continue };
+                narrow_seen += 1;
+                let wide = Setup { narrow: None, ..fast };
+                for y in 0..29 {
+                    for x in 0..37 {
+                        assert_eq!(fast.outside_edges(x, y), wide.outside_edges(x, y), "r {r}, t {t}: ({x}, {y})");
+                    }
+                }
+                for (x0, y0) in [(0, 0), (4, 2), (32, 26)] {
+                    assert_eq!(fast.classify(x0, y0, x0 + 4, y0 + 2), wide.classify(x0, y0, x0 + 4, y0 + 2));
+                }
+            }
+        }
+        assert!(narrow_seen > 100, "the i64 path was taken {narrow_seen} times");
     }
 }
