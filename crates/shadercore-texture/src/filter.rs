@@ -294,6 +294,21 @@ fn wrap_pow2(i: i32, size: i32, wrap: Wrap) -> i32 {
     }
 }
 
+/// [`wrap_pow2`] on eight lanes, for a power-of-two `size`.
+#[inline(always)]
+fn wrap8(i: wide::i32x8, size: i32, wrap: Wrap) -> wide::i32x8 {
+    use wide::i32x8;
+    match wrap {
+        Wrap::Repeat => i & i32x8::splat(size - 1),
+        Wrap::Clamp => i.max(i32x8::splat(0)).min(i32x8::splat(size - 1)),
+        Wrap::Mirror => {
+            let m = i & i32x8::splat(2 * size - 1);
+            let back = i32x8::splat(2 * size - 1) - m;
+            m.simd_lt(i32x8::splat(size)).select(m, back)
+        }
+    }
+}
+
 /// The lanes `mask` of (u, v) bilinearly filtered on levels `level`, in
 /// [`bilinear`]'s operations and order on eight lanes.
 #[inline(always)]
@@ -328,9 +343,37 @@ fn bilinear8(
         return None;
     }
     let (s, t) = ((x - fx).to_array(), (y - fy).to_array());
-    let (x0, y0) = (fx.trunc_int().to_array(), fy.trunc_int().to_array());
     let mut out = [[0.0f32; 4]; 8];
     let one = f32x4::splat(1.0);
+    let first = (mask.trailing_zeros() as usize).min(7);
+    if mask != 0 && (0..8).all(|l| mask >> l & 1 == 0 || level[l] == level[first]) {
+        // Every lane on one level (a quad's lanes share their LOD): the
+        // addresses as vectors, then four texel loads and the lerps per lane.
+        let img = tex.level(0, level[first]);
+        let (w, h) = (w[first], h[first]);
+        let (x0, y0) = (fx.trunc_int(), fy.trunc_int());
+        let one_i = i32x8::splat(1);
+        let (xi0, xi1) = (wrap8(x0, w, sampler.wrap_u), wrap8(x0 + one_i, w, sampler.wrap_u));
+        let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one_i, h, sampler.wrap_v));
+        let wv = i32x8::splat(w);
+        let (row0, row1) = (yi0 * wv, yi1 * wv);
+        let (a1, a3, a2, a4) =
+            ((row0 + xi0).to_array(), (row0 + xi1).to_array(), (row1 + xi0).to_array(), (row1 + xi1).to_array());
+        let texels = img.texels();
+        let fetch = |i: i32| f32x4::new(texels.get(i as usize).copied().unwrap_or([0.0; 4]));
+        for l in 0..8 {
+            if mask >> l & 1 == 0 {
+                continue;
+            }
+            let (p1, p3, p2, p4) = (fetch(a1[l]), fetch(a3[l]), fetch(a2[l]), fetch(a4[l]));
+            let (s, t) = (f32x4::splat(s[l]), f32x4::splat(t[l]));
+            let top = (one - s) * p1 + s * p3;
+            let bottom = (one - s) * p2 + s * p4;
+            out[l] = ((one - t) * top + t * bottom).to_array();
+        }
+        return Some(out);
+    }
+    let (x0, y0) = (fx.trunc_int().to_array(), fy.trunc_int().to_array());
     for l in 0..8 {
         if mask >> l & 1 == 0 {
             continue;

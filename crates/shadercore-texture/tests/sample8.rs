@@ -49,7 +49,11 @@ proptest! {
         u in prop::array::uniform8(coordinate()), v in prop::array::uniform8(coordinate()),
         lambda in prop::array::uniform8(prop_oneof![-3.0f32..12.0, Just(f32::NAN), Just(f32::NEG_INFINITY)]),
         mask in any::<u8>(),
+        shared in any::<bool>(),
     ) {
+        // A quad's lanes share their LOD: then all lanes are on the same
+        // levels and the sampler takes its vector-addressing path.
+        let lambda = if shared { [lambda[0]; 8] } else { lambda };
         let tex = texture(log_w, log_h, seed);
         let sampler = Sampler { mag: Filter::Bilinear, min: Filter::Bilinear, mip, wrap_u, wrap_v, lod_bias: bias, ..Sampler::default() };
         prop_assert!(sample8_applies(&tex, &sampler));
