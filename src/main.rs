@@ -68,6 +68,9 @@ enum Command {
         /// Write a Chrome trace (Perfetto, chrome://tracing) of the cycle-level run; 1 cycle = 1 µs.
         #[arg(long, value_name = "FILE.json")]
         trace: Option<PathBuf>,
+        /// With --trace: record only the cycles A..B, for a run whose whole trace would pass the size limit.
+        #[arg(long, value_name = "A..B", requires = "trace")]
+        trace_window: Option<String>,
     },
     /// Watch the core: one group's issues with their lane masks, and a timeline of the contexts.
     #[command(
@@ -114,6 +117,10 @@ enum Command {
         /// Write a Chrome trace of the cycle-level runs (Perfetto, chrome://tracing).
         #[arg(long, value_name = "FILE.json")]
         trace: Option<PathBuf>,
+        /// With --trace: record only the cycles A..B of each draw (each draw's run starts at
+        /// cycle 0), for a render whose whole trace would pass the size limit.
+        #[arg(long, value_name = "A..B", requires = "trace")]
+        trace_window: Option<String>,
         /// Interpolate varyings linearly in screen space, to show the lecture's "Affine" artifact.
         #[arg(long)]
         affine: bool,
@@ -362,8 +369,10 @@ impl<E: std::fmt::Display> From<E> for Failure {
     }
 }
 
-fn main() -> ExitCode {
-    // A panic is a bug, never the user's mistake: one line naming it, no backtrace, a distinct status.
+/// A panic is a bug, never the user's mistake: the hook prints one line naming it and
+/// where it happened, no backtrace (whatever RUST_BACKTRACE says), and exits with
+/// [`EXIT_INTERNAL`].
+fn install_panic_hook() {
     std::panic::set_hook(Box::new(|info| {
         let what = info
             .payload()
@@ -375,6 +384,10 @@ fn main() -> ExitCode {
         eprintln!("shadercore: internal error (a bug, please report it){place}: {what}");
         std::process::exit(EXIT_INTERNAL);
     }));
+}
+
+fn main() -> ExitCode {
+    install_panic_hook();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Asm { program, json } => cmd_asm(&program, json.as_deref()),
@@ -382,15 +395,28 @@ fn main() -> ExitCode {
             cmd_screen(&program, &screen, &core, image.as_deref(), stats.as_deref(), frames, threads)
         }
         Command::Disasm { program } => cmd_disasm(&program),
-        Command::Run { program, batch, core, out, image, trace } => {
-            cmd_run(&program, &batch, &core, out.as_deref(), image.as_deref(), trace.as_deref())
-        }
+        Command::Run { program, batch, core, out, image, trace, trace_window } => cmd_run(
+            &program,
+            &batch,
+            &core,
+            out.as_deref(),
+            image.as_deref(),
+            trace.as_deref(),
+            trace_window.as_deref(),
+        ),
         Command::Trace { program, batch, core, group, cycles, trace, trace_window } => {
             cmd_trace(&program, &batch, &core, group, &cycles, trace.as_deref(), trace_window.as_deref())
         }
-        Command::Render { scene, image, core, stats, trace, affine, threads } => {
-            cmd_render(&scene, image.as_deref(), &core, stats.as_deref(), trace.as_deref(), affine, threads)
-        }
+        Command::Render { scene, image, core, stats, trace, trace_window, affine, threads } => cmd_render(
+            &scene,
+            image.as_deref(),
+            &core,
+            stats.as_deref(),
+            trace.as_deref(),
+            trace_window.as_deref(),
+            affine,
+            threads,
+        ),
         Command::Tradeoff { scene, modes, precisions, filters, reps, size, core, json, csv } => cmd_tradeoff(
             &scene,
             &modes,
@@ -631,13 +657,52 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
     shadercore_batch::write_atomic(path, bytes).map_err(|e| Failure(format!("{}: cannot write: {e}", path.display())))
 }
 
-fn chrome_bytes(rec: &trace::Recorder, program: &Program, slots: usize) -> Result<Vec<u8>, Failure> {
+/// The subcommands that write a Chrome trace (`--trace FILE`, narrowed by `--trace-window A..B`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Traced {
+    Run,
+    Trace,
+    Render,
+}
+
+impl Traced {
+    /// How the subcommand is called to record a window of cycles.
+    fn windowed_usage(self) -> &'static str {
+        match self {
+            Traced::Run => "shadercore run PROGRAM --batch BATCH --trace FILE --trace-window A..B",
+            Traced::Trace => "shadercore trace PROGRAM --batch BATCH --trace FILE --trace-window A..B",
+            Traced::Render => "shadercore render SCENE --trace FILE --trace-window A..B",
+        }
+    }
+}
+
+/// The error of a trace past [`trace::MAX_TRACE_EVENTS`]: how to narrow it with the
+/// subcommand that was run (`window`: the `--trace-window` it was given, if any).
+fn trace_too_large(command: Traced, window: Option<&str>) -> String {
+    let limit = trace::MAX_TRACE_EVENTS;
+    let usage = command.windowed_usage();
+    match window {
+        None => format!("the trace would hold more than {limit} events: record a window of cycles with `{usage}`"),
+        Some(w) => format!(
+            "--trace-window {w}: the trace would hold more than {limit} events: record a narrower window with `{usage}`"
+        ),
+    }
+}
+
+/// Parses `--trace-window A..B`.
+fn parse_trace_window(text: &str) -> Result<std::ops::Range<u64>, Failure> {
+    trace::parse_window(text).map_err(|e| Failure(e.replacen("--cycles", "--trace-window", 1)))
+}
+
+fn chrome_bytes(
+    rec: &trace::Recorder,
+    program: &Program,
+    slots: usize,
+    command: Traced,
+    window: Option<&str>,
+) -> Result<Vec<u8>, Failure> {
     if rec.overflow {
-        return Err(Failure(format!(
-            "the trace would hold more than {} events: record a window of cycles with \
-             `shadercore trace PROGRAM --batch BATCH --trace FILE --trace-window A..B`",
-            trace::MAX_TRACE_EVENTS
-        )));
+        return Err(Failure(trace_too_large(command, window)));
     }
     Ok((serde_json::to_string(&trace::chrome_trace(rec, program, slots))? + "\n").into_bytes())
 }
@@ -649,11 +714,13 @@ fn cmd_run(
     out: Option<&Path>,
     image: Option<&Path>,
     trace_path: Option<&Path>,
+    trace_window: Option<&str>,
 ) -> Result<(), Failure> {
     let s = settings(core)?;
     if trace_path.is_some() && s.mode != Mode::Cycle {
         return Err(Failure("--trace records cycles: it needs --mode cycle".into()));
     }
+    let recorded = trace_window.map(parse_trace_window).transpose()?.unwrap_or(0..u64::MAX);
     let (program, batch, kernel) = prepare(program_path, batch_path)?;
     if image.is_some() && batch.image_size.is_none() {
         return Err(Failure(format!(
@@ -662,11 +729,11 @@ fn cmd_run(
         )));
     }
     let Executed { outputs, stats, cycle, estimate } = if trace_path.is_some() {
-        let mut rec = trace::Recorder::new(0..u64::MAX, usize::MAX);
+        let mut rec = trace::Recorder::new(recorded, usize::MAX);
         let r = execute(&kernel, &batch, &s, &mut rec, program_path, batch_path)?;
         let slots = r.cycle.as_ref().map_or(1, |c| c.contexts);
         if let Some(path) = trace_path {
-            write_file(path, &chrome_bytes(&rec, &program, slots)?)?;
+            write_file(path, &chrome_bytes(&rec, &program, slots, Traced::Run, trace_window)?)?;
         }
         r
     } else {
@@ -863,7 +930,7 @@ fn cmd_trace(
     // The recorder keeps the timeline's window and, for --trace, the whole run or the --trace-window.
     let recorded = match (trace_path, trace_window) {
         (Some(_), Some(t)) => {
-            let w = trace::parse_window(t).map_err(|e| Failure(e.replacen("--cycles", "--trace-window", 1)))?;
+            let w = parse_trace_window(t)?;
             w.start.min(window.start)..w.end.max(window.end)
         }
         (Some(_), None) => 0..u64::MAX,
@@ -873,7 +940,7 @@ fn cmd_trace(
     let Executed { stats, cycle, .. } = execute(&kernel, &batch, &s, &mut rec, program_path, batch_path)?;
     let cycle = cycle.ok_or_else(|| Failure("internal error: the trace did not run in cycle mode".into()))?;
     if let Some(path) = trace_path {
-        write_file(path, &chrome_bytes(&rec, &program, cycle.contexts)?)?;
+        write_file(path, &chrome_bytes(&rec, &program, cycle.contexts, Traced::Trace, trace_window)?)?;
     }
     let quads = shadercore_core::batch::Layout::new(&batch, s.run.lanes).has_quads();
     print!("{}", trace::group_listing(&rec, &program, s.run.lanes, batch.fragments, quads));
@@ -885,12 +952,14 @@ fn cmd_trace(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn cmd_render(
     scene_path: &Path,
     image: Option<&Path>,
     core: &CoreArgs,
     stats_path: Option<&Path>,
     trace_path: Option<&Path>,
+    trace_window: Option<&str>,
     affine: bool,
     threads: Option<u64>,
 ) -> Result<(), Failure> {
@@ -905,6 +974,11 @@ fn cmd_render(
     if trace_path.is_some() && s.mode == Mode::Functional {
         return Err(Failure("--trace records cycles: it needs --mode cycle".into()));
     }
+    let recorded = match (trace_path, trace_window) {
+        (None, _) => 0..0,
+        (Some(_), None) => 0..u64::MAX,
+        (Some(_), Some(w)) => parse_trace_window(w)?,
+    };
     let scene = shadercore_scene::scene::load_scene(scene_path)?;
     let options = RenderOptions {
         run: s.run,
@@ -912,7 +986,7 @@ fn cmd_render(
         raster: RasterOptions { affine, cull_back_faces: false },
     };
     let prepared = prepare(&scene, &options).map_err(Failure)?;
-    let mut rec = trace::Recorder::new(if trace_path.is_some() { 0..u64::MAX } else { 0..0 }, usize::MAX);
+    let mut rec = trace::Recorder::new(recorded, usize::MAX);
     let threads = threads.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |n| n as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let start = std::time::Instant::now();
@@ -947,7 +1021,7 @@ fn cmd_render(
         let slots = rendered.cycle.as_ref().map_or(1, |c| c.contexts);
         // The draws run one after another; the trace shows the first program's instructions.
         let program = prepared.programs.iter().flatten().next().cloned().unwrap_or_default();
-        write_file(path, &chrome_bytes(&rec, &program, slots)?)?;
+        write_file(path, &chrome_bytes(&rec, &program, slots, Traced::Render, trace_window)?)?;
     }
     let r = &prepared.raster;
     println!(
@@ -1176,4 +1250,84 @@ fn stats_table(name: &str, s: &Stats, cycle: Option<&CycleStats>) -> String {
     let ops: Vec<String> = s.opcodes.iter().map(|(k, v)| format!("{k} {v}")).collect();
     let _ = writeln!(t, "  opcodes          {}", ops.join(", "));
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn the_trace_size_error_names_the_subcommand_run_and_a_window_flag_it_takes() {
+        for (command, name) in [(Traced::Run, "run"), (Traced::Trace, "trace"), (Traced::Render, "render")] {
+            let message = trace_too_large(command, None);
+            assert!(message.starts_with("the trace would hold more than 2000000 events"), "{message}");
+            let usage = command.windowed_usage();
+            assert!(message.ends_with(&format!("`{usage}`")), "{message}");
+            assert!(usage.starts_with(&format!("shadercore {name} ")), "{usage}");
+            // The advice is a command line the subcommand accepts, once its placeholders are filled in.
+            let args = usage.split_whitespace().map(|w| if w == "A..B" { "1000..5000" } else { w });
+            let cli = Cli::try_parse_from(args).unwrap_or_else(|e| panic!("{usage}: {e}"));
+            let window = match cli.command {
+                Command::Run { trace_window, .. } if command == Traced::Run => trace_window,
+                Command::Trace { trace_window, .. } if command == Traced::Trace => trace_window,
+                Command::Render { trace_window, .. } if command == Traced::Render => trace_window,
+                _ => panic!("{usage}: parsed as another subcommand"),
+            };
+            assert_eq!(window.as_deref(), Some("1000..5000"));
+            let narrower = trace_too_large(command, Some("0..99999999"));
+            assert!(narrower.starts_with("--trace-window 0..99999999: the trace would hold more than"), "{narrower}");
+            assert!(narrower.contains("a narrower window") && narrower.ends_with(&format!("`{usage}`")), "{narrower}");
+        }
+    }
+
+    /// Set in the environment of the child the panic-hook test starts: the payload kind to panic with.
+    const PANIC_CHILD: &str = "SHADERCORE_TEST_PANIC_HOOK_CHILD";
+    const PANIC_TEST: &str = "tests::the_panic_hook_prints_one_line_without_a_backtrace_and_exits_with_status_3";
+
+    /// Panics with `payload` if there is one; returns the line of that panic.
+    fn deliberate_panic<M: std::any::Any + Send>(payload: Option<M>) -> u32 {
+        let line = line!() + 2;
+        if let Some(p) = payload {
+            std::panic::panic_any(p);
+        }
+        line
+    }
+
+    /// No path of the CLI panics on purpose, so the test runs itself again as a child
+    /// that installs main()'s hook and panics; the parent checks what the child printed.
+    #[test]
+    fn the_panic_hook_prints_one_line_without_a_backtrace_and_exits_with_status_3() {
+        if let Ok(kind) = std::env::var(PANIC_CHILD) {
+            install_panic_hook();
+            match kind.as_str() {
+                "str" => deliberate_panic(Some("a deliberate panic with a &str payload")),
+                _ => deliberate_panic(Some(format!("a deliberate panic with a {} payload", "String"))),
+            };
+            unreachable!("the hook exits the process");
+        }
+        let line = deliberate_panic::<()>(None);
+        for (kind, what) in
+            [("str", "a deliberate panic with a &str payload"), ("string", "a deliberate panic with a String payload")]
+        {
+            let exe = std::env::current_exe().unwrap();
+            let out = std::process::Command::new(exe)
+                // --nocapture: the hook's eprintln! must reach the real stderr, not the harness's buffer.
+                .args(["--exact", PANIC_TEST, "--nocapture", "--test-threads", "1"])
+                .env(PANIC_CHILD, kind)
+                .env("RUST_BACKTRACE", "1")
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(EXIT_INTERNAL), "{kind}: {}\n{stderr}", out.status);
+            assert_eq!(
+                stderr,
+                format!("shadercore: internal error (a bug, please report it) at {}:{line}: {what}\n", file!()),
+                "{kind}"
+            );
+            for banned in ["stack backtrace", "RUST_BACKTRACE", "panicked"] {
+                assert!(!stderr.contains(banned), "{kind}: '{banned}' in\n{stderr}");
+            }
+        }
+    }
 }

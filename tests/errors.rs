@@ -82,23 +82,45 @@ fn error_table() {
 }
 
 #[test]
-fn a_trace_past_its_size_limit_asks_for_a_window_and_the_window_works() {
+fn a_trace_past_its_size_limit_asks_for_a_window_of_the_subcommand_run_and_the_window_works() {
     let dir = std::env::temp_dir().join(format!("shadercore-errors-trace-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("trace.json");
-    let base = ["trace", "tests/errors/long_loop.sasm", "--batch", "tests/errors/ok.batch.json", "--trace"];
-    let mut args: Vec<&str> = base.to_vec();
-    args.push(file.to_str().unwrap());
-    let (status, _, stderr) = shadercore(&args);
-    assert_eq!(status, 1, "{stderr}");
-    assert!(stderr.contains("more than 2000000 events") && stderr.contains("--trace-window A..B"), "{stderr}");
-    assert!(!file.exists(), "a failed trace wrote its file");
-    args.extend(["--trace-window", "1000..5000"]);
-    let (status, _, stderr) = shadercore(&args);
-    assert_eq!(status, 0, "{stderr}");
-    let trace: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
-    let events = trace["traceEvents"].as_array().unwrap();
-    assert!(events.len() > 1000 && events.len() < 20_000, "{} events", events.len());
+    // Every subcommand that takes --trace, on a run of more than 2000000 events.
+    let program = ["tests/errors/long_loop.sasm", "--batch", "tests/errors/ok.batch.json"];
+    // (trace records the union of its timeline's --cycles and the --trace-window.)
+    let timeline = ["tests/errors/long_loop.sasm", "--batch", "tests/errors/ok.batch.json", "--cycles", "1000..1100"];
+    let jobs: [(&str, &[&str], &str); 3] = [
+        ("trace", &timeline, "`shadercore trace PROGRAM --batch BATCH --trace FILE --trace-window A..B`"),
+        ("run", &program, "`shadercore run PROGRAM --batch BATCH --trace FILE --trace-window A..B`"),
+        (
+            "render",
+            &["tests/errors/scene_long_trace.scene.json"],
+            "`shadercore render SCENE --trace FILE --trace-window A..B`",
+        ),
+    ];
+    for (command, inputs, advice) in jobs {
+        let mut args: Vec<&str> = vec![command];
+        args.extend(inputs);
+        args.extend(["--trace", file.to_str().unwrap()]);
+        let (status, _, stderr) = shadercore(&args);
+        assert_eq!(status, 1, "{command}: {stderr}");
+        assert!(stderr.contains("more than 2000000 events") && stderr.contains(advice), "{command}: {stderr}");
+        assert!(!file.exists(), "{command}: a failed trace wrote its file");
+        args.extend(["--trace-window", "1000..5000"]);
+        let (status, _, stderr) = shadercore(&args);
+        assert_eq!(status, 0, "{command}: {stderr}");
+        let trace: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+        let events = trace["traceEvents"].as_array().unwrap();
+        assert!(events.len() > 1000 && events.len() < 20_000, "{command}: {} events", events.len());
+        let issues: Vec<u64> =
+            events.iter().filter(|e| e["cat"] == "issue").map(|e| e["ts"].as_u64().unwrap()).collect();
+        assert!(
+            !issues.is_empty() && issues.iter().all(|t| (1000..5000).contains(t)),
+            "{command}: issues outside the window"
+        );
+        std::fs::remove_file(&file).unwrap();
+    }
     // A whole-run trace of a run longer than the timeline's window (this panicked: the
     // timeline indexed the issues recorded outside its window).
     let (status, stdout, stderr) = shadercore(&[
