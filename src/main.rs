@@ -694,9 +694,14 @@ fn parse_trace_window(text: &str) -> Result<std::ops::Range<u64>, Failure> {
     trace::parse_window(text).map_err(|e| Failure(e.replacen("--cycles", "--trace-window", 1)))
 }
 
+/// The one run of `run` and `trace`, in a trace: draw 0.
+fn single_run(program: &Program) -> [Option<trace::TracedRun<'_>>; 1] {
+    [Some(trace::TracedRun { name: "shadercore core".into(), program })]
+}
+
 fn chrome_bytes(
     rec: &trace::Recorder,
-    program: &Program,
+    runs: &[Option<trace::TracedRun>],
     slots: usize,
     command: Traced,
     window: Option<&str>,
@@ -704,7 +709,8 @@ fn chrome_bytes(
     if rec.overflow {
         return Err(Failure(trace_too_large(command, window)));
     }
-    Ok((serde_json::to_string(&trace::chrome_trace(rec, program, slots))? + "\n").into_bytes())
+    let doc = trace::chrome_trace(rec, runs, slots).map_err(Failure)?;
+    Ok((serde_json::to_string(&doc)? + "\n").into_bytes())
 }
 
 fn cmd_run(
@@ -733,7 +739,7 @@ fn cmd_run(
         let r = execute(&kernel, &batch, &s, &mut rec, program_path, batch_path)?;
         let slots = r.cycle.as_ref().map_or(1, |c| c.contexts);
         if let Some(path) = trace_path {
-            write_file(path, &chrome_bytes(&rec, &program, slots, Traced::Run, trace_window)?)?;
+            write_file(path, &chrome_bytes(&rec, &single_run(&program), slots, Traced::Run, trace_window)?)?;
         }
         r
     } else {
@@ -940,7 +946,7 @@ fn cmd_trace(
     let Executed { stats, cycle, .. } = execute(&kernel, &batch, &s, &mut rec, program_path, batch_path)?;
     let cycle = cycle.ok_or_else(|| Failure("internal error: the trace did not run in cycle mode".into()))?;
     if let Some(path) = trace_path {
-        write_file(path, &chrome_bytes(&rec, &program, cycle.contexts, Traced::Trace, trace_window)?)?;
+        write_file(path, &chrome_bytes(&rec, &single_run(&program), cycle.contexts, Traced::Trace, trace_window)?)?;
     }
     let quads = shadercore_core::batch::Layout::new(&batch, s.run.lanes).has_quads();
     print!("{}", trace::group_listing(&rec, &program, s.run.lanes, batch.fragments, quads));
@@ -1019,9 +1025,19 @@ fn cmd_render(
     }
     if let Some(path) = trace_path {
         let slots = rendered.cycle.as_ref().map_or(1, |c| c.contexts);
-        // The draws run one after another; the trace shows the first program's instructions.
-        let program = prepared.programs.iter().flatten().next().cloned().unwrap_or_default();
-        write_file(path, &chrome_bytes(&rec, &program, slots, Traced::Render, trace_window)?)?;
+        // One process per draw that ran (pid: the draw's index), its instructions from its material's program.
+        let runs: Vec<Option<trace::TracedRun>> = prepared
+            .draws
+            .iter()
+            .enumerate()
+            .map(|(k, d)| {
+                let program = prepared.programs[d.material].as_ref().filter(|_| !d.fragments.is_empty())?;
+                let m = &scene.materials[d.material];
+                let material = if m.name.is_empty() { String::new() } else { format!(" (material \"{}\")", m.name) };
+                Some(trace::TracedRun { name: format!("draw {k}: {}{material}", m.program_path.display()), program })
+            })
+            .collect();
+        write_file(path, &chrome_bytes(&rec, &runs, slots, Traced::Render, trace_window)?)?;
     }
     let r = &prepared.raster;
     println!(

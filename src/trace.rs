@@ -16,6 +16,8 @@ pub const MAX_TIMELINE_CYCLES: u64 = 400;
 
 #[derive(Clone, Copy, Debug)]
 pub struct IssueRecord {
+    /// The draw of a render it belongs to (0 for a single run).
+    pub draw: usize,
     pub cycle: u64,
     pub slot: usize,
     pub group: usize,
@@ -24,19 +26,24 @@ pub struct IssueRecord {
 }
 
 /// Records what a cycle-level run did inside a window of cycles, plus every
-/// issue of one chosen group.
+/// issue of one chosen group. Of a render's runs, one per draw, each counting
+/// its cycles from 0, every event keeps the draw it came from (the first field),
+/// so that its instructions are looked up in that draw's program.
 pub struct Recorder {
     pub window: Range<u64>,
     pub group: usize,
     pub issues: Vec<IssueRecord>,
     pub group_issues: Vec<IssueRecord>,
-    /// (slot, from, until, unqueued, on_texture)
-    pub waits: Vec<(usize, u64, u64, u64, bool)>,
-    pub stalls: Vec<(u64, u64, StallReason)>,
-    /// (slot, group, at, ready)
-    pub launches: Vec<(usize, usize, u64, u64)>,
-    /// (slot, group, last issue, free at)
-    pub finishes: Vec<(usize, usize, u64, u64)>,
+    /// (draw, slot, from, until, unqueued, on_texture)
+    pub waits: Vec<(usize, usize, u64, u64, u64, bool)>,
+    /// (draw, from, to, reason)
+    pub stalls: Vec<(usize, u64, u64, StallReason)>,
+    /// (draw, slot, group, at, ready)
+    pub launches: Vec<(usize, usize, usize, u64, u64)>,
+    /// (draw, slot, group, last issue, free at)
+    pub finishes: Vec<(usize, usize, usize, u64, u64)>,
+    /// The draw whose run the events come from now.
+    draw: usize,
     last_issue: Vec<u64>,
     events: usize,
     pub overflow: bool,
@@ -53,6 +60,7 @@ impl Recorder {
             stalls: Vec::new(),
             launches: Vec::new(),
             finishes: Vec::new(),
+            draw: 0,
             last_issue: Vec::new(),
             events: 0,
             overflow: false,
@@ -73,8 +81,13 @@ impl Recorder {
 }
 
 impl Observer for Recorder {
+    fn draw(&mut self, draw: usize) {
+        self.draw = draw;
+        self.last_issue.clear();
+    }
+
     fn issue(&mut self, cycle: u64, slot: usize, group: usize, issue: &Issue) {
-        let rec = IssueRecord { cycle, slot, group, pc: issue.pc, mask: issue.mask };
+        let rec = IssueRecord { draw: self.draw, cycle, slot, group, pc: issue.pc, mask: issue.mask };
         if group == self.group && self.group_issues.len() < MAX_TRACE_EVENTS {
             self.group_issues.push(rec);
         }
@@ -89,26 +102,26 @@ impl Observer for Recorder {
 
     fn stall(&mut self, from: u64, to: u64, reason: StallReason) {
         if self.overlaps(from, to) && self.count() {
-            self.stalls.push((from, to, reason));
+            self.stalls.push((self.draw, from, to, reason));
         }
     }
 
     fn launch(&mut self, slot: usize, group: usize, at: u64, ready: u64) {
         if self.overlaps(at, u64::MAX) && self.count() {
-            self.launches.push((slot, group, at, ready));
+            self.launches.push((self.draw, slot, group, at, ready));
         }
     }
 
     fn finish(&mut self, slot: usize, group: usize, at: u64) {
         let last = self.last_issue.get(slot).copied().unwrap_or(0);
         if self.overlaps(0, at) && self.count() {
-            self.finishes.push((slot, group, last, at));
+            self.finishes.push((self.draw, slot, group, last, at));
         }
     }
 
     fn wait(&mut self, slot: usize, from: u64, until: u64, unqueued: u64, on_texture: bool) {
         if self.overlaps(from, until) && self.count() {
-            self.waits.push((slot, from, until, unqueued, on_texture));
+            self.waits.push((self.draw, slot, from, until, unqueued, on_texture));
         }
     }
 }
@@ -189,8 +202,9 @@ pub fn timeline(rec: &Recorder, slots: usize) -> String {
         f as usize..t as usize
     };
     // Ready but not chosen, from each launch's end to the group's last issue.
-    for &(slot, group, at, ready) in &rec.launches {
-        let end = rec.finishes.iter().find(|f| f.0 == slot && f.1 == group).map_or(u64::MAX, |f| f.2 + 1);
+    for &(draw, slot, group, at, ready) in &rec.launches {
+        let end =
+            rec.finishes.iter().find(|f| f.0 == draw && f.1 == slot && f.2 == group).map_or(u64::MAX, |f| f.3 + 1);
         for c in clip(at, ready) {
             rows[slot][c] = 'L';
         }
@@ -198,7 +212,7 @@ pub fn timeline(rec: &Recorder, slots: usize) -> String {
             rows[slot][c] = '.';
         }
     }
-    for &(slot, from, until, unqueued, on_texture) in &rec.waits {
+    for &(_, slot, from, until, unqueued, on_texture) in &rec.waits {
         for c in clip(from, until) {
             let cycle = a + c as u64;
             rows[slot][c] = if !on_texture {
@@ -210,7 +224,7 @@ pub fn timeline(rec: &Recorder, slots: usize) -> String {
             };
         }
     }
-    for &(slot, _, last, free_at) in &rec.finishes {
+    for &(_, slot, _, last, free_at) in &rec.finishes {
         for c in clip(last + 1, free_at) {
             rows[slot][c] = 'T';
         }
@@ -221,7 +235,7 @@ pub fn timeline(rec: &Recorder, slots: usize) -> String {
         rows[r.slot][c] = 'I';
         fetch[c] = slot_char(r.slot);
     }
-    for &(from, to, reason) in &rec.stalls {
+    for &(_, from, to, reason) in &rec.stalls {
         let ch = match reason {
             StallReason::TextureWait => 't',
             StallReason::TextureQueue => 'q',
@@ -262,61 +276,90 @@ pub fn timeline(rec: &Recorder, slots: usize) -> String {
     out
 }
 
-/// The Chrome Trace Event document: one track per context slot, a fetcher
-/// track with the stall reasons, and a counter of active lanes. 1 cycle = 1 µs.
-pub fn chrome_trace(rec: &Recorder, program: &Program, slots: usize) -> Value {
+/// One run a Chrome trace shows: its process track's name and the program its
+/// instructions come from.
+pub struct TracedRun<'a> {
+    pub name: String,
+    pub program: &'a Program,
+}
+
+/// The Chrome Trace Event document: for each run (`runs[d]` is draw `d`'s; a
+/// single run is draw 0, and a draw that did not run is `None`) a process
+/// (pid `d`) with one track per context slot, a fetcher track with the stall
+/// reasons, and a counter of active lanes. 1 cycle = 1 µs, from each run's start.
+pub fn chrome_trace(rec: &Recorder, runs: &[Option<TracedRun>], slots: usize) -> Result<Value, String> {
     let mut events = Vec::new();
-    events.push(json!({"name": "process_name", "ph": "M", "pid": 0, "args": {"name": "shadercore core"}}));
-    for s in 0..slots {
-        events.push(
-            json!({"name": "thread_name", "ph": "M", "pid": 0, "tid": s, "args": {"name": format!("context {s}")}}),
-        );
-        events.push(json!({"name": "thread_sort_index", "ph": "M", "pid": 0, "tid": s, "args": {"sort_index": s + 1}}));
-    }
     let fetcher = slots;
-    events.push(
-        json!({"name": "thread_name", "ph": "M", "pid": 0, "tid": fetcher, "args": {"name": "fetcher (idle cycles)"}}),
-    );
-    events.push(json!({"name": "thread_sort_index", "ph": "M", "pid": 0, "tid": fetcher, "args": {"sort_index": 0}}));
+    for (pid, run) in runs.iter().enumerate() {
+        let Some(run) = run else { continue };
+        events.push(json!({"name": "process_name", "ph": "M", "pid": pid, "args": {"name": run.name}}));
+        if runs.len() > 1 {
+            events.push(json!({"name": "process_sort_index", "ph": "M", "pid": pid, "args": {"sort_index": pid}}));
+        }
+        for s in 0..slots {
+            events.push(
+                json!({"name": "thread_name", "ph": "M", "pid": pid, "tid": s, "args": {"name": format!("context {s}")}}),
+            );
+            events.push(
+                json!({"name": "thread_sort_index", "ph": "M", "pid": pid, "tid": s, "args": {"sort_index": s + 1}}),
+            );
+        }
+        events.push(
+            json!({"name": "thread_name", "ph": "M", "pid": pid, "tid": fetcher, "args": {"name": "fetcher (idle cycles)"}}),
+        );
+        events.push(
+            json!({"name": "thread_sort_index", "ph": "M", "pid": pid, "tid": fetcher, "args": {"sort_index": 0}}),
+        );
+    }
     for r in &rec.issues {
-        let instr = &program.instructions[r.pc as usize];
+        let instr = runs
+            .get(r.draw)
+            .and_then(Option::as_ref)
+            .and_then(|run| run.program.instructions.get(r.pc as usize))
+            .ok_or_else(|| {
+                format!(
+                    "internal error: the trace has an issue at pc {} of draw {}, which has no such instruction",
+                    r.pc, r.draw
+                )
+            })?;
+        let pid = r.draw;
         events.push(json!({
-            "name": instr.opcode.mnemonic(), "cat": "issue", "ph": "X", "ts": r.cycle, "dur": 1, "pid": 0, "tid": r.slot,
+            "name": instr.opcode.mnemonic(), "cat": "issue", "ph": "X", "ts": r.cycle, "dur": 1, "pid": pid, "tid": r.slot,
             "args": {"pc": r.pc, "group": r.group, "active_lanes": r.mask.count_ones(), "instruction": instr.to_string()}
         }));
         events.push(
-            json!({"name": "active lanes", "ph": "C", "ts": r.cycle, "pid": 0, "args": {"lanes": r.mask.count_ones()}}),
+            json!({"name": "active lanes", "ph": "C", "ts": r.cycle, "pid": pid, "args": {"lanes": r.mask.count_ones()}}),
         );
     }
-    for &(from, to, reason) in &rec.stalls {
+    for &(pid, from, to, reason) in &rec.stalls {
         let name = serde_json::to_value(reason).unwrap_or(Value::Null);
         events.push(
-            json!({"name": name, "cat": "stall", "ph": "X", "ts": from, "dur": to - from, "pid": 0, "tid": fetcher}),
+            json!({"name": name, "cat": "stall", "ph": "X", "ts": from, "dur": to - from, "pid": pid, "tid": fetcher}),
         );
-        events.push(json!({"name": "active lanes", "ph": "C", "ts": from, "pid": 0, "args": {"lanes": 0}}));
+        events.push(json!({"name": "active lanes", "ph": "C", "ts": from, "pid": pid, "args": {"lanes": 0}}));
     }
-    for &(slot, from, until, unqueued, on_texture) in &rec.waits {
+    for &(pid, slot, from, until, unqueued, on_texture) in &rec.waits {
         if on_texture {
             if unqueued > from {
                 let end = unqueued.min(until);
-                events.push(json!({"name": "texture wait", "cat": "wait", "ph": "X", "ts": from, "dur": end - from, "pid": 0, "tid": slot}));
+                events.push(json!({"name": "texture wait", "cat": "wait", "ph": "X", "ts": from, "dur": end - from, "pid": pid, "tid": slot}));
             }
             if until > unqueued.max(from) {
                 let start = unqueued.max(from);
-                events.push(json!({"name": "texture queue", "cat": "wait", "ph": "X", "ts": start, "dur": until - start, "pid": 0, "tid": slot}));
+                events.push(json!({"name": "texture queue", "cat": "wait", "ph": "X", "ts": start, "dur": until - start, "pid": pid, "tid": slot}));
             }
         } else {
-            events.push(json!({"name": "alu wait", "cat": "wait", "ph": "X", "ts": from, "dur": until - from, "pid": 0, "tid": slot}));
+            events.push(json!({"name": "alu wait", "cat": "wait", "ph": "X", "ts": from, "dur": until - from, "pid": pid, "tid": slot}));
         }
     }
-    for &(slot, group, at, ready) in &rec.launches {
+    for &(pid, slot, group, at, ready) in &rec.launches {
         if ready > at {
-            events.push(json!({"name": "launch", "cat": "launch", "ph": "X", "ts": at, "dur": ready - at, "pid": 0, "tid": slot, "args": {"group": group}}));
+            events.push(json!({"name": "launch", "cat": "launch", "ph": "X", "ts": at, "dur": ready - at, "pid": pid, "tid": slot, "args": {"group": group}}));
         } else {
-            events.push(json!({"name": "launch", "cat": "launch", "ph": "i", "s": "t", "ts": at, "pid": 0, "tid": slot, "args": {"group": group}}));
+            events.push(json!({"name": "launch", "cat": "launch", "ph": "i", "s": "t", "ts": at, "pid": pid, "tid": slot, "args": {"group": group}}));
         }
     }
-    json!({"traceEvents": events, "displayTimeUnit": "ms", "otherData": {"time_unit": "1 us = 1 cycle"}})
+    Ok(json!({"traceEvents": events, "displayTimeUnit": "ms", "otherData": {"time_unit": "1 us = 1 cycle"}}))
 }
 
 /// Parses `A..B`.

@@ -241,6 +241,9 @@ impl CycleStats {
 
 /// Watches a cycle-level run (for traces); every method has an empty default.
 pub trait Observer {
+    /// The runs that follow are draw `draw` of a render (each draw's run counts its
+    /// cycles from 0); a single run never calls it, so its events belong to draw 0.
+    fn draw(&mut self, _draw: usize) {}
     /// `slot` issued at `cycle` an instruction of group `group`.
     fn issue(&mut self, _cycle: u64, _slot: usize, _group: usize, _issue: &Issue) {}
     /// No issue in `from..to`, for `reason`.

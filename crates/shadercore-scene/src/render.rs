@@ -363,7 +363,8 @@ pub fn render(
 
 /// [`render`], shading each draw's groups on `pool`'s threads in functional
 /// mode (the cycle model is one core, so it runs on this thread). The image
-/// and statistics are bit-identical whatever the thread count.
+/// and statistics are bit-identical whatever the thread count. In cycle mode
+/// the observer is told [`Observer::draw`]`(k)` before draw `k`'s run.
 pub fn render_on(
     scene: &Scene,
     prepared: &Prepared,
@@ -374,7 +375,7 @@ pub fn render_on(
     let mut stats = Stats::empty(options.run.lanes);
     let mut cycle: Option<CycleStats> = None;
     let mut all_outputs = Vec::with_capacity(prepared.draws.len());
-    for d in &prepared.draws {
+    for (k, d) in prepared.draws.iter().enumerate() {
         if d.fragments.is_empty() {
             all_outputs.push(None);
             continue;
@@ -390,6 +391,8 @@ pub fn render_on(
                 (r.outputs, r.stats, None)
             }
             Some(cfg) => {
+                // What the observer sees next is this draw's (its instructions are its material's program's).
+                observer.draw(k);
                 let r =
                     run_cycle(&kernel, &d.batch, &options.run, cfg, observer).map_err(|e| format!("{name}: {e}"))?;
                 (r.outputs, r.stats, Some(r.cycle))
