@@ -191,3 +191,58 @@ fn config_file_sets_parameters_and_flags_override_it() {
     assert!(stdout.contains("2 resident contexts"), "{stdout}");
     assert!(stdout.contains("Gto, StallOnIssue"), "{stdout}");
 }
+
+/// A render whose draws use different programs: every issue in its trace is on the
+/// process of its draw and is disassembled from that draw's program (this panicked,
+/// exit status 3: every draw's pc was looked up in the first program).
+#[test]
+fn render_trace_disassembles_each_draw_from_its_own_program() {
+    let dir = std::env::temp_dir().join(format!("shadercore-render-trace-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (trace, stats) = (dir.join("t.json"), dir.join("s.json"));
+    let scene = "tests/data/scenes/two_programs.scene.json";
+    let programs: Vec<shadercore_isa::Program> = ["programs/lib_ambient.sasm", "programs/lib_phong.sasm"]
+        .iter()
+        .map(|p| shadercore_isa::assemble(p, &std::fs::read_to_string(p).unwrap()).unwrap().program)
+        .collect();
+    assert!(programs[0].instructions.len() < programs[1].instructions.len(), "the first program is the shorter");
+    for window in [None, Some("0..40")] {
+        let mut args = vec!["render", scene, "--trace", trace.to_str().unwrap(), "--stats", stats.to_str().unwrap()];
+        args.extend(window.iter().flat_map(|w| ["--trace-window", w]));
+        let (code, _, stderr) = shadercore(&args);
+        assert_eq!(code, 0, "{window:?}: {stderr}");
+        let doc: Value = serde_json::from_str(&std::fs::read_to_string(&trace).unwrap()).unwrap();
+        let stats: Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let events = doc["traceEvents"].as_array().unwrap();
+        // One process per draw, named by the draw and its program.
+        let mut names = HashMap::new();
+        for e in events.iter().filter(|e| e["name"] == "process_name") {
+            names.insert(e["pid"].as_u64().unwrap(), e["args"]["name"].as_str().unwrap().to_string());
+        }
+        assert_eq!(names.len(), 2, "{names:?}");
+        assert!(names[&0].starts_with("draw 0: ") && names[&0].contains("lib_ambient.sasm"), "{names:?}");
+        assert!(names[&1].starts_with("draw 1: ") && names[&1].contains("lib_phong.sasm"), "{names:?}");
+        let (mut issued, mut lane_ops, mut highest) = ([0u64; 2], 0, [0u64; 2]);
+        for e in events.iter().filter(|e| e["cat"] == "issue") {
+            let draw = e["pid"].as_u64().unwrap() as usize;
+            let pc = e["args"]["pc"].as_u64().unwrap() as usize;
+            let program = &programs[draw];
+            assert!(pc < program.instructions.len(), "draw {draw}: pc {pc} is not in {}", names[&(draw as u64)]);
+            let instruction = &program.instructions[pc];
+            assert_eq!(e["args"]["instruction"], instruction.to_string(), "draw {draw} pc {pc}");
+            assert_eq!(e["name"], instruction.opcode.mnemonic(), "draw {draw} pc {pc}");
+            issued[draw] += 1;
+            lane_ops += e["args"]["active_lanes"].as_u64().unwrap();
+            highest[draw] = highest[draw].max(pc as u64);
+        }
+        assert!(issued.iter().all(|&n| n > 0), "{window:?}: both draws issue: {issued:?}");
+        // The second draw's trace names instructions past the end of the first program.
+        assert!(highest[1] as usize >= programs[0].instructions.len(), "{window:?}: {highest:?}");
+        if window.is_none() {
+            // The whole render: every issue of every draw.
+            assert_eq!(issued.iter().sum::<u64>(), stats["stats"]["issued"].as_u64().unwrap());
+            assert_eq!(lane_ops, stats["stats"]["lane_ops"].as_u64().unwrap());
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
