@@ -1203,10 +1203,21 @@ fn stats_table(name: &str, s: &Stats, cycle: Option<&CycleStats>) -> String {
     if let Some(c) = cycle {
         let k = &c.config;
         let rate = k.tex_rate.map_or("unbounded".to_string(), |r| format!("{r} texels/cycle"));
+        let residency = if c.residency_per_draw.is_empty() {
+            format!("{} resident contexts ({} registers each)", c.contexts, c.registers_per_context)
+        } else {
+            // Draws whose programs need different registers fit different numbers of contexts.
+            let draws: Vec<String> = c
+                .residency_per_draw
+                .iter()
+                .map(|[n, r]| format!("{n} ({r} register{} each)", if *r == 1 { "" } else { "s" }))
+                .collect();
+            format!("resident contexts per draw: {}", draws.join(", "))
+        };
         let _ = writeln!(
             t,
-            "  core             {} resident contexts ({} registers each), {:?}, {:?}, texture latency {}, rate {rate}",
-            c.contexts, c.registers_per_context, k.scheduler, k.policy, k.tex_latency
+            "  core             {residency}, {:?}, {:?}, texture latency {}, rate {rate}",
+            k.scheduler, k.policy, k.tex_latency
         );
         let _ = writeln!(t, "  cycles           {}", c.cycles);
         let _ = writeln!(t, "  issue util.      {:.1}%  (issued / cycles)", c.issue_utilization * 100.0);

@@ -129,3 +129,77 @@ fn tradeoff_runs_every_combination_and_compares() {
     assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 9);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Temporaries a program names (the highest `rN` plus one, at least one),
+/// read from its text: what a context of it needs in the cycle model.
+fn temporaries(path: &str) -> u32 {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut highest = 0;
+    for line in text.lines() {
+        let code = line.split(';').next().unwrap_or("");
+        let bytes = code.as_bytes();
+        for (i, _) in code.match_indices('r') {
+            let boundary = i == 0 || !bytes[i - 1].is_ascii_alphanumeric();
+            let digits: String = code[i + 1..].chars().take_while(|c| c.is_ascii_digit()).collect();
+            if boundary && !digits.is_empty() {
+                highest = highest.max(digits.parse::<u32>().unwrap() + 1);
+            }
+        }
+    }
+    highest.max(1)
+}
+
+/// Draws whose programs need different registers fit different numbers of
+/// contexts: the statistics give each draw's residency, min(contexts,
+/// floor(register file / registers)), instead of a core no draw ran on.
+#[test]
+fn cycle_stats_give_each_draws_residency_when_draws_differ() {
+    let dir = std::env::temp_dir().join(format!("shadercore-residency-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let stats = dir.join("s.json");
+    let scene = "tests/data/scenes/two_programs.scene.json";
+    let run = |file: u32| {
+        let (code, stdout, stderr) = shadercore(&[
+            "render",
+            scene,
+            "--mode",
+            "cycle",
+            "--contexts",
+            "8",
+            "--register-file",
+            &file.to_string(),
+            "--stats",
+            stats.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        (stdout, doc["stats"].clone())
+    };
+    let needs = [temporaries("programs/lib_ambient.sasm"), temporaries("programs/lib_phong.sasm")];
+    assert_ne!(needs[0], needs[1], "the scene's two programs need different registers");
+    let (stdout, s) = run(40);
+    let expect: Vec<[u32; 2]> = needs.iter().map(|&r| [8.min(40 / r), r]).collect();
+    let got: Vec<[u32; 2]> = serde_json::from_value(s["residency_per_draw"].clone()).unwrap();
+    assert_eq!(got, expect);
+    assert_eq!(s["contexts"].as_u64().unwrap(), expect.iter().map(|e| e[0]).max().unwrap() as u64);
+    let listed: Vec<String> =
+        expect.iter().map(|[n, r]| format!("{n} ({r} register{} each)", if *r == 1 { "" } else { "s" })).collect();
+    assert!(stdout.contains(&format!("resident contexts per draw: {}", listed.join(", "))), "{stdout}");
+    // A register file large enough for eight contexts of either: eight each.
+    let (_, s) = run(8 * needs[0].max(needs[1]));
+    let got: Vec<[u32; 2]> = serde_json::from_value(s["residency_per_draw"].clone()).unwrap();
+    assert_eq!(got, needs.map(|r| [8, r]));
+    // Draws of one program: one residency, no list.
+    let (code, stdout, stderr) = shadercore(&[
+        "render",
+        "programs/scenes/textured_diffuse.scene.json",
+        "--mode",
+        "cycle",
+        "--stats",
+        stats.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert!(doc["stats"].get("residency_per_draw").is_none(), "{doc}");
+    assert!(stdout.contains("resident contexts ("), "{stdout}");
+}

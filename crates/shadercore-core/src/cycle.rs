@@ -189,9 +189,18 @@ impl StallCycles {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CycleStats {
     pub cycles: u64,
-    /// Resident contexts.
+    /// Resident contexts (for several draws in sequence: the most any draw had).
     pub contexts: usize,
+    /// Registers per context (for several draws: the most any draw had).
     pub registers_per_context: u32,
+    /// For several draws in sequence whose programs fit different numbers of
+    /// contexts: each draw's `[contexts, registers_per_context]`, in order
+    /// (empty when every draw had the same).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub residency_per_draw: Vec<[u32; 2]>,
+    /// Runs merged into these figures (1 for a single run).
+    #[serde(skip)]
+    pub draws: usize,
     /// issued / cycles.
     pub issue_utilization: f64,
     /// lane_ops / (cycles × lanes).
@@ -209,6 +218,16 @@ impl CycleStats {
     /// Appends another run that followed this one on the same core (a further draw).
     pub fn merge(&mut self, o: &CycleStats, lanes: usize, issued: u64, lane_ops: u64) {
         self.cycles += o.cycles;
+        let mine = [self.contexts as u32, self.registers_per_context];
+        let theirs = [o.contexts as u32, o.registers_per_context];
+        if self.residency_per_draw.is_empty() && theirs != mine {
+            // The first draw that differs: every earlier one had this run's residency.
+            self.residency_per_draw = vec![mine; self.draws];
+        }
+        if !self.residency_per_draw.is_empty() {
+            self.residency_per_draw.push(theirs);
+        }
+        self.draws += 1;
         self.contexts = self.contexts.max(o.contexts);
         self.registers_per_context = self.registers_per_context.max(o.registers_per_context);
         let s = &mut self.stall_cycles;
@@ -481,6 +500,8 @@ pub fn simulate(
             context_issued: vec![0; resident],
             cache: config.cache.map(|_| CacheStats::default()),
             config: *config,
+            residency_per_draw: Vec::new(),
+            draws: 1,
         };
         return Ok((Counts::new(lanes), cycle));
     }
@@ -637,6 +658,8 @@ pub fn simulate(
         context_issued: slots.iter().map(|s| s.issued).collect(),
         cache: cache.map(|c| c.stats),
         config: *config,
+        residency_per_draw: Vec::new(),
+        draws: 1,
     };
     debug_assert_eq!(cycles, counts.issued + stalls.total());
     Ok((counts, cycle))
