@@ -309,8 +309,8 @@ impl Context {
     /// streams fragments writes each input register's lanes straight into the
     /// register file, with no batch in between. `active` are the lanes that
     /// run (fragments and helpers), `helpers` the helper lanes among them;
-    /// `fill(register, lanes)` gets `chunks × 8` values to write (lanes past
-    /// `active` are padding), once per input the kernel reads.
+    /// `fill(register, lanes)` gets `chunks` vectors of 8 lanes to write
+    /// (lanes past `active` are padding), once per input the kernel reads.
     // The arguments are the group's identity and its lanes, each a plain number or mask; a struct would only rename them.
     #[allow(clippy::too_many_arguments)]
     pub fn load_direct(
@@ -321,7 +321,7 @@ impl Context {
         active: u64,
         helpers: u64,
         quads: bool,
-        mut fill: impl FnMut(u8, &mut [f32]),
+        mut fill: impl FnMut(u8, &mut [f32x8]),
     ) {
         self.group = group;
         self.first = first_fragment;
@@ -333,10 +333,9 @@ impl Context {
         self.group_mask = active & lanes_mask;
         self.helper_mask = helpers & self.group_mask;
         self.start_group(kernel);
-        let stride = self.chunks * CHUNK;
-        let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
+        let n = self.chunks;
         for &v in &kernel.inputs {
-            fill(v, &mut regs[v as usize * stride..(v as usize + 1) * stride]);
+            fill(v, &mut self.regs[v as usize * n..(v as usize + 1) * n]);
         }
         if self.precision == Precision::F16 {
             for &v in &kernel.inputs {
@@ -346,6 +345,14 @@ impl Context {
                 }
             }
         }
+    }
+
+    /// [`Context::output_lanes`] as `chunks` vectors of 8 lanes.
+    #[inline]
+    pub fn output_chunks(&self, kernel: &Kernel, k: usize) -> &[f32x8] {
+        let n = self.chunks;
+        let slot = (kernel.output_base() + kernel.outputs[k] as u16) as usize;
+        &self.regs[slot * n..(slot + 1) * n]
     }
 
     /// The lanes of output `kernel.outputs[k]` after the group has run

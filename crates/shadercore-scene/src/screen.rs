@@ -515,9 +515,8 @@ impl<'a> Raster<'a> {
         ctx.load_direct(kernel, group, first, job.active, job.helpers, true, |reg, dst| {
             let p = s.planes[reg as usize];
             let (v0, dx, dy) = (f32x8::splat(p.v0), f32x8::splat(p.dx), f32x8::splat(p.dy));
-            for (c, out) in dst.chunks_exact_mut(CHUNK).enumerate() {
-                let v = v0 + dx * ((grid.x[c] + bx) - ox) + dy * ((grid.y[c] + by) - oy);
-                out.copy_from_slice(&v.to_array());
+            for ((out, &gx), &gy) in dst.iter_mut().zip(&grid.x).zip(&grid.y) {
+                *out = v0 + dx * ((gx + bx) - ox) + dy * ((gy + by) - oy);
             }
         });
     }
@@ -693,20 +692,17 @@ fn to_u8_i32(v: f32x8) -> i32x8 {
 }
 
 /// The output registers that feed R, G, B and A (A is 1 when none does).
-fn output_channels<'c>(kernel: &Kernel, ctx: &'c Context) -> [Option<&'c [f32]>; 4] {
-    std::array::from_fn(|c| kernel.outputs.iter().position(|&o| o as usize == c).map(|k| ctx.output_lanes(kernel, k)))
+fn output_channels<'c>(kernel: &Kernel, ctx: &'c Context) -> [Option<&'c [f32x8]>; 4] {
+    std::array::from_fn(|c| kernel.outputs.iter().position(|&o| o as usize == c).map(|k| ctx.output_chunks(kernel, k)))
 }
 
 /// RGBA8 of one chunk's eight lanes, R in the low byte.
 #[inline]
-fn pack_chunk(channel: &[Option<&[f32]>; 4], chunk: usize) -> [u32; 8] {
+fn pack_chunk(channel: &[Option<&[f32x8]>; 4], chunk: usize) -> [u32; 8] {
     let mut packed = i32x8::splat(0);
     for (c, values) in channel.iter().enumerate() {
         let byte = match values {
-            Some(v) => {
-                let v: [f32; 8] = v[chunk * CHUNK..(chunk + 1) * CHUNK].try_into().unwrap_or([0.0; 8]);
-                to_u8_i32(f32x8::new(v))
-            }
+            Some(v) => to_u8_i32(v[chunk]),
             None => i32x8::splat(if c == 3 { 255 } else { 0 }),
         };
         packed |= byte << (8 * c as i32);
