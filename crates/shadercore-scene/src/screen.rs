@@ -588,8 +588,7 @@ pub fn render_screen_cycle(
         raster: &raster,
         pending: Vec::new(),
         next_group: 0,
-        next_write: 0,
-        waiting: Vec::new(),
+        written_by: vec![0u64; screen.width as usize * screen.height as usize],
         pixels: vec![0u32; screen.width as usize * screen.height as usize],
         counts: BandCounts::new(run.lanes),
     };
@@ -606,12 +605,12 @@ struct ScreenStream<'a> {
     /// The jobs resident in a context, by the group number they were given.
     pending: Vec<(usize, Job)>,
     next_group: usize,
-    /// Pixels are written in group order, as a GPU's raster output keeps
-    /// primitive order: where two triangles cover a pixel the later one wins,
-    /// however the contexts interleave. The next group to write, and the
-    /// finished groups waiting for an earlier one (at most one a context).
-    next_write: usize,
-    waiting: Vec<(usize, Job, [u32; 64])>,
+    /// Per pixel, 1 + the group that wrote it (0: none yet). Pixels keep
+    /// draw order, as a GPU's raster output keeps primitive order: where two
+    /// triangles cover a pixel the later one wins, in whatever order the
+    /// contexts finish (a greedy scheduler may leave the first groups it
+    /// loaded until the very end).
+    written_by: Vec<u64>,
     pixels: Vec<u32>,
     counts: BandCounts,
 }
@@ -633,17 +632,18 @@ impl GroupStream for ScreenStream<'_> {
         let (_, job) = self.pending.swap_remove(at);
         let write = job.covered & ctx.alive_mask();
         let w = self.raster.screen.width as usize;
-        if group != self.next_write {
-            let px = lane_pixels(kernel, ctx, self.raster.grid.offsets.len());
-            self.waiting.push((group, Job { covered: write, ..job }, px));
-            return;
-        }
-        write_pixels(kernel, ctx, &self.raster.grid, write, &mut self.pixels, w, job.x0, job.y0);
-        self.next_write += 1;
-        while let Some(at) = self.waiting.iter().position(|&(g, _, _)| g == self.next_write) {
-            let (_, job, px) = self.waiting.swap_remove(at);
-            write_lane_pixels(&self.raster.grid, &px, job.covered, &mut self.pixels, w, job.x0, job.y0);
-            self.next_write += 1;
+        let px = lane_pixels(kernel, ctx, self.raster.grid.offsets.len());
+        let stamp = group as u64 + 1;
+        let mut bits = write;
+        while bits != 0 {
+            let l = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let (dx, dy) = self.raster.grid.offsets[l];
+            let at = (job.y0 + dy) as usize * w + (job.x0 + dx) as usize;
+            if self.written_by[at] < stamp {
+                self.written_by[at] = stamp;
+                self.pixels[at] = px[l];
+            }
         }
     }
 }
@@ -759,17 +759,6 @@ fn write_pixels(
                 rows[(y0 + dy) as usize * width + (x0 + dx) as usize] = px[l];
             }
         }
-    }
-}
-
-/// Writes lanes `write` of already packed pixels `px` of a block at (x0, y0).
-fn write_lane_pixels(grid: &LaneGrid, px: &[u32; 64], write: u64, rows: &mut [u32], width: usize, x0: u32, y0: u32) {
-    let mut bits = write;
-    while bits != 0 {
-        let l = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
-        let (dx, dy) = grid.offsets[l];
-        rows[(y0 + dy) as usize * width + (x0 + dx) as usize] = px[l];
     }
 }
 
