@@ -167,27 +167,17 @@ pub mod scalar {
 
     /// sin(a), Cephes `sinf`: NaN → NaN, ±Inf → NaN, |a| > 2^24 - 1 → +0.
     pub fn sin(x: f32) -> f32 {
-        if x.is_nan() {
-            return x;
-        }
-        let a = x.abs();
-        if a == f32::INFINITY {
-            return f32::NAN;
-        }
-        if a > SIN_T24M1 {
-            return 0.0;
-        }
-        let (z, j) = sincos_reduce(a);
-        let r = if j & 2 != 0 { cos_poly(z) } else { sin_poly(z) };
-        if (j & 4 != 0) != x.is_sign_negative() {
-            -r
-        } else {
-            r
-        }
+        sin_or_cos(x, false)
     }
 
     /// cos(a), Cephes `cosf`: NaN → NaN, ±Inf → NaN, |a| > 2^24 - 1 → +0.
     pub fn cos(x: f32) -> f32 {
+        sin_or_cos(x, true)
+    }
+
+    /// sin (or cos, a quarter turn on): the octant `j` of the reduced
+    /// argument picks the polynomial and the sign.
+    fn sin_or_cos(x: f32, cosine: bool) -> f32 {
         if x.is_nan() {
             return x;
         }
@@ -199,8 +189,11 @@ pub mod scalar {
             return 0.0;
         }
         let (z, j) = sincos_reduce(a);
-        let r = if j & 2 != 0 { sin_poly(z) } else { cos_poly(z) };
-        if (j & 4 != 0) != (j & 2 != 0) {
+        let swap = (j & 2 != 0) != cosine;
+        let r = if swap { cos_poly(z) } else { sin_poly(z) };
+        // sin is odd: its sign follows x; cos is even: it flips where the quadrant swaps.
+        let negative = if cosine { j & 2 != 0 } else { x.is_sign_negative() };
+        if (j & 4 != 0) != negative {
             -r
         } else {
             r
