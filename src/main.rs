@@ -970,7 +970,7 @@ fn cmd_render(
     threads: Option<u64>,
 ) -> Result<(), Failure> {
     use shadercore_scene::raster::RasterOptions;
-    use shadercore_scene::render::{prepare, render_on, RenderOptions};
+    use shadercore_scene::render::{prepare_on, render_on, RenderOptions};
     let s = settings(core)?;
     if matches!(s.mode, Mode::Analytical | Mode::Sampled) {
         return Err(Failure(
@@ -991,10 +991,10 @@ fn cmd_render(
         cycle: (s.mode == Mode::Cycle).then_some(s.cycle),
         raster: RasterOptions { affine, cull_back_faces: false },
     };
-    let prepared = prepare(&scene, &options).map_err(Failure)?;
-    let mut rec = trace::Recorder::new(recorded, usize::MAX);
     let threads = threads.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |n| n as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let prepared = prepare_on(&scene, &options, (threads > 1).then_some(&pool)).map_err(Failure)?;
+    let mut rec = trace::Recorder::new(recorded, usize::MAX);
     let start = std::time::Instant::now();
     let rendered = render_on(&scene, &prepared, &options, &mut rec, (threads > 1).then_some(&pool)).map_err(Failure)?;
     let shading_seconds = start.elapsed().as_secs_f64();

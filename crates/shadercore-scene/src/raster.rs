@@ -606,6 +606,7 @@ fn for_each_triangle(
     camera: &Camera,
     options: &RasterOptions,
     stats: &mut RasterStats,
+    band: Band,
     mut f: impl FnMut(u32, &Setup),
 ) {
     if camera.width == 0 || camera.height == 0 {
@@ -642,7 +643,9 @@ fn for_each_triangle(
             }
             Fate::Raster => {
                 stats.clipped += u64::from(setup.clipped);
-                f(t as u32, &setup);
+                if setup.y1 >= band.y0 && setup.y0 <= band.y1 {
+                    f(t as u32, &setup);
+                }
             }
         }
     }
@@ -653,53 +656,152 @@ fn for_each_triangle(
 /// space. Ties: the earlier (draw, triangle) keeps the pixel. An invalid
 /// camera ([`Camera::validate`]) gives a 0×0 buffer.
 pub fn depth_prepass(draws: &[&Mesh], camera: &Camera, options: &RasterOptions) -> DepthBuffer {
+    depth_prepass_on(draws, camera, options, None)
+}
+
+/// [`depth_prepass`], each band of [`bands`] (its own rows of the buffer) on
+/// one of `pool`'s threads. The buffer is the same whatever the pool: every
+/// pixel sees the same triangles in the same order.
+pub fn depth_prepass_on(
+    draws: &[&Mesh],
+    camera: &Camera,
+    options: &RasterOptions,
+    pool: Option<&rayon::ThreadPool>,
+) -> DepthBuffer {
     if camera.validate().is_err() {
         return DepthBuffer::new(0, 0);
     }
     let mut buffer = DepthBuffer::new(camera.width, camera.height);
     let width = camera.width as usize;
-    let mut ignored = RasterStats::default();
-    for (d, mesh) in draws.iter().enumerate() {
-        let draw = d.min(u32::MAX as usize - 1) as u32;
-        for_each_triangle(mesh, camera, options, &mut ignored, |t, setup| {
-            for y in setup.y0..=setup.y1 {
-                for x in setup.x0..=setup.x1 {
-                    if let Some(s) = setup.sample(x, y) {
-                        let i = y as usize * width + x as usize;
-                        if buffer.owner[i] == NO_OWNER || s.depth < buffer.depth[i] {
-                            buffer.depth[i] = s.depth;
-                            buffer.owner[i] = (draw, t);
+    let bands = bands(camera.height, pool);
+    let DepthBuffer { depth, owner, .. } = &mut buffer;
+    let parts = split_rows(depth, width, &bands).into_iter().zip(split_rows(owner, width, &bands));
+    let parts: Vec<_> = bands.iter().copied().zip(parts).collect();
+    for_each_band(pool, parts, |(band, (depth, owner))| {
+        let mut ignored = RasterStats::default();
+        let base = band.y0 as usize * width;
+        for (d, mesh) in draws.iter().enumerate() {
+            let draw = d.min(u32::MAX as usize - 1) as u32;
+            for_each_triangle(mesh, camera, options, &mut ignored, band, |t, setup| {
+                for y in setup.y0.max(band.y0)..=setup.y1.min(band.y1) {
+                    for x in setup.x0..=setup.x1 {
+                        if let Some(s) = setup.sample(x, y) {
+                            let i = y as usize * width + x as usize - base;
+                            if owner[i] == NO_OWNER || s.depth < depth[i] {
+                                depth[i] = s.depth;
+                                owner[i] = (draw, t);
+                            }
                         }
                     }
                 }
-            }
-        });
-    }
+            });
+        }
+    });
     buffer
 }
 
 /// How many triangles of all draws cover each pixel centre (row-major; the
 /// overdraw before the depth test). Empty for an invalid camera.
 pub fn coverage_counts(draws: &[&Mesh], camera: &Camera, options: &RasterOptions) -> Vec<u32> {
+    coverage_counts_on(draws, camera, options, None)
+}
+
+/// [`coverage_counts`], by bands on `pool` as [`depth_prepass_on`].
+pub fn coverage_counts_on(
+    draws: &[&Mesh],
+    camera: &Camera,
+    options: &RasterOptions,
+    pool: Option<&rayon::ThreadPool>,
+) -> Vec<u32> {
     if camera.validate().is_err() {
         return Vec::new();
     }
     let width = camera.width as usize;
     let mut counts = vec![0u32; width * camera.height as usize];
-    let mut ignored = RasterStats::default();
-    for mesh in draws {
-        for_each_triangle(mesh, camera, options, &mut ignored, |_, setup| {
-            for y in setup.y0..=setup.y1 {
-                for x in setup.x0..=setup.x1 {
-                    if setup.sample(x, y).is_some() {
-                        let c = &mut counts[y as usize * width + x as usize];
-                        *c = c.saturating_add(1);
+    let bands = bands(camera.height, pool);
+    let parts: Vec<_> = bands.iter().copied().zip(split_rows(&mut counts, width, &bands)).collect();
+    for_each_band(pool, parts, |(band, counts)| {
+        let mut ignored = RasterStats::default();
+        let base = band.y0 as usize * width;
+        for mesh in draws {
+            for_each_triangle(mesh, camera, options, &mut ignored, band, |_, setup| {
+                for y in setup.y0.max(band.y0)..=setup.y1.min(band.y1) {
+                    for x in setup.x0..=setup.x1 {
+                        if setup.sample(x, y).is_some() {
+                            let c = &mut counts[y as usize * width + x as usize - base];
+                            *c = c.saturating_add(1);
+                        }
                     }
                 }
-            }
-        });
-    }
+            });
+        }
+    });
     counts
+}
+
+/// A band of image rows `y0..=y1` (inclusive), whole rows of tiles but for
+/// the last; the rasterizer's unit of parallel work (sort-middle: a band
+/// walks every triangle, in draw order, and samples only its own rows).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Band {
+    pub y0: i64,
+    pub y1: i64,
+}
+
+/// Bands per thread of the pool (more bands than threads balance the load
+/// when the geometry covers some rows more than others).
+pub const BANDS_PER_THREAD: usize = 4;
+
+/// The bands an image `height` rows high is split into for `pool`: one band
+/// of all rows without a pool (the serial case), else up to
+/// [`BANDS_PER_THREAD`] per thread, of whole rows of [`TILE_SIZE`] tiles,
+/// top to bottom.
+pub fn bands(height: u32, pool: Option<&rayon::ThreadPool>) -> Vec<Band> {
+    let h = i64::from(height);
+    let tile_rows = (h + i64::from(TILE_SIZE) - 1) / i64::from(TILE_SIZE);
+    let wanted = pool.map_or(1, |p| p.current_num_threads().max(1) * BANDS_PER_THREAD) as i64;
+    let n = wanted.min(tile_rows).max(1);
+    (0..n)
+        .map(|k| {
+            let (a, b) = (tile_rows * k / n, tile_rows * (k + 1) / n);
+            Band { y0: a * i64::from(TILE_SIZE), y1: (b * i64::from(TILE_SIZE)).min(h) - 1 }
+        })
+        .collect()
+}
+
+/// `data` (rows of `width`) cut into the rows of each band, in order.
+fn split_rows<'a, T>(mut data: &'a mut [T], width: usize, bands: &[Band]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(bands.len());
+    for b in bands {
+        let rows = (b.y1 - b.y0 + 1).max(0) as usize;
+        let n = (rows * width).min(data.len());
+        let (head, tail) = std::mem::take(&mut data).split_at_mut(n);
+        out.push(head);
+        data = tail;
+    }
+    out
+}
+
+/// `f` on each item, on `pool`'s threads when there is a pool and more than one item.
+fn for_each_band<T: Send>(pool: Option<&rayon::ThreadPool>, items: Vec<T>, f: impl Fn(T) + Sync + Send) {
+    match pool {
+        Some(pool) if items.len() > 1 => {
+            use rayon::prelude::*;
+            pool.install(|| items.into_par_iter().for_each(f))
+        }
+        _ => items.into_iter().for_each(f),
+    }
+}
+
+/// `f` of each item, in order, on `pool`'s threads when there is a pool and more than one item.
+fn map_bands<T: Send, R: Send>(pool: Option<&rayon::ThreadPool>, items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec<R> {
+    match pool {
+        Some(pool) if items.len() > 1 => {
+            use rayon::prelude::*;
+            pool.install(|| items.into_par_iter().map(f).collect())
+        }
+        _ => items.into_iter().map(f).collect(),
+    }
 }
 
 /// Pass 2: the fragments of one draw that own their pixel in `depth`,
@@ -719,30 +821,86 @@ pub fn rasterize(
     options: &RasterOptions,
     stats: &mut RasterStats,
 ) -> Vec<Fragment> {
-    let mut out = Vec::new();
+    rasterize_on(mesh, draw, camera, depth, options, stats, None)
+}
+
+/// [`rasterize`], each band of [`bands`] on one of `pool`'s threads. A band
+/// emits, triangle by triangle, the quads of its rows of tiles; the bands'
+/// runs of each triangle are then joined in band order (top to bottom), which
+/// is the serial tile order, so the fragments and the counts are the same
+/// whatever the pool.
+pub fn rasterize_on(
+    mesh: &Mesh,
+    draw: u32,
+    camera: &Camera,
+    depth: &DepthBuffer,
+    options: &RasterOptions,
+    stats: &mut RasterStats,
+    pool: Option<&rayon::ThreadPool>,
+) -> Vec<Fragment> {
     if camera.validate().is_err() || !depth.matches(camera) {
-        return out;
+        return Vec::new();
     }
     let (w, h) = (i64::from(camera.width), i64::from(camera.height));
     let tile = i64::from(TILE_SIZE);
-    let mut quad_stats = RasterStats::default();
-    for_each_triangle(mesh, camera, options, stats, |t, setup| {
-        let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
-        for ty in setup.y0.div_euclid(tile)..=setup.y1.div_euclid(tile) {
-            for tx in setup.x0.div_euclid(tile)..=setup.x1.div_euclid(tile) {
-                let mut qy = (ty * tile).max(qy0);
-                while qy <= (ty * tile + tile - 1).min(setup.y1) {
-                    let mut qx = (tx * tile).max(qx0);
-                    while qx <= (tx * tile + tile - 1).min(setup.x1) {
-                        emit_quad(setup, qx, qy, w, h, draw, t, depth, options, &mut quad_stats, &mut out);
-                        qx += 2;
+    let bands = bands(camera.height, pool);
+    let first = bands[0];
+    // Per band: its fragments, the (triangle, end) of each triangle's run, and its counts.
+    let parts = map_bands(pool, bands, |band| {
+        let mut out = Vec::new();
+        let mut runs: Vec<(u32, usize)> = Vec::new();
+        // Per-triangle counts once, by the first band; quad counts by every band.
+        let mut tri_stats = RasterStats::default();
+        let mut quad_stats = RasterStats::default();
+        let (bt0, bt1) = (band.y0.div_euclid(tile), band.y1.div_euclid(tile));
+        for_each_triangle(mesh, camera, options, &mut tri_stats, band, |t, setup| {
+            let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
+            for ty in setup.y0.div_euclid(tile).max(bt0)..=setup.y1.div_euclid(tile).min(bt1) {
+                for tx in setup.x0.div_euclid(tile)..=setup.x1.div_euclid(tile) {
+                    let mut qy = (ty * tile).max(qy0);
+                    while qy <= (ty * tile + tile - 1).min(setup.y1) {
+                        let mut qx = (tx * tile).max(qx0);
+                        while qx <= (tx * tile + tile - 1).min(setup.x1) {
+                            emit_quad(setup, qx, qy, w, h, draw, t, depth, options, &mut quad_stats, &mut out);
+                            qx += 2;
+                        }
+                        qy += 2;
                     }
-                    qy += 2;
                 }
             }
+            if runs.last().map_or(0, |r| r.1) < out.len() {
+                runs.push((t, out.len()));
+            }
+        });
+        if band != first {
+            tri_stats = RasterStats::default();
         }
+        (out, runs, tri_stats, quad_stats)
     });
+    // Counts: the first band's per-triangle ones, then every band's quad counts, in band order.
+    let mut quad_stats = RasterStats::default();
+    for (_, _, tri, quads) in &parts {
+        *stats += *tri;
+        quad_stats += *quads;
+    }
     *stats += quad_stats;
+    if parts.len() == 1 {
+        return parts.into_iter().next().map(|p| p.0).unwrap_or_default();
+    }
+    // Join: triangle by triangle, each band's run of it in band order.
+    let mut order: Vec<(u32, usize, usize, usize)> = Vec::new();
+    for (b, (_, runs, _, _)) in parts.iter().enumerate() {
+        let mut start = 0;
+        for &(t, end) in runs {
+            order.push((t, b, start, end));
+            start = end;
+        }
+    }
+    order.sort_unstable_by_key(|&(t, b, _, _)| (t, b));
+    let mut out = Vec::with_capacity(parts.iter().map(|p| p.0.len()).sum());
+    for (_, b, start, end) in order {
+        out.extend_from_slice(&parts[b].0[start..end]);
+    }
     out
 }
 

@@ -141,6 +141,16 @@ fn needed_shadow_maps(scene: &Scene, programs: &[Option<Program>]) -> Vec<bool> 
 
 /// Assembles the used programs, renders what they need, rasterizes and binds every draw.
 pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, String> {
+    prepare_on(scene, options, None)
+}
+
+/// [`prepare`], rasterizing (depth passes and fragments) by bands of rows on
+/// `pool`'s threads; the result is the same whatever the pool.
+pub fn prepare_on(
+    scene: &Scene,
+    options: &RenderOptions,
+    pool: Option<&rayon::ThreadPool>,
+) -> Result<Prepared, String> {
     let mut modelled = Vec::new();
     // Only materials some mesh uses are compiled.
     let mut programs: Vec<Option<Program>> = vec![None; scene.materials.len()];
@@ -169,13 +179,13 @@ pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, Strin
                 scene.file
             ));
         };
-        let depth = raster::depth_prepass(&meshes, &cam, &RasterOptions { cull_back_faces: false, ..options_raster });
+        let depth = raster::depth_prepass_on(&meshes, &cam, &RasterOptions { cull_back_faces: false, ..options_raster }, pool);
         let t = Texture::depth(cam.width, cam.height, &depth.depth).map_err(|e| e.to_string())?;
         modelled.push(format!("shadow map of light {k} ({}x{} depth pass)", cam.width, cam.height));
         shadow_maps[k] = Some(t);
     }
     let camera = Camera { view_proj: scene.camera.view_proj(), width: scene.camera.width, height: scene.camera.height };
-    let depth: DepthBuffer = raster::depth_prepass(&meshes, &camera, &options_raster);
+    let depth: DepthBuffer = raster::depth_prepass_on(&meshes, &camera, &options_raster, pool);
     modelled.push(format!(
         "rasterizer ({}x{}, {} interpolation, early depth test after a depth pre-pass)",
         camera.width,
@@ -186,9 +196,9 @@ pub fn prepare(scene: &Scene, options: &RenderOptions) -> Result<Prepared, Strin
     let mut draws = Vec::new();
     let mut lights_used = std::collections::BTreeSet::new();
     for (i, d) in scene.meshes.iter().enumerate() {
-        let fragments = raster::rasterize(&d.mesh, i as u32, &camera, &depth, &options_raster, &mut raster_stats);
+        let fragments = raster::rasterize_on(&d.mesh, i as u32, &camera, &depth, &options_raster, &mut raster_stats, pool);
         let program = programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
-        let batch = bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used).map_err(|e| {
+        let batch = bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used, pool).map_err(|e| {
             let m = &scene.materials[d.material];
             let name = if m.name.is_empty() { String::new() } else { format!(" (\"{}\")", m.name) };
             format!("{}: {}{name}: {e}", scene.file, m.path)
@@ -232,6 +242,7 @@ fn bind(
     shadow_maps: &[Option<Texture>],
     fragments: &[Fragment],
     lights_used: &mut std::collections::BTreeSet<usize>,
+    pool: Option<&rayon::ThreadPool>,
 ) -> Result<Batch, String> {
     let mat = &scene.materials[material];
     let pname = mat.program_path.display();
@@ -239,6 +250,8 @@ fn bind(
     batch.quad_helpers = Some(fragments.iter().map(|f| f.helper).collect());
     // Inputs: every v the program reads must be named by an `.in`.
     let mut bound_inputs = [false; 16];
+    // (register, varying, component) of each input column, filled below (on `pool`'s threads).
+    let mut columns: Vec<(usize, &str, usize)> = Vec::new();
     for b in program.bindings.iter().filter(|b| b.kind == BindingKind::In) {
         let Some(&(_, count)) = VARYINGS.iter().find(|(n, _)| *n == b.name) else {
             let names: Vec<&str> = VARYINGS.iter().map(|(n, _)| *n).collect();
@@ -253,10 +266,22 @@ fn bind(
             return Err(format!("{pname}: '{}' has {count} components, but `{b}` binds {} registers", b.name, b.count));
         }
         for k in 0..count {
-            let column: Vec<f32> = fragments.iter().map(|f| varying(f, &b.name, k)).collect();
-            batch.inputs[b.first as usize + k] = Some(column);
+            columns.push((b.first as usize + k, b.name.as_str(), k));
             bound_inputs[b.first as usize + k] = true;
         }
+    }
+    let column = |&(_, name, k): &(usize, &str, usize)| -> Vec<f32> {
+        fragments.iter().map(|f| varying(f, name, k)).collect()
+    };
+    let filled: Vec<Vec<f32>> = match pool {
+        Some(pool) if columns.len() > 1 => {
+            use rayon::prelude::*;
+            pool.install(|| columns.par_iter().map(column).collect())
+        }
+        _ => columns.iter().map(column).collect(),
+    };
+    for (&(r, _, _), c) in columns.iter().zip(filled) {
+        batch.inputs[r] = Some(c);
     }
     for v in program.read_inputs() {
         if !bound_inputs[v as usize] {
@@ -407,7 +432,7 @@ pub fn render_on(
         }
         all_outputs.push(Some(outputs));
     }
-    let (image, covered) = compose(scene, prepared, &all_outputs);
+    let (image, covered) = compose_on(scene, prepared, &all_outputs, pool);
     Ok(Rendered { image, covered, stats, cycle })
 }
 
@@ -418,26 +443,63 @@ pub fn compose(
     prepared: &Prepared,
     outputs: &[Option<shadercore_core::Outputs>],
 ) -> (Vec<[f32; 4]>, Vec<bool>) {
+    compose_on(scene, prepared, outputs, None)
+}
+
+/// [`compose`], each band of rows ([`raster::bands`]) on one of `pool`'s
+/// threads: a band walks every draw's fragments in order and writes those in
+/// its rows, so each pixel is written in the same order whatever the pool.
+pub fn compose_on(
+    scene: &Scene,
+    prepared: &Prepared,
+    outputs: &[Option<shadercore_core::Outputs>],
+    pool: Option<&rayon::ThreadPool>,
+) -> (Vec<[f32; 4]>, Vec<bool>) {
     let (w, h) = (prepared.width as usize, prepared.height as usize);
     let mut image = vec![scene.background; w * h];
     let mut covered = vec![false; w * h];
-    for (d, o) in prepared.draws.iter().zip(outputs) {
-        let Some(outputs) = o else { continue };
-        let chans: Vec<Option<&[f32]>> = (0..4).map(|r| outputs.register(r)).collect();
-        for (i, f) in d.fragments.iter().enumerate() {
-            if f.helper || outputs.killed[i] {
-                continue;
+    // One band per thread: each band reads every fragment.
+    let bands = raster::bands(prepared.height, pool);
+    let per = bands.len().div_ceil(pool.map_or(1, |p| p.current_num_threads().max(1)));
+    let rows: Vec<(usize, usize)> = bands
+        .chunks(per)
+        .map(|c| (c[0].y0 as usize, (c[c.len() - 1].y1 + 1) as usize))
+        .collect();
+    let mut parts = Vec::with_capacity(rows.len());
+    let (mut img, mut cov) = (image.as_mut_slice(), covered.as_mut_slice());
+    for &(y0, y1) in &rows {
+        let (a, rest_img) = std::mem::take(&mut img).split_at_mut((y1 - y0) * w);
+        let (b, rest_cov) = std::mem::take(&mut cov).split_at_mut((y1 - y0) * w);
+        parts.push((y0, y1, a, b));
+        (img, cov) = (rest_img, rest_cov);
+    }
+    let band = |(y0, y1, image, covered): (usize, usize, &mut [[f32; 4]], &mut [bool])| {
+        for (d, o) in prepared.draws.iter().zip(outputs) {
+            let Some(outputs) = o else { continue };
+            let chans: Vec<Option<&[f32]>> = (0..4).map(|r| outputs.register(r)).collect();
+            for (i, f) in d.fragments.iter().enumerate() {
+                let y = f.y as usize;
+                if y < y0 || y >= y1 || f.helper || outputs.killed[i] {
+                    continue;
+                }
+                let p = (y - y0) * w + f.x as usize;
+                for (c, ch) in chans.iter().enumerate() {
+                    image[p][c] = match ch {
+                        Some(v) => v[i],
+                        None if c == 3 => 1.0,
+                        None => 0.0,
+                    };
+                }
+                covered[p] = true;
             }
-            let p = f.y as usize * w + f.x as usize;
-            for (c, ch) in chans.iter().enumerate() {
-                image[p][c] = match ch {
-                    Some(v) => v[i],
-                    None if c == 3 => 1.0,
-                    None => 0.0,
-                };
-            }
-            covered[p] = true;
         }
+    };
+    match pool {
+        Some(pool) if parts.len() > 1 => {
+            use rayon::prelude::*;
+            pool.install(|| parts.into_par_iter().for_each(band))
+        }
+        _ => parts.into_iter().for_each(band),
     }
     (image, covered)
 }
