@@ -203,3 +203,52 @@ fn cycle_stats_give_each_draws_residency_when_draws_differ() {
     assert!(doc["stats"].get("residency_per_draw").is_none(), "{doc}");
     assert!(stdout.contains("resident contexts ("), "{stdout}");
 }
+
+/// The rasterizer, the binding and the compose step run by bands of rows on
+/// the render pool: the PNG and the stats must be byte-identical at any
+/// thread count, in both modes, on scenes with overlapping meshes, textures,
+/// shadow maps and several materials.
+#[test]
+fn render_is_identical_at_any_thread_count() {
+    let dir = std::env::temp_dir().join(format!("shadercore-render-threads-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenes = [
+        "tests/data/scenes/two_programs.scene.json",
+        "programs/scenes/textured_diffuse.scene.json",
+        "programs/scenes/shadow.scene.json",
+        "programs/scenes/multi_light.scene.json",
+        "programs/scenes/normal_map.scene.json",
+        "programs/scenes/ambient.scene.json",
+    ];
+    for scene in scenes {
+        for mode in ["functional", "cycle"] {
+            let mut first: Option<(Vec<u8>, Vec<u8>)> = None;
+            for threads in ["1", "2", "3"] {
+                let png = dir.join(format!("t{threads}.png"));
+                let stats = dir.join(format!("t{threads}.json"));
+                let (code, _, stderr) = shadercore(&[
+                    "render",
+                    scene,
+                    "--mode",
+                    mode,
+                    "--threads",
+                    threads,
+                    "--image",
+                    png.to_str().unwrap(),
+                    "--stats",
+                    stats.to_str().unwrap(),
+                ]);
+                assert_eq!(code, 0, "{scene} {mode} --threads {threads}: {stderr}");
+                let got = (std::fs::read(&png).unwrap(), std::fs::read(&stats).unwrap());
+                match &first {
+                    None => first = Some(got),
+                    Some(f) => {
+                        assert!(f.0 == got.0, "{scene} {mode}: the image at --threads {threads} differs from 1 thread");
+                        assert!(f.1 == got.1, "{scene} {mode}: the stats at --threads {threads} differ from 1 thread");
+                    }
+                }
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

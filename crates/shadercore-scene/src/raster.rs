@@ -794,7 +794,11 @@ fn for_each_band<T: Send>(pool: Option<&rayon::ThreadPool>, items: Vec<T>, f: im
 }
 
 /// `f` of each item, in order, on `pool`'s threads when there is a pool and more than one item.
-fn map_bands<T: Send, R: Send>(pool: Option<&rayon::ThreadPool>, items: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> Vec<R> {
+fn map_bands<T: Send, R: Send>(
+    pool: Option<&rayon::ThreadPool>,
+    items: Vec<T>,
+    f: impl Fn(T) -> R + Sync + Send,
+) -> Vec<R> {
     match pool {
         Some(pool) if items.len() > 1 => {
             use rayon::prelude::*;

@@ -179,7 +179,8 @@ pub fn prepare_on(
                 scene.file
             ));
         };
-        let depth = raster::depth_prepass_on(&meshes, &cam, &RasterOptions { cull_back_faces: false, ..options_raster }, pool);
+        let depth =
+            raster::depth_prepass_on(&meshes, &cam, &RasterOptions { cull_back_faces: false, ..options_raster }, pool);
         let t = Texture::depth(cam.width, cam.height, &depth.depth).map_err(|e| e.to_string())?;
         modelled.push(format!("shadow map of light {k} ({}x{} depth pass)", cam.width, cam.height));
         shadow_maps[k] = Some(t);
@@ -196,13 +197,15 @@ pub fn prepare_on(
     let mut draws = Vec::new();
     let mut lights_used = std::collections::BTreeSet::new();
     for (i, d) in scene.meshes.iter().enumerate() {
-        let fragments = raster::rasterize_on(&d.mesh, i as u32, &camera, &depth, &options_raster, &mut raster_stats, pool);
+        let fragments =
+            raster::rasterize_on(&d.mesh, i as u32, &camera, &depth, &options_raster, &mut raster_stats, pool);
         let program = programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
-        let batch = bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used, pool).map_err(|e| {
-            let m = &scene.materials[d.material];
-            let name = if m.name.is_empty() { String::new() } else { format!(" (\"{}\")", m.name) };
-            format!("{}: {}{name}: {e}", scene.file, m.path)
-        })?;
+        let batch =
+            bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used, pool).map_err(|e| {
+                let m = &scene.materials[d.material];
+                let name = if m.name.is_empty() { String::new() } else { format!(" (\"{}\")", m.name) };
+                format!("{}: {}{name}: {e}", scene.file, m.path)
+            })?;
         draws.push(Draw { mesh: i, material: d.material, fragments, batch });
     }
     if !lights_used.is_empty() {
@@ -270,9 +273,8 @@ fn bind(
             bound_inputs[b.first as usize + k] = true;
         }
     }
-    let column = |&(_, name, k): &(usize, &str, usize)| -> Vec<f32> {
-        fragments.iter().map(|f| varying(f, name, k)).collect()
-    };
+    let column =
+        |&(_, name, k): &(usize, &str, usize)| -> Vec<f32> { fragments.iter().map(|f| varying(f, name, k)).collect() };
     let filled: Vec<Vec<f32>> = match pool {
         Some(pool) if columns.len() > 1 => {
             use rayon::prelude::*;
@@ -461,10 +463,8 @@ pub fn compose_on(
     // One band per thread: each band reads every fragment.
     let bands = raster::bands(prepared.height, pool);
     let per = bands.len().div_ceil(pool.map_or(1, |p| p.current_num_threads().max(1)));
-    let rows: Vec<(usize, usize)> = bands
-        .chunks(per)
-        .map(|c| (c[0].y0 as usize, (c[c.len() - 1].y1 + 1) as usize))
-        .collect();
+    let rows: Vec<(usize, usize)> =
+        bands.chunks(per).map(|c| (c[0].y0 as usize, (c[c.len() - 1].y1 + 1) as usize)).collect();
     let mut parts = Vec::with_capacity(rows.len());
     let (mut img, mut cov) = (image.as_mut_slice(), covered.as_mut_slice());
     for &(y0, y1) in &rows {

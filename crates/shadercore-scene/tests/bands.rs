@@ -1,0 +1,85 @@
+//! The rasterizer by bands of rows on a thread pool: the depth buffer, the
+//! coverage counts, every draw's fragments (in order) and the counts are the
+//! same as the serial (one-band) run's, whatever the thread count, on the
+//! shipped scenes at their own sizes and at sizes that are no multiple of the
+//! tile size.
+
+// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use shadercore_scene::raster::{
+    bands, coverage_counts_on, depth_prepass_on, rasterize_on, Camera, RasterOptions, RasterStats, TILE_SIZE,
+};
+use shadercore_scene::scene::load_scene;
+use std::path::Path;
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap()
+}
+
+#[test]
+fn bands_cover_every_row_once_in_whole_tile_rows() {
+    for threads in 1..=4 {
+        let p = pool(threads);
+        for height in [0u32, 1, 7, 8, 9, 63, 64, 65, 128, 1000] {
+            for pool in [None, Some(&p)] {
+                let b = bands(height, pool);
+                assert!(!b.is_empty());
+                assert_eq!(b[0].y0, 0);
+                assert_eq!(b.last().unwrap().y1, i64::from(height) - 1);
+                for w in b.windows(2) {
+                    assert_eq!(w[1].y0, w[0].y1 + 1);
+                    assert_eq!(w[1].y0 % i64::from(TILE_SIZE), 0);
+                }
+                if pool.is_none() {
+                    assert_eq!(b.len(), 1, "the serial case is one band");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn banded_rasterization_matches_the_serial_one() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let scenes = [
+        "tests/data/scenes/two_programs.scene.json",
+        "programs/scenes/textured_diffuse.scene.json",
+        "programs/scenes/shadow.scene.json",
+        "programs/scenes/multi_light.scene.json",
+        "programs/scenes/ambient.scene.json",
+    ];
+    let pools: Vec<rayon::ThreadPool> = (1..=3).map(pool).collect();
+    for scene in scenes {
+        let s = load_scene(&root.join(scene)).unwrap();
+        let meshes: Vec<&shadercore_scene::mesh::Mesh> = s.meshes.iter().map(|m| &m.mesh).collect();
+        for (width, height) in [(s.camera.width, s.camera.height), (37, 53), (130, 97), (5, 3)] {
+            let camera = Camera { view_proj: s.camera.view_proj(), width, height };
+            for options in [
+                RasterOptions { affine: false, cull_back_faces: false },
+                RasterOptions { affine: true, cull_back_faces: true },
+            ] {
+                let depth = depth_prepass_on(&meshes, &camera, &options, None);
+                let counts = coverage_counts_on(&meshes, &camera, &options, None);
+                let mut stats = RasterStats::default();
+                let fragments: Vec<_> = meshes
+                    .iter()
+                    .enumerate()
+                    .map(|(d, m)| rasterize_on(m, d as u32, &camera, &depth, &options, &mut stats, None))
+                    .collect();
+                assert!(fragments.iter().any(|f| !f.is_empty()) || width < 8, "{scene} {width}x{height}");
+                for p in &pools {
+                    let what = format!("{scene} {width}x{height} {options:?} {} threads", p.current_num_threads());
+                    assert!(depth_prepass_on(&meshes, &camera, &options, Some(p)) == depth, "{what}: depth");
+                    assert!(coverage_counts_on(&meshes, &camera, &options, Some(p)) == counts, "{what}: coverage");
+                    let mut s2 = RasterStats::default();
+                    for (d, m) in meshes.iter().enumerate() {
+                        let f = rasterize_on(m, d as u32, &camera, &depth, &options, &mut s2, Some(p));
+                        assert!(f == fragments[d], "{what}: the fragments of draw {d}");
+                    }
+                    assert_eq!(s2, stats, "{what}: counts");
+                }
+            }
+        }
+    }
+}
