@@ -901,11 +901,26 @@ pub fn rasterize_on(
         }
     }
     order.sort_unstable_by_key(|&(t, b, _, _)| (t, b));
-    let mut out = Vec::with_capacity(parts.iter().map(|p| p.0.len()).sum());
-    for (_, b, start, end) in order {
-        out.extend_from_slice(&parts[b].0[start..end]);
+    // Where each run starts in the output; the copy runs on the pool, each
+    // output fragment found by its run.
+    let mut starts = Vec::with_capacity(order.len());
+    let mut total = 0;
+    for &(_, _, start, end) in &order {
+        starts.push(total);
+        total += end - start;
     }
-    out
+    let get = |i: usize| {
+        let k = starts.partition_point(|&s| s <= i) - 1;
+        let (_, b, start, _) = order[k];
+        parts[b].0[start + i - starts[k]]
+    };
+    match pool {
+        Some(pool) => {
+            use rayon::prelude::*;
+            pool.install(|| (0..total).into_par_iter().with_min_len(1 << 12).map(get).collect())
+        }
+        None => (0..total).map(get).collect(),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
