@@ -1001,7 +1001,11 @@ fn cmd_render(
     let (w, h) = (prepared.width, prepared.height);
     let png = match image {
         Some(_) => {
-            let rgba: Vec<u8> = rendered.image.iter().flat_map(|p| p.map(shadercore_batch::image::to_u8)).collect();
+            let rgba: Vec<[u8; 4]> = pool.install(|| {
+                use rayon::prelude::*;
+                rendered.image.par_iter().with_min_len(1 << 14).map(|p| p.map(shadercore_batch::image::to_u8)).collect()
+            });
+            let rgba: Vec<u8> = rgba.into_flattened();
             Some(shadercore_batch::image::encode_png(w, h, &rgba)?)
         }
         None => None,
