@@ -1125,17 +1125,7 @@ fn cmd_tradeoff(
     };
     let mut fs = Vec::new();
     for f in if filters.is_empty() { vec!["as-is".to_string()] } else { filters.to_vec() } {
-        fs.push(match f.as_str() {
-            "as-is" => FilterChoice::AsIs,
-            "nearest" => FilterChoice::Nearest,
-            "bilinear" => FilterChoice::Bilinear,
-            "trilinear" => FilterChoice::Trilinear,
-            other => {
-                return Err(Failure(format!(
-                    "--filters: '{other}' is not a filter: expected as-is, nearest, bilinear or trilinear"
-                )))
-            }
-        });
+        fs.push(FilterChoice::parse("--filters", &f).map_err(Failure)?);
     }
     let req = Request { modes, precisions, filters: fs, reps };
     let rows = tradeoff::tradeoff_scene(&scene, &req, s.run, s.cycle, s.sample).map_err(Failure)?;

@@ -404,20 +404,6 @@ fn mode_name(m: Mode) -> &'static str {
     }
 }
 
-fn filter_choice(name: &str) -> Result<FilterChoice, Failure> {
-    Ok(match name {
-        "as-is" => FilterChoice::AsIs,
-        "nearest" => FilterChoice::Nearest,
-        "bilinear" => FilterChoice::Bilinear,
-        "trilinear" => FilterChoice::Trilinear,
-        other => {
-            return Err(Failure(format!(
-                "--filter: '{other}' is not a filter: expected as-is, nearest, bilinear or trilinear"
-            )))
-        }
-    })
-}
-
 /// An axis: its values, `None` meaning "not swept" (the configuration's or the default value).
 fn axis<T: Clone>(v: Option<Vec<T>>) -> Vec<Option<T>> {
     match v {
@@ -816,7 +802,8 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
     // The axes, outermost first: the last (contexts) varies fastest.
     let modes = enum_axis("mode", &a.mode)?;
     let precisions = enum_axis("precision", &a.precision)?;
-    let filters: Vec<FilterChoice> = a.filter.iter().map(|f| filter_choice(f)).collect::<Result<_, _>>()?;
+    let filters: Vec<FilterChoice> =
+        a.filter.iter().map(|f| FilterChoice::parse("--filter", f).map_err(Failure)).collect::<Result<_, _>>()?;
     no_repeats(&filters).map_err(|e| Failure(format!("--filter: {e}")))?;
     let filters = if filters.is_empty() { vec![FilterChoice::AsIs] } else { filters };
     let schedulers = enum_axis("scheduler", &a.scheduler)?;

@@ -41,6 +41,17 @@ pub enum FilterChoice {
 }
 
 impl FilterChoice {
+    pub const ALL: [FilterChoice; 4] =
+        [FilterChoice::AsIs, FilterChoice::Nearest, FilterChoice::Bilinear, FilterChoice::Trilinear];
+
+    /// The choice named `name`, given to flag `flag` (which the error names).
+    pub fn parse(flag: &str, name: &str) -> Result<FilterChoice, String> {
+        FilterChoice::ALL
+            .into_iter()
+            .find(|f| f.name() == name)
+            .ok_or_else(|| format!("{flag}: '{name}' is not a filter: expected as-is, nearest, bilinear or trilinear"))
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             FilterChoice::AsIs => "as-is",

@@ -30,7 +30,8 @@ pub fn load_batch(path: &Path) -> Result<Batch, JsonError> {
     parse_batch(&file, &text, &base)
 }
 
-fn register_index(key: &str, prefix: char, count: u8) -> Option<usize> {
+/// The register `prefix`N that `key` names, N below `count` (no leading zeros).
+pub(crate) fn register_index(key: &str, prefix: char, count: u8) -> Option<usize> {
     let digits = key.strip_prefix(prefix)?;
     if digits.is_empty()
         || digits.len() > 2

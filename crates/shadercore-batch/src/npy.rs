@@ -326,18 +326,7 @@ pub struct Files {
 
 /// How a register key names registers: `v3` is (3, 1), `v0..v2` is (0, 3).
 pub fn register_key(key: &str) -> Option<(usize, usize)> {
-    let one = |k: &str| {
-        let digits = k.strip_prefix('v')?;
-        if digits.is_empty()
-            || digits.len() > 2
-            || !digits.bytes().all(|b| b.is_ascii_digit())
-            || (digits.len() == 2 && digits.starts_with('0'))
-        {
-            return None;
-        }
-        let i: usize = digits.parse().ok()?;
-        (i < shadercore_isa::INPUT_REGISTERS as usize).then_some(i)
-    };
+    let one = |k: &str| crate::register_index(k, 'v', shadercore_isa::INPUT_REGISTERS);
     match key.split_once("..") {
         None => one(key).map(|i| (i, 1)),
         Some((a, b)) => {

@@ -555,6 +555,19 @@ impl Setup {
         Fate::Raster
     }
 
+    /// Calls `f(index, sample)` for every covered pixel of the rows of `band`,
+    /// `index` counting row-major from the band's first row (`width` pixels a row).
+    fn for_each_sample_in(&self, band: Band, width: usize, mut f: impl FnMut(usize, Sample)) {
+        let base = band.y0 as usize * width;
+        for y in self.y0.max(band.y0)..=self.y1.min(band.y1) {
+            for x in self.x0..=self.x1 {
+                if let Some(s) = self.sample(x, y) {
+                    f(y as usize * width + x as usize - base, s);
+                }
+            }
+        }
+    }
+
     /// The covered sample at pixel (x, y), if any (fill rule, far plane).
     fn sample(&self, x: i64, y: i64) -> Option<Sample> {
         for (s, sub) in self.subs[..self.nsubs].iter().enumerate() {
@@ -679,21 +692,15 @@ pub fn depth_prepass_on(
     let parts: Vec<_> = bands.iter().copied().zip(parts).collect();
     for_each_band(pool, parts, |(band, (depth, owner))| {
         let mut ignored = RasterStats::default();
-        let base = band.y0 as usize * width;
         for (d, mesh) in draws.iter().enumerate() {
             let draw = d.min(u32::MAX as usize - 1) as u32;
             for_each_triangle(mesh, camera, options, &mut ignored, band, |t, setup| {
-                for y in setup.y0.max(band.y0)..=setup.y1.min(band.y1) {
-                    for x in setup.x0..=setup.x1 {
-                        if let Some(s) = setup.sample(x, y) {
-                            let i = y as usize * width + x as usize - base;
-                            if owner[i] == NO_OWNER || s.depth < depth[i] {
-                                depth[i] = s.depth;
-                                owner[i] = (draw, t);
-                            }
-                        }
+                setup.for_each_sample_in(band, width, |i, s| {
+                    if owner[i] == NO_OWNER || s.depth < depth[i] {
+                        depth[i] = s.depth;
+                        owner[i] = (draw, t);
                     }
-                }
+                });
             });
         }
     });
@@ -722,17 +729,9 @@ pub fn coverage_counts_on(
     let parts: Vec<_> = bands.iter().copied().zip(split_rows(&mut counts, width, &bands)).collect();
     for_each_band(pool, parts, |(band, counts)| {
         let mut ignored = RasterStats::default();
-        let base = band.y0 as usize * width;
         for mesh in draws {
             for_each_triangle(mesh, camera, options, &mut ignored, band, |_, setup| {
-                for y in setup.y0.max(band.y0)..=setup.y1.min(band.y1) {
-                    for x in setup.x0..=setup.x1 {
-                        if setup.sample(x, y).is_some() {
-                            let c = &mut counts[y as usize * width + x as usize - base];
-                            *c = c.saturating_add(1);
-                        }
-                    }
-                }
+                setup.for_each_sample_in(band, width, |i, _| counts[i] = counts[i].saturating_add(1));
             });
         }
     });

@@ -275,16 +275,6 @@ impl Setup {
         }
         (all != 0, any == 0)
     }
-
-    #[cfg(test)]
-    fn covers(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> bool {
-        self.classify(x0, y0, x1, y1).1
-    }
-
-    #[cfg(test)]
-    fn misses(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> bool {
-        self.classify(x0, y0, x1, y1).0
-    }
 }
 
 /// The shape of a group on screen: `quads_x × quads_y` aligned 2×2 quads,
@@ -785,7 +775,7 @@ mod tests {
                     assert!(t.inside(x, y), "radius {r}: pixel ({x}, {y})");
                 }
             }
-            assert!(t.covers(0, 0, 24, 20) && !t.misses(0, 0, 24, 20));
+            assert_eq!(t.classify(0, 0, 24, 20), (false, true), "covers the image, misses none of it");
         }
     }
 
