@@ -6,6 +6,8 @@
 //! the execution mask is their intersection. Registers are structure of
 //! arrays: slot `s` of the register file is `chunks` vectors of 8 lanes.
 
+use std::cell::Cell;
+
 use crate::batch::{Batch, LaneSource, Layout};
 use crate::kernel::{Kernel, MicroOp, SrcRef, ABS, NEG};
 use crate::math::vector as m;
@@ -34,6 +36,18 @@ fn finish<const P: u8>(v: f32x8) -> f32x8 {
         f16::vector::round(v)
     } else {
         v
+    }
+}
+
+/// Register `slot`'s `N` chunks. Slots come from a compiled [`Kernel`] whose
+/// register file the context was sized for, so this never fails on a valid
+/// kernel; the one check per operand is what lets the chunk loops unroll.
+#[inline(always)]
+fn chunks<const N: usize>(regs: &[Cell<f32x8>], slot: u16) -> &[Cell<f32x8>; N] {
+    let at = slot as usize * N;
+    match regs.get(at..at + N).and_then(|s| s.try_into().ok()) {
+        Some(c) => c,
+        None => unreachable!("slot {slot} is outside the register file"),
     }
 }
 
@@ -479,6 +493,10 @@ impl Context {
         srcs: [SrcRef; K],
         f: impl Fn([f32x8; K]) -> f32x8,
     ) {
+        // One chunk (8 lanes) measured faster on the plain path below.
+        if N > 1 {
+            return self.alu_fixed::<P, N, K, MODS>(dst, srcs, f);
+        }
         let n = if N == 0 { self.chunks } else { N };
         // Plain loops, not array maps: those are not always inlined.
         let d = dst as usize * n;
@@ -520,6 +538,53 @@ impl Context {
                 }
                 let v = compute(regs, c);
                 regs[d + c] = self.lane_masks[c].select(v, regs[d + c]);
+            }
+        }
+    }
+
+    /// [`Context::alu_with`] for a chunk count known at compile time: each
+    /// source and the destination are borrowed as `[Cell<f32x8>; N]` (one
+    /// bounds check each, none per chunk, however many sources; cells because
+    /// the destination may be a source), so every chunk loop unrolls.
+    #[inline(always)]
+    fn alu_fixed<const P: u8, const N: usize, const K: usize, const MODS: bool>(
+        &mut self,
+        dst: u16,
+        srcs: [SrcRef; K],
+        f: impl Fn([f32x8; K]) -> f32x8,
+    ) {
+        let regs = Cell::from_mut(&mut self.regs[..]).as_slice_of_cells();
+        let d = chunks::<N>(regs, dst);
+        let mut src = [d; K];
+        let mut and = [f32x8::splat(0.0); K];
+        let mut xor = [f32x8::splat(0.0); K];
+        for k in 0..K {
+            src[k] = chunks::<N>(regs, srcs[k].slot);
+            if MODS {
+                let m = srcs[k].mods;
+                and[k] = f32x8::splat(f32::from_bits(if m & ABS != 0 { 0x7fff_ffff } else { u32::MAX }));
+                xor[k] = f32x8::splat(f32::from_bits(if m & NEG != 0 { 0x8000_0000 } else { 0 }));
+            }
+        }
+        let compute = |c: usize| {
+            let mut x = [f32x8::splat(0.0); K];
+            for k in 0..K {
+                let v = src[k][c].get();
+                x[k] = if MODS { (v & and[k]) ^ xor[k] } else { v };
+            }
+            finish::<P>(f(x))
+        };
+        if self.full {
+            for (c, out) in d.iter().enumerate() {
+                out.set(compute(c));
+            }
+        } else {
+            for (c, out) in d.iter().enumerate() {
+                // A chunk with no running lane keeps its values: skip its work
+                // (a branch coherent over 8 lanes costs only the side it takes).
+                if (self.exec >> (c * CHUNK)) & 0xff != 0 {
+                    out.set(self.lane_masks[c].select(compute(c), out.get()));
+                }
             }
         }
     }
@@ -803,11 +868,25 @@ impl Context {
             Opcode::Madd => {
                 self.alu::<P, N, 3>(op.dst, op.src, |[a, b, c]| a * b + c);
             }
-            Opcode::Min => self.binary::<P, N>(op, m::min),
-            Opcode::Max => self.binary::<P, N>(op, m::max),
-            Opcode::Clmp => {
-                self.alu::<P, N, 3>(op.dst, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi));
-            }
+            // A uniform bound that `Kernel::compile` found exact for a compare
+            // and a select takes two instructions instead of nine.
+            Opcode::Min => match op.select_bounds {
+                0b10 => self.binary::<P, N>(op, |a, b| a.simd_lt(b).select(a, b)),
+                0b01 => self.binary::<P, N>(op, |a, b| b.simd_lt(a).select(b, a)),
+                _ => self.binary::<P, N>(op, m::min),
+            },
+            Opcode::Max => match op.select_bounds {
+                0b10 => self.binary::<P, N>(op, |a, b| a.simd_gt(b).select(a, b)),
+                0b01 => self.binary::<P, N>(op, |a, b| b.simd_gt(a).select(b, a)),
+                _ => self.binary::<P, N>(op, m::max),
+            },
+            Opcode::Clmp => match op.select_bounds {
+                0b110 => self.alu::<P, N, 3>(op.dst, op.src, |[a, lo, hi]| {
+                    let y = a.simd_gt(lo).select(a, lo);
+                    y.simd_lt(hi).select(y, hi)
+                }),
+                _ => self.alu::<P, N, 3>(op.dst, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
+            },
             Opcode::Rcp if P == P_FAST => self.unary::<P, N>(op, fast::vector::rcp),
             Opcode::Rsq if P == P_FAST => self.unary::<P, N>(op, fast::vector::rsq),
             Opcode::Sqrt if P == P_FAST => self.unary::<P, N>(op, fast::vector::sqrt),

@@ -33,6 +33,20 @@ pub struct MicroOp {
     /// For texture instructions: whether the coordinate register c+2 exists
     /// (cube maps and depth comparisons read three coordinates).
     pub coord3: bool,
+    /// For `max`, `min` and `clmp`: bit k is set when source k is a uniform
+    /// value that a plain compare-and-select bounds exactly as IEEE
+    /// `maximumNumber`/`minimumNumber` do (see [`select_bound`]).
+    pub select_bounds: u8,
+}
+
+/// Whether a uniform `bound` of `max(x, bound)` (`upper` false) or
+/// `min(x, bound)` (`upper` true) gives the same bits as a compare and a
+/// select, `x > bound ? x : bound` (or `<`): it does unless the bound is NaN,
+/// or the zero whose sign the IEEE functions would not pick on a tie (−0 for
+/// max, +0 for min). Checked in f32 and, for f16 runs, after rounding.
+pub fn select_bound(bound: f32, upper: bool) -> bool {
+    let ok = |b: f32| !b.is_nan() && !(b == 0.0 && b.is_sign_negative() != upper);
+    ok(bound) && ok(crate::math::f16::scalar::round(bound))
 }
 
 /// The writable registers (temporaries and outputs) an instruction reads or
@@ -245,6 +259,7 @@ impl Kernel {
                 target: flow.target[pc],
                 skip: flow.skip[pc],
                 coord3: false,
+                select_bounds: 0,
             };
             if let Some(Operand::Src(Src { base: SrcBase::Reg(r), .. })) = instr.operands.get(1) {
                 op.coord3 = instr.opcode.class() == shadercore_isa::OpClass::Tex && r.index + 2 < r.file.size();
@@ -263,6 +278,9 @@ impl Kernel {
                 }
             }
             ops.push(op);
+        }
+        for op in &mut ops {
+            op.select_bounds = select_bounds(op, uniform_base, &uniforms);
         }
         Ok(Kernel {
             blocks: Blocks::new(&ops),
@@ -288,6 +306,21 @@ impl Kernel {
                     .collect()
             },
         })
+    }
+}
+
+/// [`MicroOp::select_bounds`] of `op`, with the uniform slots from `base`.
+fn select_bounds(op: &MicroOp, base: u16, uniforms: &[f32]) -> u8 {
+    let bound = |k: usize, upper: bool| {
+        let slot = op.src[k].slot;
+        let value = slot.checked_sub(base).and_then(|i| uniforms.get(i as usize));
+        u8::from(value.is_some_and(|&v| select_bound(v, upper))) << k
+    };
+    match op.opcode {
+        Opcode::Max => bound(0, false) | bound(1, false),
+        Opcode::Min => bound(0, true) | bound(1, true),
+        Opcode::Clmp => bound(1, false) | bound(2, true),
+        _ => 0,
     }
 }
 

@@ -164,6 +164,47 @@ fn assert_bits(what: &str, got: &[f32], want: &[f32]) {
     }
 }
 
+/// `max`, `min` and `clmp` with uniform bounds, which `Kernel::compile`
+/// runs as a compare and a select where that gives the IEEE bits
+/// (`kernel::select_bound`): every special bound, on either side, folded
+/// through a modifier or not, against every special input, at widths of one,
+/// two and eight chunks and in every precision, agree with the interpreter.
+#[test]
+fn uniform_bounds_of_min_max_clmp_match_the_interpreter() {
+    // ±3e-8 and 65520 are finite and nonzero in f32 but ±0 and Inf in f16.
+    let specials =
+        [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.0, 1.0, -1.0, 0.5, 1e-45, -1e-45, 3e-8, -3e-8, 65520.0];
+    let mut inputs = Batch::new(64);
+    inputs.set_input(0, (0..64).map(|f| specials[f % specials.len()]).collect());
+    let programs = [
+        "max o0, v0, cb0[0]",
+        "max o0, cb0[0], v0",
+        "max o0, v0, -cb0[0]",
+        "min o0, v0, cb0[0]",
+        "min o0, cb0[0], v0",
+        "min o0, -cb0[0], v0",
+        "clmp o0, v0, cb0[0], cb0[1]",
+        "clmp o0, v0, -cb0[1], cb0[0]",
+    ];
+    for text in programs {
+        let program = assemble(text);
+        assert!(Kernel::compile(&program, &inputs).is_ok());
+        for &b in &specials {
+            for &c in &specials {
+                let mut batch = inputs.clone();
+                batch.constants = vec![b, c];
+                for precision in PRECISIONS {
+                    for lanes in [8, 16, 64] {
+                        if let Err(e) = check(&program, &batch, lanes, precision) {
+                            panic!("cb0 = [{b:e}, {c:e}]: {e}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 const TWO_M24: f32 = 5.960_464_5e-8; // the smallest f16 denormal
 const TWO_M14: f32 = 6.103_515_6e-5; // the smallest normal f16
 

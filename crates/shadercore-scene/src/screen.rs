@@ -673,12 +673,14 @@ pub fn to_u8_lanes(v: f32x8) -> [u8; 8] {
 
 #[inline(always)]
 fn to_u8_i32(v: f32x8) -> i32x8 {
-    let y = v.simd_ne(v).select(f32x8::splat(0.0), v);
-    let y = y.max(f32x8::splat(0.0)).min(f32x8::splat(1.0)) * f32x8::splat(255.0);
-    let r = shadercore_core::math::vector::floor(y);
-    // y − r is exact here (0 ≤ r ≤ y < 256), so the tie goes up as `round` does.
-    let r = (y - r).simd_ge(f32x8::splat(0.5)).select(r + f32x8::splat(1.0), r);
-    r.round_int()
+    // Two compare-selects clamp to [0, 1] and send NaN to 0 (NaN > 0 is false).
+    let y = v.simd_gt(f32x8::splat(0.0)).select(v, f32x8::splat(0.0));
+    let y = y.simd_lt(f32x8::splat(1.0)).select(y, f32x8::splat(1.0)) * f32x8::splat(255.0);
+    let t = y.fast_trunc_int();
+    // y − t is exact here (0 ≤ t ≤ y ≤ 255), so the tie goes up as `round` does;
+    // a true compare is −1 as an integer.
+    let up: i32x8 = wide::bytemuck::cast((y - t.round_float()).simd_ge(f32x8::splat(0.5)));
+    t - up
 }
 
 /// The output registers that feed R, G, B and A (A is 1 when none does).
@@ -759,6 +761,35 @@ mod tests {
     fn screen(width: u32, height: u32, positions: Vec<[f32; 2]>) -> Screen {
         let triangles = vec![[0, 1, 2]];
         Screen { width, height, positions, triangles, inputs: Vec::new(), uniforms: Batch::new(0) }
+    }
+
+    /// The framebuffer's eight-lane conversion gives the bytes of the scalar
+    /// `to_u8` (the oracle the image writers use): on every special value,
+    /// on values a few ulps around each rounding tie (k + 0.5) / 255, and on
+    /// a million pseudo-random bit patterns.
+    #[test]
+    fn eight_lane_conversion_to_u8_matches_the_scalar_one() {
+        let mut values = vec![f32::NAN, -f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.0, 1.0, -1.0];
+        values.extend([f32::MIN_POSITIVE, 1e-45, f32::MAX, f32::MIN, 0.5 / 255.0, 254.5 / 255.0]);
+        for k in 0..256 {
+            let tie = (k as f32 + 0.5) / 255.0;
+            for d in -64i32..=64 {
+                values.push(f32::from_bits((tie.to_bits() as i32 + d) as u32));
+            }
+        }
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..1 << 20 {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            values.push(f32::from_bits((state >> 32) as u32));
+        }
+        for chunk in values.chunks(CHUNK) {
+            let mut lanes = [0.0f32; CHUNK];
+            lanes[..chunk.len()].copy_from_slice(chunk);
+            let got = to_u8_lanes(f32x8::new(lanes));
+            for (l, &x) in chunk.iter().enumerate() {
+                assert_eq!(got[l], shadercore_batch::image::to_u8(x), "{x:e} ({:#010x})", x.to_bits());
+            }
+        }
     }
 
     /// A triangle far larger than the image (vertices a million image sizes
