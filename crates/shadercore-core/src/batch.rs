@@ -160,6 +160,37 @@ impl Layout {
         self.source_with(group, lane, None)
     }
 
+    /// Every lane's source in group `group`, into `out` (cleared first): the
+    /// same as [`Layout::source_with`] lane by lane, with the quads inside an
+    /// image found by stepping along the quad rows instead of dividing.
+    pub fn sources_into(&self, group: usize, helpers: Option<&[bool]>, out: &mut Vec<LaneSource>) {
+        out.clear();
+        let Some((w, h)) = self.quads.filter(|_| !self.quad_list) else {
+            out.extend((0..self.lanes).map(|lane| self.source_with(group, lane, helpers)));
+            return;
+        };
+        let (w, h) = (w as usize, h as usize);
+        let per_group = self.lanes / 4;
+        let qw = w.div_ceil(2);
+        let q0 = group * per_group;
+        let (mut qx, mut qy) = (q0 % qw, q0 / qw);
+        for quad in 0..per_group {
+            let (x, y) = (2 * qx, 2 * qy);
+            if x + 1 < w && y + 1 < h {
+                let top = y * w + x;
+                let bottom = top + w;
+                out.extend([top, top + 1, bottom, bottom + 1].map(LaneSource::Fragment));
+            } else {
+                out.extend((4 * quad..4 * quad + 4).map(|lane| self.source_with(group, lane, helpers)));
+            }
+            qx += 1;
+            if qx == qw {
+                (qx, qy) = (0, qy + 1);
+            }
+        }
+        out.extend((per_group * 4..self.lanes).map(|_| LaneSource::Empty));
+    }
+
     /// [`Layout::source`] for a batch with `quad_helpers`.
     #[inline]
     pub fn source_with(&self, group: usize, lane: usize, helpers: Option<&[bool]>) -> LaneSource {
@@ -210,6 +241,30 @@ impl Layout {
                 let fx = if w >= 2 { at(w - 2, h - 1) } else { near };
                 let fy = if h >= 2 { at(w - 1, h - 2) } else { near };
                 LaneSource::Helper([(near, 3.0), (fx, -1.0), (fy, -1.0)])
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `sources_into` steps along the quad rows; `source_with` divides for
+    /// each lane. They agree on every lane of every group, at image sizes
+    /// with odd edges and quad rows that end inside a group, at every width.
+    #[test]
+    fn sources_into_matches_source_with_lane_by_lane() {
+        let mut out = Vec::new();
+        for (w, h) in [(1, 1), (1, 5), (5, 1), (2, 2), (3, 3), (7, 5), (8, 8), (13, 7), (33, 17), (64, 3)] {
+            for lanes in [4, 8, 12, 13, 16, 24, 64] {
+                let batch = Batch { image_size: Some((w, h)), ..Batch::new((w * h) as usize) };
+                let layout = Layout::new(&batch, lanes);
+                for group in 0..layout.groups + 1 {
+                    layout.sources_into(group, None, &mut out);
+                    let want: Vec<LaneSource> = (0..lanes).map(|l| layout.source_with(group, l, None)).collect();
+                    assert_eq!(out, want, "{w}x{h}, {lanes} lanes, group {group}");
+                }
             }
         }
     }

@@ -39,6 +39,41 @@ fn finish<const P: u8>(v: f32x8) -> f32x8 {
     }
 }
 
+/// Where a chunk's eight lanes come from in the batch, found once per group
+/// so that inputs and outputs move in runs instead of lane by lane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ChunkSource {
+    /// Lanes 0..8 are fragments i..i + 8 (a list batch, or listed quads).
+    Run(usize),
+    /// Two side-by-side quads of an image: lanes 0 1 4 5 are fragments
+    /// top..top + 4 of one row, lanes 2 3 6 7 bottom..bottom + 4 of the next.
+    RowPair(usize, usize),
+    /// Anything else (image edges, helpers, a partial chunk): lane by lane.
+    Lanes,
+}
+
+impl ChunkSource {
+    fn of(lanes: &[LaneSource]) -> ChunkSource {
+        let index = |l: usize| match lanes.get(l) {
+            Some(LaneSource::Fragment(i) | LaneSource::HelperFragment(i)) => Some(*i),
+            _ => None,
+        };
+        let (Some(first), true) = (index(0), lanes.len() == CHUNK) else {
+            return ChunkSource::Lanes;
+        };
+        if (1..CHUNK).all(|l| index(l) == Some(first + l)) {
+            return ChunkSource::Run(first);
+        }
+        if let Some(bottom) = index(2) {
+            let row_pair = [first, first + 1, bottom, bottom + 1, first + 2, first + 3, bottom + 2, bottom + 3];
+            if (bottom >= first + 4 || bottom + 4 <= first) && (0..CHUNK).all(|l| index(l) == Some(row_pair[l])) {
+                return ChunkSource::RowPair(first, bottom);
+            }
+        }
+        ChunkSource::Lanes
+    }
+}
+
 /// Register `slot`'s `N` chunks. Slots come from a compiled [`Kernel`] whose
 /// register file the context was sized for, so this never fails on a valid
 /// kernel; the one check per operand is what lets the chunk loops unroll.
@@ -153,6 +188,8 @@ pub struct Context {
     quads: bool,
     helper_mask: u64,
     sources: Vec<LaneSource>,
+    /// Per chunk, where its lanes come from (for the loaded batch group).
+    chunk_sources: [ChunkSource; 8],
     /// Cache lines the last `sample` touched, when the environment asks.
     lines: Vec<Line>,
     precision: Precision,
@@ -199,6 +236,7 @@ impl Context {
             quads: false,
             helper_mask: 0,
             sources: Vec::with_capacity(lanes),
+            chunk_sources: [ChunkSource::Lanes; 8],
             lines: Vec::new(),
             precision,
         }
@@ -237,11 +275,10 @@ impl Context {
         self.pc = 0;
         self.issued_in_group = 0;
         self.quads = layout.has_quads();
-        self.sources.clear();
         self.helper_mask = 0;
         let mut mask = 0u64;
-        for lane in 0..self.lanes {
-            let src = layout.source_with(group, lane, batch.quad_helpers.as_deref());
+        layout.sources_into(group, batch.quad_helpers.as_deref(), &mut self.sources);
+        for (lane, src) in self.sources.iter().enumerate() {
             match src {
                 LaneSource::Fragment(_) => mask |= 1 << lane,
                 LaneSource::Helper(_) | LaneSource::HelperFragment(_) => {
@@ -250,7 +287,9 @@ impl Context {
                 }
                 LaneSource::Empty => {}
             }
-            self.sources.push(src);
+        }
+        for (c, kind) in self.chunk_sources.iter_mut().enumerate().take(self.chunks) {
+            *kind = ChunkSource::of(self.sources.get(c * CHUNK..(c + 1) * CHUNK).unwrap_or(&[]));
         }
         self.first = match self.sources.first() {
             Some(LaneSource::Fragment(i)) => *i,
@@ -273,22 +312,34 @@ impl Context {
                 dst[..count].copy_from_slice(&column[self.first..self.first + count]);
                 dst[count..].fill(0.0);
             } else {
-                for (lane, src) in self.sources.iter().enumerate() {
-                    dst[lane] = match *src {
-                        LaneSource::Fragment(i) | LaneSource::HelperFragment(i) => column[i],
-                        LaneSource::Helper(terms) => {
-                            let mut x = 0.0f32;
-                            for (i, w) in terms {
-                                if w != 0.0 {
-                                    x += w * column[i];
-                                }
-                            }
-                            x
+                for (c, (d, kind)) in dst.chunks_exact_mut(CHUNK).zip(&self.chunk_sources).enumerate() {
+                    match *kind {
+                        ChunkSource::Run(i) => d.copy_from_slice(&column[i..i + CHUNK]),
+                        ChunkSource::RowPair(t, b) => {
+                            let (t, b) = (&column[t..t + 4], &column[b..b + 4]);
+                            d.copy_from_slice(&[t[0], t[1], b[0], b[1], t[2], t[3], b[2], b[3]]);
                         }
-                        LaneSource::Empty => 0.0,
-                    };
+                        ChunkSource::Lanes => {
+                            let lanes = self.sources.get(c * CHUNK..).unwrap_or(&[]);
+                            for (x, src) in d.iter_mut().zip(lanes.iter().chain(std::iter::repeat(&LaneSource::Empty)))
+                            {
+                                *x = match *src {
+                                    LaneSource::Fragment(i) | LaneSource::HelperFragment(i) => column[i],
+                                    LaneSource::Helper(terms) => {
+                                        let mut x = 0.0f32;
+                                        for (i, w) in terms {
+                                            if w != 0.0 {
+                                                x += w * column[i];
+                                            }
+                                        }
+                                        x
+                                    }
+                                    LaneSource::Empty => 0.0,
+                                };
+                            }
+                        }
+                    }
                 }
-                dst[self.lanes..].fill(0.0);
             }
         }
         if self.precision == Precision::F16 {
@@ -343,6 +394,7 @@ impl Context {
         self.issued_in_group = 0;
         self.quads = quads;
         self.sources.clear();
+        self.chunk_sources = [ChunkSource::Lanes; 8];
         let lanes_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
         self.group_mask = active & lanes_mask;
         self.helper_mask = helpers & self.group_mask;
@@ -411,12 +463,45 @@ impl Context {
                 return;
             }
         }
-        for (lane, src) in self.sources.iter().enumerate() {
-            if let LaneSource::Fragment(i) = *src {
-                for (k, &o) in kernel.outputs.iter().enumerate() {
-                    values[k][i] = canonical(regs[(base + o as usize) * stride + lane]);
+        for c in 0..self.chunks {
+            // Helper lanes write nothing: only chunks of fragments alone go whole.
+            let kind =
+                if (self.helper_mask >> (c * CHUNK)) & 0xff == 0 { self.chunk_sources[c] } else { ChunkSource::Lanes };
+            let dead = |l: usize| self.alive & (1 << (c * CHUNK + l)) == 0;
+            match kind {
+                ChunkSource::Run(i) => {
+                    for (k, &o) in kernel.outputs.iter().enumerate() {
+                        let at = (base + o as usize) * stride + c * CHUNK;
+                        for (d, &x) in values[k][i..i + CHUNK].iter_mut().zip(&regs[at..at + CHUNK]) {
+                            *d = canonical(x);
+                        }
+                    }
+                    for (l, k) in killed[i..i + CHUNK].iter_mut().enumerate() {
+                        *k = dead(l);
+                    }
                 }
-                killed[i] = self.alive & (1 << lane) == 0;
+                ChunkSource::RowPair(t, b) => {
+                    for (k, &o) in kernel.outputs.iter().enumerate() {
+                        let at = (base + o as usize) * stride + c * CHUNK;
+                        let x: &[f32] = &regs[at..at + CHUNK];
+                        let column = &mut values[k];
+                        column[t..t + 4].copy_from_slice(&[x[0], x[1], x[4], x[5]].map(canonical));
+                        column[b..b + 4].copy_from_slice(&[x[2], x[3], x[6], x[7]].map(canonical));
+                    }
+                    killed[t..t + 4].copy_from_slice(&[dead(0), dead(1), dead(4), dead(5)]);
+                    killed[b..b + 4].copy_from_slice(&[dead(2), dead(3), dead(6), dead(7)]);
+                }
+                ChunkSource::Lanes => {
+                    let lanes = self.sources.iter().enumerate().skip(c * CHUNK).take(CHUNK);
+                    for (lane, src) in lanes {
+                        if let LaneSource::Fragment(i) = *src {
+                            for (k, &o) in kernel.outputs.iter().enumerate() {
+                                values[k][i] = canonical(regs[(base + o as usize) * stride + lane]);
+                            }
+                            killed[i] = self.alive & (1 << lane) == 0;
+                        }
+                    }
+                }
             }
         }
     }

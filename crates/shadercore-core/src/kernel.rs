@@ -45,7 +45,7 @@ pub struct MicroOp {
 /// or the zero whose sign the IEEE functions would not pick on a tie (−0 for
 /// max, +0 for min). Checked in f32 and, for f16 runs, after rounding.
 pub fn select_bound(bound: f32, upper: bool) -> bool {
-    let ok = |b: f32| !b.is_nan() && !(b == 0.0 && b.is_sign_negative() != upper);
+    let ok = |b: f32| !(b.is_nan() || (b == 0.0 && b.is_sign_negative() != upper));
     ok(bound) && ok(crate::math::f16::scalar::round(bound))
 }
 
