@@ -438,6 +438,12 @@ impl Context {
     /// Writes the outputs of the group's fragments: `values[k]` is output
     /// `kernel.outputs[k]`. Helper lanes write nothing.
     pub fn store(&self, kernel: &Kernel, values: &mut [Vec<f32>], killed: &mut [bool]) {
+        self.store_from(kernel, values, killed, 0);
+    }
+
+    /// [`Context::store`] into columns that start at fragment `offset` (a
+    /// thread's share of the outputs): fragment i goes to index i − offset.
+    pub fn store_from<V: AsMut<[f32]>>(&self, kernel: &Kernel, values: &mut [V], killed: &mut [bool], offset: usize) {
         let stride = self.chunks * CHUNK;
         let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
         let base = kernel.output_base() as usize;
@@ -450,10 +456,10 @@ impl Context {
                 .take_while(|&(l, s)| *s == LaneSource::Fragment(self.first + l))
                 .count();
             if self.sources[count..].iter().all(|s| *s == LaneSource::Empty) {
-                let first = self.first;
+                let first = self.first - offset;
                 for (k, &o) in kernel.outputs.iter().enumerate() {
                     let at = (base + o as usize) * stride;
-                    let dst = &mut values[k][first..first + count];
+                    let dst = &mut values[k].as_mut()[first..first + count];
                     dst.copy_from_slice(&regs[at..at + count]);
                     dst.iter_mut().for_each(|x| *x = canonical(*x));
                 }
@@ -470,9 +476,10 @@ impl Context {
             let dead = |l: usize| self.alive & (1 << (c * CHUNK + l)) == 0;
             match kind {
                 ChunkSource::Run(i) => {
+                    let i = i - offset;
                     for (k, &o) in kernel.outputs.iter().enumerate() {
                         let at = (base + o as usize) * stride + c * CHUNK;
-                        for (d, &x) in values[k][i..i + CHUNK].iter_mut().zip(&regs[at..at + CHUNK]) {
+                        for (d, &x) in values[k].as_mut()[i..i + CHUNK].iter_mut().zip(&regs[at..at + CHUNK]) {
                             *d = canonical(x);
                         }
                     }
@@ -481,10 +488,11 @@ impl Context {
                     }
                 }
                 ChunkSource::RowPair(t, b) => {
+                    let (t, b) = (t - offset, b - offset);
                     for (k, &o) in kernel.outputs.iter().enumerate() {
                         let at = (base + o as usize) * stride + c * CHUNK;
                         let x: &[f32] = &regs[at..at + CHUNK];
-                        let column = &mut values[k];
+                        let column = values[k].as_mut();
                         column[t..t + 4].copy_from_slice(&[x[0], x[1], x[4], x[5]].map(canonical));
                         column[b..b + 4].copy_from_slice(&[x[2], x[3], x[6], x[7]].map(canonical));
                     }
@@ -495,8 +503,9 @@ impl Context {
                     let lanes = self.sources.iter().enumerate().skip(c * CHUNK).take(CHUNK);
                     for (lane, src) in lanes {
                         if let LaneSource::Fragment(i) = *src {
+                            let i = i - offset;
                             for (k, &o) in kernel.outputs.iter().enumerate() {
-                                values[k][i] = canonical(regs[(base + o as usize) * stride + lane]);
+                                values[k].as_mut()[i] = canonical(regs[(base + o as usize) * stride + lane]);
                             }
                             killed[i] = self.alive & (1 << lane) == 0;
                         }

@@ -249,6 +249,50 @@ pub fn run_kernel_on(
     // A few tasks per thread, to even out groups of unequal cost.
     let tasks = (8 * pool.current_num_threads()).clamp(1, groups.max(1));
     let per = groups.div_ceil(tasks).max(1);
+    // Where each task's groups hold one range of fragments (list batches and
+    // listed quads), the task writes its own slices of the output columns.
+    let span = per * layout.lanes_used();
+    if layout.quads.is_none() {
+        let k = kernel.outputs.len();
+        let mut values = vec![vec![0.0f32; n]; k];
+        let mut killed = vec![false; n];
+        let mut columns: Vec<std::slice::ChunksMut<f32>> = values.iter_mut().map(|v| v.chunks_mut(span)).collect();
+        let mut kills = killed.chunks_mut(span);
+        // (task, its slice of each output column, its slice of the kill flags)
+        type Share<'a> = (usize, Vec<&'a mut [f32]>, &'a mut [bool]);
+        let shares: Vec<Share> = (0..tasks)
+            .map(|t| {
+                (
+                    t,
+                    columns.iter_mut().map(|c| c.next().unwrap_or_default()).collect(),
+                    kills.next().unwrap_or_default(),
+                )
+            })
+            .collect();
+        let parts: Vec<Result<Counts, RunError>> = pool.install(|| {
+            shares
+                .into_par_iter()
+                .map(|(t, mut values, killed)| {
+                    let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
+                    let mut counts = Counts::new(lanes);
+                    for g in t * per..((t + 1) * per).min(groups) {
+                        ctx.load(kernel, batch, &layout, g);
+                        ctx.run_group(kernel, &env, &mut counts).map_err(RunError::Exec)?;
+                        ctx.store_from(kernel, &mut values, killed, t * span);
+                    }
+                    Ok(counts)
+                })
+                .collect()
+        });
+        let mut counts = Counts::new(lanes);
+        for part in parts {
+            counts.add(&part?);
+        }
+        let outputs = Outputs { registers: kernel.outputs.clone(), values, killed };
+        let helpers = batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count());
+        let stats = Stats::from_counts(&counts, n - helpers, lanes, groups, helper_lanes(&layout, batch));
+        return Ok(RunResult { outputs, stats });
+    }
     struct Part {
         counts: Counts,
         indices: Vec<usize>,
