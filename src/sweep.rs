@@ -7,7 +7,7 @@
 
 use crate::tradeoff::FilterChoice;
 use crate::{CoreArgs, Failure, Mode, PolicyArg, PrecisionArg, Rate, SchedulerArg, Settings};
-use rayon::prelude::*;
+
 use shadercore_core::cycle::{limits, run_cycle, CycleConfig, NoObserver, Scheduler, TexturePolicy};
 use shadercore_core::{run_kernel, Batch, Kernel, Stats};
 use shadercore_isa::Program;
@@ -1048,20 +1048,25 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
     std::thread::scope(|scope| {
         let (todo, source, first_fail, pool) = (&todo, &source, &first_fail, &pool);
         scope.spawn(move || {
-            pool.install(|| {
-                // Handed out in grid order (not split in halves), so that rows stream out.
-                todo.iter().enumerate().par_bridge().for_each_with(tx, |tx, (k, p)| {
+            // Every thread takes the next point in grid order from one counter,
+            // so that rows stream out and no thread waits while points remain.
+            let next_point = AtomicUsize::new(0);
+            pool.broadcast(|_| {
+                let tx = tx.clone();
+                loop {
+                    let k = next_point.fetch_add(1, Ordering::Relaxed);
                     // After a failure only the points before it still run.
-                    if k > first_fail.load(Ordering::Relaxed) {
-                        return;
+                    if k >= todo.len() || k > first_fail.load(Ordering::Relaxed) {
+                        break;
                     }
-                    let r = run_point(source, p, div_input, a.seed);
+                    let r = run_point(source, todo[k], div_input, a.seed);
                     if r.is_err() {
                         first_fail.fetch_min(k, Ordering::Relaxed);
                     }
                     let _ = tx.send((k, r));
-                })
-            })
+                }
+            });
+            drop(tx);
         });
         let mut waiting: BTreeMap<usize, Result<Vec<String>, String>> = BTreeMap::new();
         let mut next = 0;
