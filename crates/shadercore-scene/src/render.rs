@@ -250,7 +250,6 @@ fn bind(
     let mat = &scene.materials[material];
     let pname = mat.program_path.display();
     let mut batch = Batch::new(fragments.len());
-    batch.quad_helpers = Some(fragments.iter().map(|f| f.helper).collect());
     // Inputs: every v the program reads must be named by an `.in`.
     let mut bound_inputs = [false; 16];
     // (register, varying, component) of each input column, filled below (on `pool`'s threads).
@@ -273,15 +272,41 @@ fn bind(
             bound_inputs[b.first as usize + k] = true;
         }
     }
-    let column =
-        |&(_, name, k): &(usize, &str, usize)| -> Vec<f32> { fragments.iter().map(|f| varying(f, name, k)).collect() };
-    let filled: Vec<Vec<f32>> = match pool {
-        Some(pool) if columns.len() > 1 => {
-            use rayon::prelude::*;
-            pool.install(|| columns.par_iter().map(column).collect())
+    // By spans of fragments that stay in cache while every column takes its
+    // values from them: the fragments are read once, not once per column.
+    const SPAN: usize = 1 << 13;
+    let n = fragments.len();
+    let mut filled: Vec<Vec<f32>> = columns.iter().map(|_| vec![0.0f32; n]).collect();
+    let mut helpers = vec![false; n];
+    {
+        let mut column_spans: Vec<std::slice::ChunksMut<f32>> = filled.iter_mut().map(|c| c.chunks_mut(SPAN)).collect();
+        // (first fragment, its helper flags, its slice of each column)
+        type Span<'a> = (usize, &'a mut [bool], Vec<&'a mut [f32]>);
+        let spans: Vec<Span> = helpers
+            .chunks_mut(SPAN)
+            .enumerate()
+            .map(|(k, h)| (k * SPAN, h, column_spans.iter_mut().map(|c| c.next().unwrap_or_default()).collect()))
+            .collect();
+        let fill = |(start, helpers, outs): (usize, &mut [bool], Vec<&mut [f32]>)| {
+            let span = &fragments[start..start + helpers.len()];
+            for (h, f) in helpers.iter_mut().zip(span) {
+                *h = f.helper;
+            }
+            for (out, &(_, name, k)) in outs.into_iter().zip(&columns) {
+                for (x, f) in out.iter_mut().zip(span) {
+                    *x = varying(f, name, k);
+                }
+            }
+        };
+        match pool {
+            Some(pool) if spans.len() > 1 => {
+                use rayon::prelude::*;
+                pool.install(|| spans.into_par_iter().for_each(fill))
+            }
+            _ => spans.into_iter().for_each(fill),
         }
-        _ => columns.iter().map(column).collect(),
-    };
+    }
+    batch.quad_helpers = Some(helpers);
     for (&(r, _, _), c) in columns.iter().zip(filled) {
         batch.inputs[r] = Some(c);
     }
