@@ -39,6 +39,22 @@ fn finish<const P: u8>(v: f32x8) -> f32x8 {
     }
 }
 
+/// Each source's modifiers as bit masks, `(x & and) ^ xor`: |x| clears the
+/// sign, −x flips it (all ones and zeros when `MODS` is false).
+#[inline(always)]
+fn modifier_masks<const MODS: bool, const K: usize>(srcs: &[SrcRef; K]) -> ([f32x8; K], [f32x8; K]) {
+    let mut and = [f32x8::splat(0.0); K];
+    let mut xor = [f32x8::splat(0.0); K];
+    for k in 0..K {
+        if MODS {
+            let m = srcs[k].mods;
+            and[k] = f32x8::splat(f32::from_bits(if m & ABS != 0 { 0x7fff_ffff } else { u32::MAX }));
+            xor[k] = f32x8::splat(f32::from_bits(if m & NEG != 0 { 0x8000_0000 } else { 0 }));
+        }
+    }
+    (and, xor)
+}
+
 /// Where a chunk's eight lanes come from in the batch, found once per group
 /// so that inputs and outputs move in runs instead of lane by lane.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -596,17 +612,10 @@ impl Context {
         let d = dst as usize * n;
         let mut at = [0usize; K];
         let mut highest = d;
-        // Modifiers as bit masks: |x| clears the sign, −x flips it.
-        let mut and = [f32x8::splat(0.0); K];
-        let mut xor = [f32x8::splat(0.0); K];
+        let (and, xor) = modifier_masks::<MODS, K>(&srcs);
         for k in 0..K {
             at[k] = srcs[k].slot as usize * n;
             highest = highest.max(at[k]);
-            if MODS {
-                let m = srcs[k].mods;
-                and[k] = f32x8::splat(f32::from_bits(if m & ABS != 0 { 0x7fff_ffff } else { u32::MAX }));
-                xor[k] = f32x8::splat(f32::from_bits(if m & NEG != 0 { 0x8000_0000 } else { 0 }));
-            }
         }
         let regs = &mut self.regs[..];
         // One check here lets the compiler drop the per-chunk bounds checks.
@@ -650,15 +659,9 @@ impl Context {
         let regs = Cell::from_mut(&mut self.regs[..]).as_slice_of_cells();
         let d = chunks::<N>(regs, dst);
         let mut src = [d; K];
-        let mut and = [f32x8::splat(0.0); K];
-        let mut xor = [f32x8::splat(0.0); K];
+        let (and, xor) = modifier_masks::<MODS, K>(&srcs);
         for k in 0..K {
             src[k] = chunks::<N>(regs, srcs[k].slot);
-            if MODS {
-                let m = srcs[k].mods;
-                and[k] = f32x8::splat(f32::from_bits(if m & ABS != 0 { 0x7fff_ffff } else { u32::MAX }));
-                xor[k] = f32x8::splat(f32::from_bits(if m & NEG != 0 { 0x8000_0000 } else { 0 }));
-            }
         }
         let compute = |c: usize| {
             let mut x = [f32x8::splat(0.0); K];
