@@ -315,44 +315,35 @@ impl Context {
         self.start_group(kernel);
         let stride = self.chunks * CHUNK;
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
-        let contiguous = !self.quads;
         for &v in &kernel.inputs {
             let dst = &mut regs[v as usize * stride..(v as usize + 1) * stride];
             let Some(column) = &batch.inputs[v as usize] else {
                 dst.fill(0.0);
                 continue;
             };
-            if contiguous {
-                // A list batch: the group's fragments are consecutive.
-                let count = (column.len().saturating_sub(self.first)).min(self.lanes);
-                dst[..count].copy_from_slice(&column[self.first..self.first + count]);
-                dst[count..].fill(0.0);
-            } else {
-                for (c, (d, kind)) in dst.chunks_exact_mut(CHUNK).zip(&self.chunk_sources).enumerate() {
-                    match *kind {
-                        ChunkSource::Run(i) => d.copy_from_slice(&column[i..i + CHUNK]),
-                        ChunkSource::RowPair(t, b) => {
-                            let (t, b) = (&column[t..t + 4], &column[b..b + 4]);
-                            d.copy_from_slice(&[t[0], t[1], b[0], b[1], t[2], t[3], b[2], b[3]]);
-                        }
-                        ChunkSource::Lanes => {
-                            let lanes = self.sources.get(c * CHUNK..).unwrap_or(&[]);
-                            for (x, src) in d.iter_mut().zip(lanes.iter().chain(std::iter::repeat(&LaneSource::Empty)))
-                            {
-                                *x = match *src {
-                                    LaneSource::Fragment(i) | LaneSource::HelperFragment(i) => column[i],
-                                    LaneSource::Helper(terms) => {
-                                        let mut x = 0.0f32;
-                                        for (i, w) in terms {
-                                            if w != 0.0 {
-                                                x += w * column[i];
-                                            }
+            for (c, (d, kind)) in dst.chunks_exact_mut(CHUNK).zip(&self.chunk_sources).enumerate() {
+                match *kind {
+                    ChunkSource::Run(i) => d.copy_from_slice(&column[i..i + CHUNK]),
+                    ChunkSource::RowPair(t, b) => {
+                        let (t, b) = (&column[t..t + 4], &column[b..b + 4]);
+                        d.copy_from_slice(&[t[0], t[1], b[0], b[1], t[2], t[3], b[2], b[3]]);
+                    }
+                    ChunkSource::Lanes => {
+                        let lanes = self.sources.get(c * CHUNK..).unwrap_or(&[]);
+                        for (x, src) in d.iter_mut().zip(lanes.iter().chain(std::iter::repeat(&LaneSource::Empty))) {
+                            *x = match *src {
+                                LaneSource::Fragment(i) | LaneSource::HelperFragment(i) => column[i],
+                                LaneSource::Helper(terms) => {
+                                    let mut x = 0.0f32;
+                                    for (i, w) in terms {
+                                        if w != 0.0 {
+                                            x += w * column[i];
                                         }
-                                        x
                                     }
-                                    LaneSource::Empty => 0.0,
-                                };
-                            }
+                                    x
+                                }
+                                LaneSource::Empty => 0.0,
+                            };
                         }
                     }
                 }
@@ -463,28 +454,6 @@ impl Context {
         let stride = self.chunks * CHUNK;
         let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
         let base = kernel.output_base() as usize;
-        if !self.quads {
-            // A list batch: lane l holds fragment first + l, for a prefix of the lanes.
-            let count = self
-                .sources
-                .iter()
-                .enumerate()
-                .take_while(|&(l, s)| *s == LaneSource::Fragment(self.first + l))
-                .count();
-            if self.sources[count..].iter().all(|s| *s == LaneSource::Empty) {
-                let first = self.first - offset;
-                for (k, &o) in kernel.outputs.iter().enumerate() {
-                    let at = (base + o as usize) * stride;
-                    let dst = &mut values[k].as_mut()[first..first + count];
-                    dst.copy_from_slice(&regs[at..at + count]);
-                    dst.iter_mut().for_each(|x| *x = canonical(*x));
-                }
-                for (lane, k) in killed[first..first + count].iter_mut().enumerate() {
-                    *k = self.alive & (1 << lane) == 0;
-                }
-                return;
-            }
-        }
         for c in 0..self.chunks {
             // Helper lanes write nothing: only chunks of fragments alone go whole.
             let kind =

@@ -369,3 +369,40 @@ fn sampler_of(instr: &shadercore_isa::Instruction) -> Option<u8> {
         _ => None,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bounds_of(text: &str) -> u8 {
+        let program = match shadercore_isa::assemble("t.sasm", text) {
+            Ok(a) => a.program,
+            Err(d) => panic!("{d}"),
+        };
+        match Kernel::compile(&program, &Batch::new(1)) {
+            Ok(k) => k.ops[0].select_bounds,
+            Err(e) => panic!("{e:?}"),
+        }
+    }
+
+    /// The bounds marked for a compare and a select follow `select_bound`'s
+    /// rule: uniform (an immediate), not NaN, not the zero IEEE max (−0) or
+    /// min (+0) would break a tie with, not a value f16 rounds to that zero.
+    /// The fast form must be taken where it is exact, or the speed-up is lost.
+    #[test]
+    fn compare_and_select_bounds_are_marked_where_exact() {
+        assert_eq!(bounds_of("clmp o0, v0, l(0.0), l(1.0)"), 0b110);
+        assert_eq!(bounds_of("clmp o0, v0, l(-0.0), l(1.0)"), 0b100);
+        assert_eq!(bounds_of("clmp o0, v0, l(-1.0), l(0.0)"), 0b010);
+        assert_eq!(bounds_of("clmp o0, v0, v1, v2"), 0);
+        assert_eq!(bounds_of("max o0, v0, l(0.0)"), 0b10);
+        assert_eq!(bounds_of("max o0, l(2.0), v0"), 0b01);
+        assert_eq!(bounds_of("max o0, v0, l(-0.0)"), 0);
+        assert_eq!(bounds_of("min o0, v0, l(-0.0)"), 0b10);
+        assert_eq!(bounds_of("min o0, v0, l(0.0)"), 0);
+        // 1e-9 is not zero in f32, but f16 rounds it to +0.
+        assert_eq!(bounds_of("min o0, v0, l(1e-9)"), 0);
+        assert_eq!(bounds_of("max o0, v0, l(1e-9)"), 0b10);
+        assert_eq!(bounds_of("add o0, v0, l(1.0)"), 0);
+    }
+}

@@ -185,6 +185,19 @@ pub fn helper_lanes(layout: &Layout, batch: &Batch) -> u64 {
     }
 }
 
+/// The statistics of a whole run of `batch` from its summed counts (helper
+/// fragments a rasterizer listed are not fragments).
+fn run_stats(counts: &Counts, batch: &Batch, layout: &Layout) -> Stats {
+    let listed_helpers = batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count());
+    Stats::from_counts(
+        counts,
+        batch.fragments - listed_helpers,
+        layout.lanes,
+        layout.groups,
+        helper_lanes(layout, batch),
+    )
+}
+
 /// Runs `program` over every fragment of `batch`, W lanes at a time.
 pub fn run_functional(program: &Program, batch: &Batch, config: &RunConfig) -> Result<RunResult, RunError> {
     if !LANES.contains(&config.lanes) {
@@ -215,14 +228,7 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
         ctx.run_group(kernel, &env, &mut counts).map_err(RunError::Exec)?;
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }
-    let stats = Stats::from_counts(
-        &counts,
-        n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()),
-        lanes,
-        groups,
-        helper_lanes(&layout, batch),
-    );
-    Ok(RunResult { outputs, stats })
+    Ok(RunResult { outputs, stats: run_stats(&counts, batch, &layout) })
 }
 
 /// [`run_kernel`] on `pool`'s threads (on this thread without one): runs of
@@ -289,9 +295,7 @@ pub fn run_kernel_on(
             counts.add(&part?);
         }
         let outputs = Outputs { registers: kernel.outputs.clone(), values, killed };
-        let helpers = batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count());
-        let stats = Stats::from_counts(&counts, n - helpers, lanes, groups, helper_lanes(&layout, batch));
-        return Ok(RunResult { outputs, stats });
+        return Ok(RunResult { outputs, stats: run_stats(&counts, batch, &layout) });
     }
     struct Part {
         counts: Counts,
@@ -329,14 +333,7 @@ pub fn run_kernel_on(
             outputs.killed[i] = part.killed[j];
         }
     }
-    let stats = Stats::from_counts(
-        &counts,
-        n - batch.quad_helpers.as_ref().map_or(0, |h| h.iter().filter(|&&x| x).count()),
-        lanes,
-        groups,
-        helper_lanes(&layout, batch),
-    );
-    Ok(RunResult { outputs, stats })
+    Ok(RunResult { outputs, stats: run_stats(&counts, batch, &layout) })
 }
 
 /// What a run of `kernel` on `batch` models, in words, for the statistics:

@@ -689,19 +689,10 @@ pub fn depth_prepass_on(
     let bands = bands(camera.height, pool);
     let DepthBuffer { depth, owner, .. } = &mut buffer;
     let parts = split_rows(depth, width, &bands).into_iter().zip(split_rows(owner, width, &bands));
-    let parts: Vec<_> = bands.iter().copied().zip(parts).collect();
-    for_each_band(pool, parts, |(band, (depth, owner))| {
-        let mut ignored = RasterStats::default();
-        for (d, mesh) in draws.iter().enumerate() {
-            let draw = d.min(u32::MAX as usize - 1) as u32;
-            for_each_triangle(mesh, camera, options, &mut ignored, band, |t, setup| {
-                setup.for_each_sample_in(band, width, |i, s| {
-                    if owner[i] == NO_OWNER || s.depth < depth[i] {
-                        depth[i] = s.depth;
-                        owner[i] = (draw, t);
-                    }
-                });
-            });
+    for_each_sample_by_band(draws, camera, options, pool, &bands, parts.collect(), |(depth, owner), draw, t, i, s| {
+        if owner[i] == NO_OWNER || s.depth < depth[i] {
+            depth[i] = s.depth;
+            owner[i] = (draw, t);
         }
     });
     buffer
@@ -726,16 +717,37 @@ pub fn coverage_counts_on(
     let width = camera.width as usize;
     let mut counts = vec![0u32; width * camera.height as usize];
     let bands = bands(camera.height, pool);
-    let parts: Vec<_> = bands.iter().copied().zip(split_rows(&mut counts, width, &bands)).collect();
-    for_each_band(pool, parts, |(band, counts)| {
+    let parts = split_rows(&mut counts, width, &bands);
+    for_each_sample_by_band(draws, camera, options, pool, &bands, parts, |counts, _, _, i, _| {
+        counts[i] = counts[i].saturating_add(1);
+    });
+    counts
+}
+
+/// `f(part, draw, triangle, pixel, sample)` for every sample of every
+/// triangle of the draws, in draw and triangle order within each band, each
+/// band (with its `part` of the caller's buffers, indexed by the pixel's
+/// offset in the band) on one of `pool`'s threads.
+fn for_each_sample_by_band<P: Send>(
+    draws: &[&Mesh],
+    camera: &Camera,
+    options: &RasterOptions,
+    pool: Option<&rayon::ThreadPool>,
+    bands: &[Band],
+    parts: Vec<P>,
+    f: impl Fn(&mut P, u32, u32, usize, Sample) + Sync + Send,
+) {
+    let width = camera.width as usize;
+    let work: Vec<(Band, P)> = bands.iter().copied().zip(parts).collect();
+    map_bands(pool, work, |(band, mut part)| {
         let mut ignored = RasterStats::default();
-        for mesh in draws {
-            for_each_triangle(mesh, camera, options, &mut ignored, band, |_, setup| {
-                setup.for_each_sample_in(band, width, |i, _| counts[i] = counts[i].saturating_add(1));
+        for (d, mesh) in draws.iter().enumerate() {
+            let draw = d.min(u32::MAX as usize - 1) as u32;
+            for_each_triangle(mesh, camera, options, &mut ignored, band, |t, setup| {
+                setup.for_each_sample_in(band, width, |i, s| f(&mut part, draw, t, i, s));
             });
         }
     });
-    counts
 }
 
 /// A band of image rows `y0..=y1` (inclusive), whole rows of tiles but for
@@ -781,19 +793,9 @@ fn split_rows<'a, T>(mut data: &'a mut [T], width: usize, bands: &[Band]) -> Vec
     out
 }
 
-/// `f` on each item, on `pool`'s threads when there is a pool and more than one item.
-fn for_each_band<T: Send>(pool: Option<&rayon::ThreadPool>, items: Vec<T>, f: impl Fn(T) + Sync + Send) {
-    match pool {
-        Some(pool) if items.len() > 1 => {
-            use rayon::prelude::*;
-            pool.install(|| items.into_par_iter().for_each(f))
-        }
-        _ => items.into_iter().for_each(f),
-    }
-}
-
-/// `f` of each item, in order, on `pool`'s threads when there is a pool and more than one item.
-fn map_bands<T: Send, R: Send>(
+/// `f` of each item, in order, on `pool`'s threads when there is a pool and
+/// more than one item (the scene crate's one switch between serial and pool).
+pub(crate) fn map_bands<T: Send, R: Send>(
     pool: Option<&rayon::ThreadPool>,
     items: Vec<T>,
     f: impl Fn(T) -> R + Sync + Send,

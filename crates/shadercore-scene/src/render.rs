@@ -298,13 +298,7 @@ fn bind(
                 }
             }
         };
-        match pool {
-            Some(pool) if spans.len() > 1 => {
-                use rayon::prelude::*;
-                pool.install(|| spans.into_par_iter().for_each(fill))
-            }
-            _ => spans.into_iter().for_each(fill),
-        }
+        raster::map_bands(pool, spans, fill);
     }
     batch.quad_helpers = Some(helpers);
     for (&(r, _, _), c) in columns.iter().zip(filled) {
@@ -519,12 +513,6 @@ pub fn compose_on(
             }
         }
     };
-    match pool {
-        Some(pool) if parts.len() > 1 => {
-            use rayon::prelude::*;
-            pool.install(|| parts.into_par_iter().for_each(band))
-        }
-        _ => parts.into_iter().for_each(band),
-    }
+    raster::map_bands(pool, parts, band);
     (image, covered)
 }
