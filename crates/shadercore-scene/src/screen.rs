@@ -664,13 +664,8 @@ impl BandCounts {
     }
 }
 
-/// `shadercore_batch::image::to_u8` on eight lanes, bit for bit: NaN → 0,
-/// clamp to [0, 1], × 255, round half away from zero.
-#[inline]
-pub fn to_u8_lanes(v: f32x8) -> [u8; 8] {
-    to_u8_i32(v).to_array().map(|i| i as u8)
-}
-
+/// `shadercore_batch::image::to_u8` on eight lanes, bit for bit, as i32:
+/// NaN → 0, clamp to [0, 1], × 255, round half away from zero.
 #[inline(always)]
 fn to_u8_i32(v: f32x8) -> i32x8 {
     // Two compare-selects clamp to [0, 1] and send NaN to 0 (NaN > 0 is false).
@@ -785,9 +780,9 @@ mod tests {
         for chunk in values.chunks(CHUNK) {
             let mut lanes = [0.0f32; CHUNK];
             lanes[..chunk.len()].copy_from_slice(chunk);
-            let got = to_u8_lanes(f32x8::new(lanes));
+            let got = to_u8_i32(f32x8::new(lanes)).to_array();
             for (l, &x) in chunk.iter().enumerate() {
-                assert_eq!(got[l], shadercore_batch::image::to_u8(x), "{x:e} ({:#010x})", x.to_bits());
+                assert_eq!(got[l], i32::from(shadercore_batch::image::to_u8(x)), "{x:e} ({:#010x})", x.to_bits());
             }
         }
     }
