@@ -993,11 +993,14 @@ fn cmd_render(
     };
     let threads = threads.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |n| n as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let start = std::time::Instant::now();
     let prepared = prepare_on(&scene, &options, (threads > 1).then_some(&pool)).map_err(Failure)?;
+    let preparing_seconds = start.elapsed().as_secs_f64();
     let mut rec = trace::Recorder::new(recorded, usize::MAX);
     let start = std::time::Instant::now();
     let rendered = render_on(&scene, &prepared, &options, &mut rec, (threads > 1).then_some(&pool)).map_err(Failure)?;
     let shading_seconds = start.elapsed().as_secs_f64();
+    let start = std::time::Instant::now();
     let (w, h) = (prepared.width, prepared.height);
     let png = match image {
         Some(_) => {
@@ -1010,6 +1013,7 @@ fn cmd_render(
         }
         None => None,
     };
+    let encoding_seconds = start.elapsed().as_secs_f64();
     let mut stats_value = serde_json::json!(rendered.stats);
     if let (Some(c), serde_json::Value::Object(obj)) = (&rendered.cycle, &mut stats_value) {
         if let serde_json::Value::Object(extra) = serde_json::json!(c) {
@@ -1065,6 +1069,10 @@ fn cmd_render(
     print!("{}", stats_table(&scene_path.display().to_string(), &rendered.stats, rendered.cycle.as_ref()));
     let used = if rendered.cycle.is_some() { 1 } else { threads };
     println!("shading: {shading_seconds:.4} s on {used} thread(s) (the core's work; not parsing, rasterizing or PNG encoding)");
+    println!(
+        "other work: {preparing_seconds:.4} s shadow maps, depth pre-pass, rasterization and binding, \
+         {encoding_seconds:.4} s PNG encoding, on {threads} thread(s)"
+    );
     Ok(())
 }
 

@@ -260,7 +260,9 @@ pub fn run_kernel_on(
     let span = per * layout.lanes_used();
     if layout.quads.is_none() {
         let k = kernel.outputs.len();
-        let mut values = vec![vec![0.0f32; n]; k];
+        // Zeroed allocations, not clones of one: their pages are first
+        // touched by the tasks that write them, in parallel.
+        let mut values: Vec<Vec<f32>> = (0..k).map(|_| vec![0.0f32; n]).collect();
         let mut killed = vec![false; n];
         let mut columns: Vec<std::slice::ChunksMut<f32>> = values.iter_mut().map(|v| v.chunks_mut(span)).collect();
         let mut kills = killed.chunks_mut(span);

@@ -612,13 +612,17 @@ fn to_f32(x: f64) -> f32 {
     }
 }
 
-/// Transform the mesh's vertices and walk its triangles, counting their fate
-/// in `stats` and calling `f(triangle, setup)` for each one to rasterize.
+/// Transform the mesh's vertices and walk its triangles, calling
+/// `f(triangle, setup)` for each one to rasterize whose rows meet `band`.
+/// With `stats`, every triangle is set up and its fate counted there;
+/// without, a triangle whose projected vertices lie all in front of the eye
+/// and well above or below the band is skipped before its setup (a band is
+/// then a slice of the work, not a walk through every setup).
 fn for_each_triangle(
     mesh: &Mesh,
     camera: &Camera,
     options: &RasterOptions,
-    stats: &mut RasterStats,
+    mut stats: Option<&mut RasterStats>,
     band: Band,
     mut f: impl FnMut(u32, &Setup),
 ) {
@@ -638,11 +642,41 @@ fn for_each_triangle(
             })
         })
         .collect();
+    // Screen y of the vertices in front of the eye (as `Setup::prepare`
+    // projects them), for the skip; a projected triangle with every w > 0
+    // contains its clipped polygon, so its rows are within theirs.
+    let hf = f64::from(camera.height);
+    let screen_y: Vec<f64> = clip
+        .iter()
+        .map(|v| match v {
+            Some(v) if v.c.w > 0.0 => (1.0 - v.c.y / v.c.w) * 0.5 * hf,
+            _ => f64::NAN,
+        })
+        .collect();
+    // Two rows of margin: snapping moves a vertex by far less than a row.
+    let (lo, hi) = (band.y0 as f64 - 2.0, band.y1 as f64 + 3.0);
     let mut setup = Setup::new();
     let count = (mesh.indices.len() / 3).min(u32::MAX as usize - 1);
     for t in 0..count {
-        stats.triangles += 1;
         let idx = &mesh.indices[3 * t..3 * t + 3];
+        let Some(stats) = stats.as_deref_mut() else {
+            let ys = [0, 1, 2].map(|k| screen_y.get(idx[k] as usize).copied().unwrap_or(f64::NAN));
+            let (ymin, ymax) = (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]));
+            // NaN (behind the eye, missing or non-finite) never skips.
+            if ys.iter().all(|y| !y.is_nan()) && (ymax < lo || ymin > hi) {
+                continue;
+            }
+            let vert = |i: u32| clip.get(i as usize).copied().flatten();
+            if let (Some(a), Some(b), Some(c)) = (vert(idx[0]), vert(idx[1]), vert(idx[2])) {
+                if let Fate::Raster = setup.prepare(&[a, b, c], camera.width, camera.height, options) {
+                    if setup.y1 >= band.y0 && setup.y0 <= band.y1 {
+                        f(t as u32, &setup);
+                    }
+                }
+            }
+            continue;
+        };
+        stats.triangles += 1;
         let vert = |i: u32| clip.get(i as usize).copied().flatten();
         let (Some(a), Some(b), Some(c)) = (vert(idx[0]), vert(idx[1]), vert(idx[2])) else {
             stats.outside += 1;
@@ -684,12 +718,21 @@ pub fn depth_prepass_on(
     if camera.validate().is_err() {
         return DepthBuffer::new(0, 0);
     }
-    let mut buffer = DepthBuffer::new(camera.width, camera.height);
+    // Zeroed (untouched) pages, cleared by each band on its thread: a serial
+    // clear would touch every page on one thread.
+    let n = camera.width as usize * camera.height as usize;
+    let mut buffer =
+        DepthBuffer { width: camera.width, height: camera.height, depth: vec![0.0; n], owner: vec![(0, 0); n] };
     let width = camera.width as usize;
     let bands = bands(camera.height, pool);
     let DepthBuffer { depth, owner, .. } = &mut buffer;
-    let parts = split_rows(depth, width, &bands).into_iter().zip(split_rows(owner, width, &bands));
-    for_each_sample_by_band(draws, camera, options, pool, &bands, parts.collect(), |(depth, owner), draw, t, i, s| {
+    let parts: Vec<_> = split_rows(depth, width, &bands).into_iter().zip(split_rows(owner, width, &bands)).collect();
+    let parts = map_bands(pool, parts, |(depth, owner)| {
+        depth.fill(1.0);
+        owner.fill(NO_OWNER);
+        (depth, owner)
+    });
+    for_each_sample_by_band(draws, camera, options, pool, &bands, parts, |(depth, owner), draw, t, i, s| {
         if owner[i] == NO_OWNER || s.depth < depth[i] {
             depth[i] = s.depth;
             owner[i] = (draw, t);
@@ -740,10 +783,9 @@ fn for_each_sample_by_band<P: Send>(
     let width = camera.width as usize;
     let work: Vec<(Band, P)> = bands.iter().copied().zip(parts).collect();
     map_bands(pool, work, |(band, mut part)| {
-        let mut ignored = RasterStats::default();
         for (d, mesh) in draws.iter().enumerate() {
             let draw = d.min(u32::MAX as usize - 1) as u32;
-            for_each_triangle(mesh, camera, options, &mut ignored, band, |t, setup| {
+            for_each_triangle(mesh, camera, options, None, band, |t, setup| {
                 setup.for_each_sample_in(band, width, |i, s| f(&mut part, draw, t, i, s));
             });
         }
@@ -761,7 +803,7 @@ pub struct Band {
 
 /// Bands per thread of the pool (more bands than threads balance the load
 /// when the geometry covers some rows more than others).
-pub const BANDS_PER_THREAD: usize = 4;
+pub const BANDS_PER_THREAD: usize = 16;
 
 /// The bands an image `height` rows high is split into for `pool`: one band
 /// of all rows without a pool (the serial case), else up to
@@ -826,14 +868,15 @@ pub fn rasterize(
     options: &RasterOptions,
     stats: &mut RasterStats,
 ) -> Vec<Fragment> {
-    rasterize_on(mesh, draw, camera, depth, options, stats, None)
+    rasterize_on(mesh, draw, camera, depth, options, stats, None).into_vec()
 }
 
 /// [`rasterize`], each band of [`bands`] on one of `pool`'s threads. A band
-/// emits, triangle by triangle, the quads of its rows of tiles; the bands'
-/// runs of each triangle are then joined in band order (top to bottom), which
-/// is the serial tile order, so the fragments and the counts are the same
-/// whatever the pool.
+/// emits, triangle by triangle, the quads of its rows of tiles. The bands'
+/// vectors are kept as they are (no copy joins them); their runs (one
+/// triangle's quads in one band) are put in triangle order and, within a
+/// triangle, band order (top to bottom), which is the serial tile order, so
+/// [`Fragments::iter`] and the counts are the same whatever the pool.
 pub fn rasterize_on(
     mesh: &Mesh,
     draw: u32,
@@ -842,9 +885,9 @@ pub fn rasterize_on(
     options: &RasterOptions,
     stats: &mut RasterStats,
     pool: Option<&rayon::ThreadPool>,
-) -> Vec<Fragment> {
+) -> Fragments {
     if camera.validate().is_err() || !depth.matches(camera) {
-        return Vec::new();
+        return Fragments::default();
     }
     let (w, h) = (i64::from(camera.width), i64::from(camera.height));
     let tile = i64::from(TILE_SIZE);
@@ -858,7 +901,8 @@ pub fn rasterize_on(
         let mut tri_stats = RasterStats::default();
         let mut quad_stats = RasterStats::default();
         let (bt0, bt1) = (band.y0.div_euclid(tile), band.y1.div_euclid(tile));
-        for_each_triangle(mesh, camera, options, &mut tri_stats, band, |t, setup| {
+        let counted = (band == first).then_some(&mut tri_stats);
+        for_each_triangle(mesh, camera, options, counted, band, |t, setup| {
             let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
             for ty in setup.y0.div_euclid(tile).max(bt0)..=setup.y1.div_euclid(tile).min(bt1) {
                 for tx in setup.x0.div_euclid(tile)..=setup.x1.div_euclid(tile) {
@@ -877,50 +921,103 @@ pub fn rasterize_on(
                 runs.push((t, out.len()));
             }
         });
-        if band != first {
-            tri_stats = RasterStats::default();
-        }
-        (out, runs, tri_stats, quad_stats)
+        (band, out, runs, tri_stats, quad_stats)
     });
     // Counts: the first band's per-triangle ones, then every band's quad counts, in band order.
     let mut quad_stats = RasterStats::default();
-    for (_, _, tri, quads) in &parts {
+    for (_, _, _, tri, quads) in &parts {
         *stats += *tri;
         quad_stats += *quads;
     }
     *stats += quad_stats;
-    if parts.len() == 1 {
-        return parts.into_iter().next().map(|p| p.0).unwrap_or_default();
-    }
-    // Join: triangle by triangle, each band's run of it in band order.
-    let mut order: Vec<(u32, usize, usize, usize)> = Vec::new();
-    for (b, (_, runs, _, _)) in parts.iter().enumerate() {
+    // Order: triangle by triangle, each band's run of it in band order.
+    let mut order: Vec<(u32, Run)> = Vec::new();
+    for (b, (_, _, runs, _, _)) in parts.iter().enumerate() {
         let mut start = 0;
         for &(t, end) in runs {
-            order.push((t, b, start, end));
+            order.push((t, Run { band: b, start, end, first: 0 }));
             start = end;
         }
     }
-    order.sort_unstable_by_key(|&(t, b, _, _)| (t, b));
-    // Where each run starts in the output; the copy runs on the pool, each
-    // output fragment found by its run.
-    let mut starts = Vec::with_capacity(order.len());
-    let mut total = 0;
-    for &(_, _, start, end) in &order {
-        starts.push(total);
-        total += end - start;
+    order.sort_by_key(|&(t, r)| (t, r.band));
+    let mut len = 0;
+    let runs = order
+        .into_iter()
+        .map(|(_, r)| {
+            let r = Run { first: len, ..r };
+            len += r.end - r.start;
+            r
+        })
+        .collect();
+    Fragments { bands: parts.into_iter().map(|(band, out, ..)| (band, out)).collect(), runs, len }
+}
+
+/// One draw's fragments as [`rasterize_on`]'s bands left them: each band's
+/// in its own vector, with the runs that put them in the draw's order.
+#[derive(Clone, Debug, Default)]
+pub struct Fragments {
+    /// Each band's rows and fragments.
+    bands: Vec<(Band, Vec<Fragment>)>,
+    /// In the draw's order.
+    runs: Vec<Run>,
+    len: usize,
+}
+
+/// `bands[band].1[start..end]`, the draw's fragments `first..first + end - start`.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    band: usize,
+    start: usize,
+    end: usize,
+    first: usize,
+}
+
+impl Fragments {
+    pub fn len(&self) -> usize {
+        self.len
     }
-    let get = |i: usize| {
-        let k = starts.partition_point(|&s| s <= i) - 1;
-        let (_, b, start, _) = order[k];
-        parts[b].0[start + i - starts[k]]
-    };
-    match pool {
-        Some(pool) => {
-            use rayon::prelude::*;
-            pool.install(|| (0..total).into_par_iter().with_min_len(1 << 12).map(get).collect())
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Every fragment, in the draw's order.
+    pub fn iter(&self) -> impl Iterator<Item = &Fragment> + '_ {
+        self.runs.iter().flat_map(|r| &self.bands[r.band].1[r.start..r.end])
+    }
+
+    /// The fragments in the draw's order, in one vector (no copy when there
+    /// is one band, whose order is the draw's).
+    pub fn into_vec(mut self) -> Vec<Fragment> {
+        if self.bands.len() == 1 && self.runs.iter().all(|r| r.start == r.first) {
+            self.bands.pop().map(|b| b.1).unwrap_or_default()
+        } else {
+            self.iter().copied().collect()
         }
-        None => (0..total).map(get).collect(),
+    }
+
+    /// The fragments `range` of the draw's order, as slices in that order.
+    pub fn slices(&self, range: std::ops::Range<usize>) -> impl Iterator<Item = &[Fragment]> + '_ {
+        let k = self.runs.partition_point(|r| r.first + (r.end - r.start) <= range.start);
+        self.runs[k..].iter().map_while(move |r| {
+            let (a, b) = (range.start.max(r.first), range.end.min(r.first + r.end - r.start));
+            (a < b).then(|| &self.bands[r.band].1[r.start + a - r.first..r.start + b - r.first])
+        })
+    }
+
+    /// Each band's rows, with its runs in the draw's order: (the index of
+    /// the run's first fragment in that order, its fragments).
+    pub fn by_band(&self) -> impl Iterator<Item = (Band, impl Iterator<Item = (usize, &[Fragment])> + '_)> + '_ {
+        self.bands.iter().enumerate().map(move |(b, (band, v))| {
+            (*band, self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.first, &v[r.start..r.end])))
+        })
+    }
+}
+
+impl PartialEq for Fragments {
+    /// The same fragments in the same order, however they are banded.
+    fn eq(&self, other: &Self) -> bool {
+        self.len == other.len && self.iter().eq(other.iter())
     }
 }
 

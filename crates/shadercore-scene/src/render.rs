@@ -3,7 +3,7 @@
 //! the core per draw with the fragments bound to the program's registers by
 //! the program's binding directives.
 
-use crate::raster::{self, Camera, DepthBuffer, Fragment, RasterOptions, RasterStats};
+use crate::raster::{self, Camera, DepthBuffer, Fragment, Fragments, RasterOptions, RasterStats};
 use crate::scene::{Light, LightKind, Scene, TextureSource};
 use glam::{Mat4, Vec3};
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, Observer};
@@ -24,7 +24,7 @@ pub struct RenderOptions {
 pub struct Draw {
     pub mesh: usize,
     pub material: usize,
-    pub fragments: Vec<Fragment>,
+    pub fragments: Fragments,
     pub batch: Batch,
 }
 
@@ -65,16 +65,22 @@ pub const VARYINGS: [(&str, usize); 10] = [
     ("depth", 1),
 ];
 
-/// Component `k` of varying `name` of a fragment.
-#[inline]
-fn varying(f: &Fragment, name: &str, k: usize) -> f32 {
+/// Component `k` of varying `name` of each fragment of `fragments`, into `out`.
+fn fill_varying(out: &mut [f32], fragments: &[Fragment], name: &str, k: usize) {
+    // The name is matched once per slice; each loop below is then a plain gather.
+    fn fill(out: &mut [f32], fragments: &[Fragment], get: impl Fn(&Fragment) -> f32) {
+        for (x, f) in out.iter_mut().zip(fragments) {
+            *x = get(f);
+        }
+    }
     match name {
-        "world_pos" | "worldPos" | "position" => f.world_pos[k],
-        "normal" => f.normal[k],
-        "uv" | "texcoord" => f.uv[k],
-        "tangent" => f.tangent[k],
-        "screen" | "screen_pos" => [f.x as f32 + 0.5, f.y as f32 + 0.5][k],
-        _ => f.depth,
+        "world_pos" | "worldPos" | "position" => fill(out, fragments, |f| f.world_pos[k]),
+        "normal" => fill(out, fragments, |f| f.normal[k]),
+        "uv" | "texcoord" => fill(out, fragments, |f| f.uv[k]),
+        "tangent" => fill(out, fragments, |f| f.tangent[k]),
+        "screen" | "screen_pos" if k == 0 => fill(out, fragments, |f| f.x as f32 + 0.5),
+        "screen" | "screen_pos" => fill(out, fragments, |f| f.y as f32 + 0.5),
+        _ => fill(out, fragments, |f| f.depth),
     }
 }
 
@@ -243,7 +249,7 @@ fn bind(
     material: usize,
     program: &Program,
     shadow_maps: &[Option<Texture>],
-    fragments: &[Fragment],
+    fragments: &Fragments,
     lights_used: &mut std::collections::BTreeSet<usize>,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<Batch, String> {
@@ -287,15 +293,16 @@ fn bind(
             .enumerate()
             .map(|(k, h)| (k * SPAN, h, column_spans.iter_mut().map(|c| c.next().unwrap_or_default()).collect()))
             .collect();
-        let fill = |(start, helpers, outs): (usize, &mut [bool], Vec<&mut [f32]>)| {
-            let span = &fragments[start..start + helpers.len()];
-            for (h, f) in helpers.iter_mut().zip(span) {
-                *h = f.helper;
-            }
-            for (out, &(_, name, k)) in outs.into_iter().zip(&columns) {
-                for (x, f) in out.iter_mut().zip(span) {
-                    *x = varying(f, name, k);
+        let fill = |(start, helpers, mut outs): (usize, &mut [bool], Vec<&mut [f32]>)| {
+            let mut at = 0;
+            for piece in fragments.slices(start..start + helpers.len()) {
+                for (h, f) in helpers[at..].iter_mut().zip(piece) {
+                    *h = f.helper;
                 }
+                for (out, &(_, name, k)) in outs.iter_mut().zip(&columns) {
+                    fill_varying(&mut out[at..at + piece.len()], piece, name, k);
+                }
+                at += piece.len();
             }
         };
         raster::map_bands(pool, spans, fill);
@@ -468,8 +475,8 @@ pub fn compose(
 }
 
 /// [`compose`], each band of rows ([`raster::bands`]) on one of `pool`'s
-/// threads: a band walks every draw's fragments in order and writes those in
-/// its rows, so each pixel is written in the same order whatever the pool.
+/// threads: a band walks, draw by draw, the fragments in its rows and writes
+/// them, so each pixel is written in the same order whatever the pool.
 pub fn compose_on(
     scene: &Scene,
     prepared: &Prepared,
@@ -477,39 +484,49 @@ pub fn compose_on(
     pool: Option<&rayon::ThreadPool>,
 ) -> (Vec<[f32; 4]>, Vec<bool>) {
     let (w, h) = (prepared.width as usize, prepared.height as usize);
-    let mut image = vec![scene.background; w * h];
+    // Zeroed (untouched) pages, filled with the background by each band on
+    // its thread.
+    let mut image = vec![[0.0f32; 4]; w * h];
     let mut covered = vec![false; w * h];
-    // One band per thread: each band reads every fragment.
+    // The rasterizer's bands when it ran on the same pool; a band walks the
+    // fragments of the draws' bands that meet its rows, so each fragment is
+    // read once.
     let bands = raster::bands(prepared.height, pool);
-    let per = bands.len().div_ceil(pool.map_or(1, |p| p.current_num_threads().max(1)));
-    let rows: Vec<(usize, usize)> =
-        bands.chunks(per).map(|c| (c[0].y0 as usize, (c[c.len() - 1].y1 + 1) as usize)).collect();
-    let mut parts = Vec::with_capacity(rows.len());
+    let mut parts = Vec::with_capacity(bands.len());
     let (mut img, mut cov) = (image.as_mut_slice(), covered.as_mut_slice());
-    for &(y0, y1) in &rows {
+    for b in &bands {
+        let (y0, y1) = (b.y0 as usize, b.y1 as usize + 1);
         let (a, rest_img) = std::mem::take(&mut img).split_at_mut((y1 - y0) * w);
-        let (b, rest_cov) = std::mem::take(&mut cov).split_at_mut((y1 - y0) * w);
-        parts.push((y0, y1, a, b));
+        let (c, rest_cov) = std::mem::take(&mut cov).split_at_mut((y1 - y0) * w);
+        parts.push((y0, y1, a, c));
         (img, cov) = (rest_img, rest_cov);
     }
     let band = |(y0, y1, image, covered): (usize, usize, &mut [[f32; 4]], &mut [bool])| {
+        image.fill(scene.background);
         for (d, o) in prepared.draws.iter().zip(outputs) {
             let Some(outputs) = o else { continue };
             let chans: Vec<Option<&[f32]>> = (0..4).map(|r| outputs.register(r)).collect();
-            for (i, f) in d.fragments.iter().enumerate() {
-                let y = f.y as usize;
-                if y < y0 || y >= y1 || f.helper || outputs.killed[i] {
+            for (rows, runs) in d.fragments.by_band() {
+                if rows.y1 < y0 as i64 || rows.y0 >= y1 as i64 {
                     continue;
                 }
-                let p = (y - y0) * w + f.x as usize;
-                for (c, ch) in chans.iter().enumerate() {
-                    image[p][c] = match ch {
-                        Some(v) => v[i],
-                        None if c == 3 => 1.0,
-                        None => 0.0,
-                    };
+                for (first, run) in runs {
+                    for (i, f) in (first..).zip(run) {
+                        let y = f.y as usize;
+                        if y < y0 || y >= y1 || f.helper || outputs.killed[i] {
+                            continue;
+                        }
+                        let p = (y - y0) * w + f.x as usize;
+                        for (c, ch) in chans.iter().enumerate() {
+                            image[p][c] = match ch {
+                                Some(v) => v[i],
+                                None if c == 3 => 1.0,
+                                None => 0.0,
+                            };
+                        }
+                        covered[p] = true;
+                    }
                 }
-                covered[p] = true;
             }
         }
     };

@@ -8,7 +8,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use shadercore_scene::raster::{
-    bands, coverage_counts_on, depth_prepass_on, rasterize_on, Camera, RasterOptions, RasterStats, TILE_SIZE,
+    bands, coverage_counts_on, depth_prepass_on, rasterize_on, Camera, Fragment, Fragments, RasterOptions, RasterStats,
+    TILE_SIZE,
 };
 use shadercore_scene::scene::load_scene;
 use std::path::Path;
@@ -76,10 +77,34 @@ fn banded_rasterization_matches_the_serial_one() {
                     for (d, m) in meshes.iter().enumerate() {
                         let f = rasterize_on(m, d as u32, &camera, &depth, &options, &mut s2, Some(p));
                         assert!(f == fragments[d], "{what}: the fragments of draw {d}");
+                        check_views(&f, &fragments[d].iter().copied().collect::<Vec<_>>(), &what);
                     }
                     assert_eq!(s2, stats, "{what}: counts");
                 }
             }
         }
     }
+}
+
+/// `f`'s banded views against the serial order `want`: any range as slices,
+/// and each band's runs (its visible fragments in its rows) at their places in the order.
+fn check_views(f: &Fragments, want: &[Fragment], what: &str) {
+    let n = want.len();
+    for a in (0..=n).step_by((n / 7).max(1)) {
+        let b = (a + n / 5 + 1).min(n);
+        let got: Vec<Fragment> = f.slices(a..b).flatten().copied().collect();
+        assert!(got == want[a..b], "{what}: fragments {a}..{b}");
+    }
+    let mut placed: Vec<Option<Fragment>> = vec![None; n];
+    for (rows, runs) in f.by_band() {
+        for (first, run) in runs {
+            for (i, fr) in (first..).zip(run) {
+                // (A helper lane of the last quad row may lie below the image.)
+                let inside = (rows.y0..=rows.y1).contains(&i64::from(fr.y));
+                assert!(inside || fr.helper, "{what}: fragment {i} outside its band");
+                assert!(placed[i].replace(*fr).is_none(), "{what}: fragment {i} in two runs");
+            }
+        }
+    }
+    assert!(placed.iter().zip(want).all(|(p, w)| p.as_ref() == Some(w)), "{what}: the bands' runs");
 }
