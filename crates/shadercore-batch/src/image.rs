@@ -57,11 +57,11 @@ pub fn decode_png(bytes: &[u8]) -> Result<Texture, String> {
 
 /// Converts a linear value to 8 bits: clamped to [0, 1], then rounded; NaN gives 0.
 pub fn to_u8(x: f32) -> u8 {
-    if x.is_nan() {
-        0
-    } else {
-        (x.clamp(0.0, 1.0) * 255.0).round() as u8
-    }
+    // `f32::round` (halves away from zero) without its library call: v is in
+    // [0, 255], where the truncation and v - t are exact.
+    let v = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) * 255.0 };
+    let t = v as u8;
+    t + u8::from(v - f32::from(t) >= 0.5)
 }
 
 /// Encodes RGBA8 pixels as PNG.
@@ -78,4 +78,34 @@ pub fn encode_png(width: u32, height: u32, rgba: &[u8]) -> Result<Vec<u8>, Strin
         writer.write_image_data(rgba).map_err(|e| e.to_string())?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::to_u8;
+
+    /// The oracle: the definition, with the library's rounding.
+    fn rounded(x: f32) -> u8 {
+        if x.is_nan() {
+            0
+        } else {
+            (x.clamp(0.0, 1.0) * 255.0).round() as u8
+        }
+    }
+
+    #[test]
+    fn to_u8_rounds_like_f32_round() {
+        // Every value near each rounding tie k + 1/2 (in units of 1/255), the
+        // ends, the specials, and a spread of bit patterns.
+        let mut xs = vec![0.0, -0.0, 1.0, -1.0, 2.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY, f32::MIN_POSITIVE];
+        for k in 0..=255u32 {
+            let tie = (k as f32 + 0.5) / 255.0;
+            let bits = tie.to_bits();
+            xs.extend((bits - 64..=bits + 64).map(f32::from_bits));
+        }
+        xs.extend((0..1u32 << 20).map(|i| f32::from_bits(i.wrapping_mul(0x9E37_79B9))));
+        for x in xs {
+            assert_eq!(to_u8(x), rounded(x), "{x:e} ({:#010x})", x.to_bits());
+        }
+    }
 }
