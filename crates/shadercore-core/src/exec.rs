@@ -209,6 +209,9 @@ pub struct Context {
     /// Cache lines the last `sample` touched, when the environment asks.
     lines: Vec<Line>,
     precision: Precision,
+    /// Empty, or the lanes of each group when this context runs a bundle of
+    /// narrower groups side by side ([`Context::bundling`]).
+    group_masks: Vec<u64>,
 }
 
 impl Context {
@@ -255,7 +258,19 @@ impl Context {
             chunk_sources: [ChunkSource::Lanes; 8],
             lines: Vec::new(),
             precision,
+            group_masks: Vec::new(),
         }
+    }
+
+    /// A context of `lanes` lanes that runs several narrower groups side by
+    /// side, `group_masks` holding each one's lanes, and counts each group's
+    /// issues as that group alone would make them. Only for a kernel that
+    /// [`Kernel::bundles`]: without control flow every group issues the same
+    /// instructions, each lane computes as it would in any group, and the
+    /// lane-by-lane counts (texels, samples) are the same sums.
+    pub fn bundling(kernel: &Kernel, lanes: usize, group_masks: &[u64], budget: u64, precision: Precision) -> Context {
+        debug_assert!(kernel.bundles(budget));
+        Context { group_masks: group_masks.to_vec(), ..Context::with_precision(kernel, lanes, budget, precision) }
     }
 
     /// How the ALUs round.
@@ -818,7 +833,8 @@ impl Context {
             counts.record_sample(kind_index, r.minified, r.lod);
         }
         counts.texels += texels;
-        counts.texture_requests += (exec != 0) as u64;
+        counts.texture_requests +=
+            if self.group_masks.is_empty() { (exec != 0) as u64 } else { Counts::groups_in(exec, &self.group_masks) };
         texels
     }
 
@@ -913,7 +929,12 @@ impl Context {
                     self.execute_alu::<P, N>(op);
                 }
                 self.issued_in_group += len;
-                counts.issue_run(kernel.blocks.opcodes(pc), len, self.exec, self.helper_mask);
+                let opcodes = kernel.blocks.opcodes(pc);
+                if self.group_masks.is_empty() {
+                    counts.issue_run(opcodes, len, self.exec, self.helper_mask);
+                } else {
+                    counts.issue_run_grouped(opcodes, len, self.exec, self.helper_mask, &self.group_masks);
+                }
                 self.pc = end;
             } else {
                 self.step_as::<P, N>(kernel, env, counts)?;
@@ -1088,7 +1109,11 @@ impl Context {
             }
             _ => self.execute_alu::<P, N>(op),
         }
-        counts.issue(op.opcode, issue.mask, self.helper_mask);
+        if self.group_masks.is_empty() {
+            counts.issue(op.opcode, issue.mask, self.helper_mask);
+        } else {
+            counts.issue_run_grouped(&[(op.opcode, 1)], 1, issue.mask, self.helper_mask, &self.group_masks);
+        }
         self.pc = next;
         Ok(issue)
     }

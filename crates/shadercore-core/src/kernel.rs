@@ -151,6 +151,15 @@ pub const INPUT_BASE: u16 = 0;
 pub const TEMP_BASE: u16 = 16;
 
 impl Kernel {
+    /// Whether narrower groups may run bundled side by side in one wider
+    /// context ([`crate::exec::Context::bundling`]) with exact per-group
+    /// counts: no control flow or `kill` (so every group issues every
+    /// instruction once, in order, whatever its lanes), and no more
+    /// instructions than the per-group `budget` (so no group is stopped).
+    pub fn bundles(&self, budget: u64) -> bool {
+        self.ops.iter().all(|op| op.opcode.class() != OpClass::Flow) && self.ops.len() as u64 <= budget
+    }
+
     pub fn output_base(&self) -> u16 {
         TEMP_BASE + self.temp_registers as u16
     }

@@ -208,23 +208,52 @@ pub fn run_functional(program: &Program, batch: &Batch, config: &RunConfig) -> R
     run_kernel(&kernel, batch, config)
 }
 
+/// The lanes a functional run of `kernel` executes at. Groups of W < 64
+/// lanes (W dividing 64) of a kernel that [`Kernel::bundles`] run 64/W at a
+/// time, side by side in one 64-lane context that counts each group's
+/// issues as that group alone makes them ([`Context::bundling`]): the same
+/// outputs and counts as W-lane groups, with 64/W times fewer instructions
+/// to interpret. Every other run executes at W.
+pub fn execution_lanes(kernel: &Kernel, config: &RunConfig) -> usize {
+    let w = config.lanes;
+    if w < 64 && 64 % w == 0 && kernel.bundles(config.max_issues) {
+        64
+    } else {
+        w
+    }
+}
+
+/// A context for a functional run of `config.lanes`-lane groups executed
+/// at `exec_lanes` ([`execution_lanes`]), the groups of a bundle in
+/// consecutive lanes (as [`Layout`] puts consecutive groups).
+pub fn functional_context(kernel: &Kernel, config: &RunConfig, exec_lanes: usize) -> Context {
+    let w = config.lanes;
+    if exec_lanes == w {
+        return Context::with_precision(kernel, w, config.max_issues, config.precision);
+    }
+    let masks: Vec<u64> = (0..exec_lanes / w).map(|k| ((1u64 << w) - 1) << (k * w)).collect();
+    Context::bundling(kernel, exec_lanes, &masks, config.max_issues, config.precision)
+}
+
 /// Runs an already compiled kernel.
 pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<RunResult, RunError> {
     let prepared = prepare_textures(kernel, batch)?;
     let env = environment(batch, &prepared);
     let lanes = config.lanes;
     let n = batch.fragments;
+    // The modelled groups (for the statistics), and those executed.
     let layout = Layout::new(batch, lanes);
+    let exec_lanes = execution_lanes(kernel, config);
+    let exec_layout = Layout::new(batch, exec_lanes);
     let mut outputs = Outputs {
         registers: kernel.outputs.clone(),
-        values: vec![vec![0.0; n]; kernel.outputs.len()],
+        values: (0..kernel.outputs.len()).map(|_| vec![0.0; n]).collect(),
         killed: vec![false; n],
     };
     let mut counts = Counts::new(lanes);
-    let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
-    let groups = layout.groups;
-    for g in 0..groups {
-        ctx.load(kernel, batch, &layout, g);
+    let mut ctx = functional_context(kernel, config, exec_lanes);
+    for g in 0..exec_layout.groups {
+        ctx.load(kernel, batch, &exec_layout, g);
         ctx.run_group(kernel, &env, &mut counts).map_err(RunError::Exec)?;
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }
@@ -250,15 +279,18 @@ pub fn run_kernel_on(
     let env = environment(batch, &prepared);
     let lanes = config.lanes;
     let n = batch.fragments;
+    // The modelled groups (for the statistics), and those executed.
     let layout = Layout::new(batch, lanes);
-    let groups = layout.groups;
+    let exec_lanes = execution_lanes(kernel, config);
+    let exec_layout = Layout::new(batch, exec_lanes);
+    let groups = exec_layout.groups;
     // A few tasks per thread, to even out groups of unequal cost.
     let tasks = (8 * pool.current_num_threads()).clamp(1, groups.max(1));
     let per = groups.div_ceil(tasks).max(1);
     // Where each task's groups hold one range of fragments (list batches and
     // listed quads), the task writes its own slices of the output columns.
-    let span = per * layout.lanes_used();
-    if layout.quads.is_none() {
+    let span = per * exec_layout.lanes_used();
+    if exec_layout.quads.is_none() {
         let k = kernel.outputs.len();
         // Zeroed allocations, not clones of one: their pages are first
         // touched by the tasks that write them, in parallel.
@@ -281,10 +313,10 @@ pub fn run_kernel_on(
             shares
                 .into_par_iter()
                 .map(|(t, mut values, killed)| {
-                    let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
+                    let mut ctx = functional_context(kernel, config, exec_lanes);
                     let mut counts = Counts::new(lanes);
                     for g in t * per..((t + 1) * per).min(groups) {
-                        ctx.load(kernel, batch, &layout, g);
+                        ctx.load(kernel, batch, &exec_layout, g);
                         ctx.run_group(kernel, &env, &mut counts).map_err(RunError::Exec)?;
                         ctx.store_from(kernel, &mut values, killed, t * span);
                     }
@@ -309,11 +341,11 @@ pub fn run_kernel_on(
         (0..tasks)
             .into_par_iter()
             .map(|t| {
-                let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
+                let mut ctx = functional_context(kernel, config, exec_lanes);
                 let mut part =
                     Part { counts: Counts::new(lanes), indices: Vec::new(), values: Vec::new(), killed: Vec::new() };
                 for g in t * per..((t + 1) * per).min(groups) {
-                    ctx.load(kernel, batch, &layout, g);
+                    ctx.load(kernel, batch, &exec_layout, g);
                     ctx.run_group(kernel, &env, &mut part.counts).map_err(RunError::Exec)?;
                     ctx.store_list(kernel, &mut part.indices, &mut part.values, &mut part.killed);
                 }
@@ -322,8 +354,11 @@ pub fn run_kernel_on(
             .collect()
     });
     let k = kernel.outputs.len();
-    let mut outputs =
-        Outputs { registers: kernel.outputs.clone(), values: vec![vec![0.0; n]; k], killed: vec![false; n] };
+    let mut outputs = Outputs {
+        registers: kernel.outputs.clone(),
+        values: (0..k).map(|_| vec![0.0; n]).collect(),
+        killed: vec![false; n],
+    };
     let mut counts = Counts::new(lanes);
     for part in parts {
         let part = part?;

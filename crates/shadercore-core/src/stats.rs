@@ -90,6 +90,27 @@ impl Counts {
         }
     }
 
+    /// [`Counts::issue_run`] for a bundle of groups run side by side in one
+    /// wider context, `groups` holding each group's lanes: each group whose
+    /// lanes of `mask` are not all off issues the run, as it would alone.
+    /// Exact only for code without control flow, where every group issues
+    /// the same instructions ([`crate::Kernel::bundles`]).
+    #[inline]
+    pub fn issue_run_grouped(&mut self, opcodes: &[(Opcode, u32)], len: u64, mask: u64, helpers: u64, groups: &[u64]) {
+        for &g in groups {
+            if mask & g != 0 {
+                self.issue_run(opcodes, len, mask & g, helpers & g);
+            }
+        }
+    }
+
+    /// How many of `groups` (lane masks) have a lane on in `mask`: in a
+    /// bundle each group makes its own request of the texture unit.
+    #[inline]
+    pub fn groups_in(mask: u64, groups: &[u64]) -> u64 {
+        groups.iter().filter(|&&g| mask & g != 0).count() as u64
+    }
+
     /// The [`SAMPLE_KINDS`] index of a sampler on a texture.
     pub fn sample_kind(sampler: &shadercore_texture::Sampler, kind: shadercore_texture::TextureKind) -> usize {
         // SAMPLE_KINDS lists the filter kinds in declaration order, per texture kind.

@@ -21,14 +21,15 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-use shadercore_core::{run_functional, Batch, RunConfig};
-use shadercore_isa::{validate, Program};
+use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
+use shadercore_core::{run::execution_lanes, run_functional, Batch, Kernel, RunConfig};
+use shadercore_isa::{validate, Opcode, Program};
 use shadercore_reference::interp::{same_value, Interpreter, DEFAULT_BUDGET};
 
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 
 mod common;
-use common::{batch, program};
+use common::{batch, program, quad_batch, straight_program, straight_program_with};
 
 /// Runs `program` on the core at `lanes` and compares everything with the interpreter.
 #[allow(clippy::needless_range_loop)] // f indexes the core's, the interpreter's and the batch's columns
@@ -101,6 +102,41 @@ proptest! {
     #[test]
     fn core_matches_the_scalar_interpreter(program in program(), batch in batch(), lanes in 8usize..=64) {
         check(&program, &batch, lanes)?;
+    }
+
+    /// Without control flow, groups of 8, 16 and 32 lanes run 64/W to a
+    /// 64-lane context; every count must still be the W-lane walk's.
+    #[test]
+    fn bundled_groups_count_as_the_interpreter_walks_them(
+        program in straight_program(),
+        batch in batch(),
+        lanes in prop::sample::select(vec![8usize, 16, 32]),
+    ) {
+        let config = RunConfig::new(lanes).unwrap();
+        let kernel = Kernel::compile(&program, &batch).unwrap();
+        prop_assert_eq!(execution_lanes(&kernel, &config), 64, "the run is bundled");
+        check(&program, &batch, lanes)?;
+    }
+
+    /// The same on quads (an image, a rasterizer's list with helper lanes),
+    /// with derivatives, against the cycle-level core, which runs every
+    /// W-lane group in a context of its own.
+    #[test]
+    fn bundled_quads_count_as_the_cycle_core_runs_them(
+        program in straight_program_with(&[Opcode::Ddx, Opcode::Ddy]),
+        batch in quad_batch(),
+        lanes in prop::sample::select(vec![8usize, 16, 32]),
+    ) {
+        let config = RunConfig::new(lanes).unwrap();
+        let kernel = Kernel::compile(&program, &batch).unwrap();
+        prop_assert_eq!(execution_lanes(&kernel, &config), 64, "the run is bundled");
+        let functional = run_functional(&program, &batch, &config).unwrap();
+        let cycle = run_cycle(&kernel, &batch, &config, &CycleConfig::default(), &mut NoObserver).unwrap();
+        prop_assert_eq!(&functional.stats, &cycle.stats);
+        prop_assert_eq!(&functional.outputs.killed, &cycle.outputs.killed);
+        for (a, b) in functional.outputs.values.iter().zip(&cycle.outputs.values) {
+            prop_assert!(a.iter().zip(b).all(|(x, y)| same_value(*x, *y)), "outputs differ");
+        }
     }
 }
 

@@ -317,6 +317,22 @@ impl Block {
     }
 }
 
+/// The lanes of `block` in each `sub`-block inside it, when `sub` is
+/// smaller and tiles it (the smaller block grid is aligned with the larger
+/// one's, as both start at the image origin); `None` otherwise.
+fn sub_blocks(block: Block, sub: Block) -> Option<Vec<u64>> {
+    let (w, h, sw, sh) = (block.width(), block.height(), sub.width(), sub.height());
+    if block == sub || w % sw != 0 || h % sh != 0 {
+        return None;
+    }
+    let mut masks = vec![0u64; ((w / sw) * (h / sh)) as usize];
+    for l in 0..block.lanes() {
+        let (dx, dy) = block.offset(l);
+        masks[((dy / sh) * (w / sw) + dx / sw) as usize] |= 1 << l;
+    }
+    Some(masks)
+}
+
 /// What a streamed render produced.
 #[derive(Clone, Debug)]
 pub struct ScreenRun {
@@ -522,13 +538,22 @@ pub fn render_screen(
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<ScreenRun, RunError> {
     let lanes = config.lanes;
-    let raster = Raster::new(screen, lanes);
+    // The blocks run: the modelled ones, or 8×8 blocks that bundle the
+    // modelled blocks inside them (`run::execution_lanes`), each counted as
+    // a group of its own.
+    let bundled = shadercore_core::run::execution_lanes(kernel, config);
+    let group_masks = sub_blocks(Block::for_lanes(bundled), Block::for_lanes(lanes));
+    let exec_lanes = if group_masks.is_some() { bundled } else { lanes };
+    let raster = Raster::new(screen, exec_lanes);
     let w = screen.width as usize;
     let env = shadercore_core::run::environment(&screen.uniforms, prepared);
     let band_rows = raster.block.height() as usize;
     let mut pixels = vec![0u32; w * screen.height as usize];
     let band = |(b, rows): (usize, &mut [u32])| -> Result<BandCounts, RunError> {
-        let mut ctx = Context::with_precision(kernel, lanes, config.max_issues, config.precision);
+        let mut ctx = match &group_masks {
+            Some(masks) => Context::bundling(kernel, exec_lanes, masks, config.max_issues, config.precision),
+            None => Context::with_precision(kernel, lanes, config.max_issues, config.precision),
+        };
         let mut counts = BandCounts::new(lanes);
         let mut cursor = raster.cursor(b..b + 1);
         while let Some(job) = raster.next(&mut cursor) {
@@ -536,7 +561,7 @@ pub fn render_screen(
             ctx.run_group(kernel, &env, &mut counts.counts).map_err(RunError::Exec)?;
             let write = job.covered & ctx.alive_mask();
             write_pixels(kernel, &ctx, &raster.grid, write, rows, w, job.x0, job.y0 - (b * band_rows) as u32);
-            counts.count(&job);
+            counts.count(&job, group_masks.as_deref());
         }
         Ok(counts)
     };
@@ -612,7 +637,7 @@ impl GroupStream for ScreenStream<'_> {
         let group = self.next_group;
         self.next_group += 1;
         self.raster.load(ctx, kernel, &job, group);
-        self.counts.count(&job);
+        self.counts.count(&job, None);
         self.pending.push((group, job));
         Some(group)
     }
@@ -650,10 +675,12 @@ impl BandCounts {
         BandCounts { counts: Counts::new(lanes), fragments: 0, groups: 0, helpers: 0 }
     }
 
-    fn count(&mut self, job: &Job) {
+    /// Counts `job`'s block, or the blocks in it (`groups`: their lanes)
+    /// that cover a pixel, each a group as the narrower core would run it.
+    fn count(&mut self, job: &Job, groups: Option<&[u64]>) {
         self.fragments += job.covered.count_ones() as u64;
         self.helpers += job.helpers.count_ones() as u64;
-        self.groups += 1;
+        self.groups += groups.map_or(1, |g| g.iter().filter(|&&m| job.covered & m != 0).count());
     }
 
     fn add(&mut self, other: &BandCounts) {

@@ -246,6 +246,24 @@ pub fn program() -> impl Strategy<Value = Program> {
     })
 }
 
+/// A program without control flow or `kill`: ALU instructions and
+/// `sample`s, which functional runs bundle ([`shadercore_core::Kernel::bundles`]).
+#[allow(dead_code)] // each test binary uses only some of the strategies
+pub fn straight_program() -> impl Strategy<Value = Program> {
+    straight_program_with(&[])
+}
+
+/// [`straight_program`] with some instructions of `extra` too (such as the derivatives).
+#[allow(dead_code)]
+pub fn straight_program_with(extra: &'static [Opcode]) -> impl Strategy<Value = Program> {
+    let ops: Vec<Opcode> = ALU_OPS.iter().chain(extra).copied().collect();
+    let op = prop_oneof![
+        8 => prop::sample::select(ops).prop_flat_map(instruction),
+        2 => instruction(Opcode::Sample),
+    ];
+    prop::collection::vec(op, 1..40).prop_map(|instructions| Program { name: None, bindings: Vec::new(), instructions })
+}
+
 fn texture(width: u32, height: u32) -> impl Strategy<Value = Texture> {
     prop::collection::vec(prop::array::uniform4(-2.0f32..2.0), (width * height) as usize)
         .prop_map(move |t| Texture::new(width, height, t).unwrap())
@@ -253,31 +271,55 @@ fn texture(width: u32, height: u32) -> impl Strategy<Value = Texture> {
 
 /// A batch: inputs (some registers absent, reading 0), cb0, two textures, four samplers.
 pub fn batch() -> impl Strategy<Value = Batch> {
-    (1usize..200).prop_flat_map(|n| {
-        (
-            prop::collection::vec(prop::option::weighted(0.8, prop::collection::vec(special_f32(), n)), 16),
-            prop::collection::vec(special_f32(), 0..6),
-            texture(3, 2),
-            prop_oneof![texture(1, 1), texture(5, 4), texture(1, 7)],
-        )
-            .prop_map(move |(inputs, constants, t0, t1)| {
-                let mut b = Batch::new(n);
-                for (k, column) in inputs.into_iter().enumerate() {
-                    if let Some(c) = column {
-                        b.set_input(k, c);
-                    }
-                }
-                b.constants = constants;
-                b.textures[0] = Some(t0);
-                b.textures[1] = Some(t1);
-                let mut s = 0;
-                for filter in [Filter::Bilinear, Filter::Nearest] {
-                    for wrap in [Wrap::Repeat, Wrap::Clamp] {
-                        b.samplers[s] = Some(Sampler::new(filter, wrap));
-                        s += 1;
-                    }
-                }
+    (1usize..200).prop_flat_map(batch_of)
+}
+
+/// [`batch`] as an image of `w × h` fragments, or as a rasterizer's list of
+/// quads (every fourth fragment starting a quad, some lanes helpers).
+#[allow(dead_code)]
+pub fn quad_batch() -> impl Strategy<Value = Batch> {
+    prop_oneof![
+        (1u32..14, 1u32..14).prop_flat_map(|(w, h)| {
+            batch_of((w * h) as usize).prop_map(move |mut b| {
+                b.image_size = Some((w, h));
                 b
             })
-    })
+        }),
+        (1usize..40).prop_flat_map(|quads| {
+            (batch_of(4 * quads), prop::collection::vec(prop::bool::weighted(0.2), 4 * quads)).prop_map(
+                |(mut b, helpers)| {
+                    b.quad_helpers = Some(helpers);
+                    b
+                },
+            )
+        }),
+    ]
+}
+
+fn batch_of(n: usize) -> impl Strategy<Value = Batch> {
+    (
+        prop::collection::vec(prop::option::weighted(0.8, prop::collection::vec(special_f32(), n)), 16),
+        prop::collection::vec(special_f32(), 0..6),
+        texture(3, 2),
+        prop_oneof![texture(1, 1), texture(5, 4), texture(1, 7)],
+    )
+        .prop_map(move |(inputs, constants, t0, t1)| {
+            let mut b = Batch::new(n);
+            for (k, column) in inputs.into_iter().enumerate() {
+                if let Some(c) = column {
+                    b.set_input(k, c);
+                }
+            }
+            b.constants = constants;
+            b.textures[0] = Some(t0);
+            b.textures[1] = Some(t1);
+            let mut s = 0;
+            for filter in [Filter::Bilinear, Filter::Nearest] {
+                for wrap in [Wrap::Repeat, Wrap::Clamp] {
+                    b.samplers[s] = Some(Sampler::new(filter, wrap));
+                    s += 1;
+                }
+            }
+            b
+        })
 }
