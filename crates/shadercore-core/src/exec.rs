@@ -833,8 +833,6 @@ impl Context {
             counts.record_sample(kind_index, r.minified, r.lod);
         }
         counts.texels += texels;
-        counts.texture_requests +=
-            if self.group_masks.is_empty() { (exec != 0) as u64 } else { Counts::groups_in(exec, &self.group_masks) };
         texels
     }
 
@@ -888,16 +886,23 @@ impl Context {
     /// Runs the loaded group to its end: [`Context::step`] until
     /// [`Context::finished`], with the dispatch chosen once per group.
     pub fn run_group(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<(), ExecError> {
-        match (self.precision, self.chunks) {
-            (Precision::F32, 1) => self.run_n::<P_F32, 1>(kernel, env, counts),
-            (Precision::F32, 2) => self.run_n::<P_F32, 2>(kernel, env, counts),
-            (Precision::F32, 4) => self.run_n::<P_F32, 4>(kernel, env, counts),
-            (Precision::F32, 8) => self.run_n::<P_F32, 8>(kernel, env, counts),
-            (Precision::F32, _) => self.run_n::<P_F32, 0>(kernel, env, counts),
-            (Precision::F16, _) => self.run_n::<P_F16, 0>(kernel, env, counts),
-            (Precision::Fast, 1) => self.run_n::<P_FAST, 1>(kernel, env, counts),
-            (Precision::Fast, 8) => self.run_n::<P_FAST, 8>(kernel, env, counts),
-            (Precision::Fast, _) => self.run_n::<P_FAST, 0>(kernel, env, counts),
+        // Bundled contexts count by group: their own copies, so the others
+        // pay nothing for it.
+        match (self.precision, self.chunks, !self.group_masks.is_empty()) {
+            (Precision::F32, 1, false) => self.run_n::<P_F32, 1, false>(kernel, env, counts),
+            (Precision::F32, 2, false) => self.run_n::<P_F32, 2, false>(kernel, env, counts),
+            (Precision::F32, 4, false) => self.run_n::<P_F32, 4, false>(kernel, env, counts),
+            (Precision::F32, 8, false) => self.run_n::<P_F32, 8, false>(kernel, env, counts),
+            (Precision::F32, _, false) => self.run_n::<P_F32, 0, false>(kernel, env, counts),
+            (Precision::F16, _, false) => self.run_n::<P_F16, 0, false>(kernel, env, counts),
+            (Precision::Fast, 1, false) => self.run_n::<P_FAST, 1, false>(kernel, env, counts),
+            (Precision::Fast, 8, false) => self.run_n::<P_FAST, 8, false>(kernel, env, counts),
+            (Precision::Fast, _, false) => self.run_n::<P_FAST, 0, false>(kernel, env, counts),
+            (Precision::F32, 8, true) => self.run_n::<P_F32, 8, true>(kernel, env, counts),
+            (Precision::F32, _, true) => self.run_n::<P_F32, 0, true>(kernel, env, counts),
+            (Precision::F16, _, true) => self.run_n::<P_F16, 0, true>(kernel, env, counts),
+            (Precision::Fast, 8, true) => self.run_n::<P_FAST, 8, true>(kernel, env, counts),
+            (Precision::Fast, _, true) => self.run_n::<P_FAST, 0, true>(kernel, env, counts),
         }
     }
 
@@ -908,11 +913,12 @@ impl Context {
         env: &Env,
         counts: &mut Counts,
     ) -> Result<Issue, ExecError> {
-        self.step_as::<P, N>(kernel, env, counts)
+        self.step_as::<P, N, false>(kernel, env, counts)
     }
 
+    /// `B`: the context is bundled (counts by group).
     #[inline(never)]
-    fn run_n<const P: u8, const N: usize>(
+    fn run_n<const P: u8, const N: usize, const B: bool>(
         &mut self,
         kernel: &Kernel,
         env: &Env,
@@ -930,14 +936,14 @@ impl Context {
                 }
                 self.issued_in_group += len;
                 let opcodes = kernel.blocks.opcodes(pc);
-                if self.group_masks.is_empty() {
-                    counts.issue_run(opcodes, len, self.exec, self.helper_mask);
-                } else {
+                if B {
                     counts.issue_run_grouped(opcodes, len, self.exec, self.helper_mask, &self.group_masks);
+                } else {
+                    counts.issue_run(opcodes, len, self.exec, self.helper_mask);
                 }
                 self.pc = end;
             } else {
-                self.step_as::<P, N>(kernel, env, counts)?;
+                self.step_as::<P, N, B>(kernel, env, counts)?;
             }
         }
         Ok(())
@@ -1011,9 +1017,9 @@ impl Context {
         }
     }
 
-    /// [`Context::step`] in precision `P`.
+    /// [`Context::step`] in precision `P` (`B`: counted by group, bundled).
     #[inline(always)]
-    fn step_as<const P: u8, const N: usize>(
+    fn step_as<const P: u8, const N: usize, const B: bool>(
         &mut self,
         kernel: &Kernel,
         env: &Env,
@@ -1029,7 +1035,10 @@ impl Context {
         let mut next = pc + 1;
         match op.opcode {
             Opcode::Sample | Opcode::SampleL | Opcode::SampleB => {
-                issue.texels = self.sample(op, env, counts, P == P_F16)
+                issue.texels = self.sample(op, env, counts, P == P_F16);
+                // A request per group with an active lane.
+                counts.texture_requests +=
+                    if B { Counts::groups_in(issue.mask, &self.group_masks) } else { (issue.mask != 0) as u64 };
             }
             Opcode::If => {
                 let taken = self.nonzero_lanes(op.src[0]) & self.exec;
@@ -1109,10 +1118,10 @@ impl Context {
             }
             _ => self.execute_alu::<P, N>(op),
         }
-        if self.group_masks.is_empty() {
-            counts.issue(op.opcode, issue.mask, self.helper_mask);
-        } else {
+        if B {
             counts.issue_run_grouped(&[(op.opcode, 1)], 1, issue.mask, self.helper_mask, &self.group_masks);
+        } else {
+            counts.issue(op.opcode, issue.mask, self.helper_mask);
         }
         self.pc = next;
         Ok(issue)
