@@ -69,25 +69,15 @@ impl Counts {
 
     #[inline(always)]
     pub fn issue(&mut self, opcode: Opcode, mask: u64, helpers: u64) {
-        let active = mask.count_ones();
-        self.issued += 1;
-        self.lane_ops += active as u64;
-        self.helper_lane_ops += (mask & helpers).count_ones() as u64;
-        self.active_lanes_histogram[active as usize] += 1;
-        self.opcodes[opcode as usize] += 1;
+        self.issue_run(&[(opcode, 1)], 1, mask, helpers);
     }
 
     /// `len` issues under the same `mask`, of the instructions `opcodes` (each with its number).
     #[inline(always)]
     pub fn issue_run(&mut self, opcodes: &[(Opcode, u32)], len: u64, mask: u64, helpers: u64) {
-        let active = mask.count_ones();
+        self.lanes_of(len, mask, helpers);
         self.issued += len;
-        self.lane_ops += len * active as u64;
-        self.helper_lane_ops += len * (mask & helpers).count_ones() as u64;
-        self.active_lanes_histogram[active as usize] += len;
-        for &(opcode, n) in opcodes {
-            self.opcodes[opcode as usize] += n as u64;
-        }
+        self.opcodes_of(opcodes, 1);
     }
 
     /// [`Counts::issue_run`] for a bundle of groups run side by side in one
@@ -97,10 +87,31 @@ impl Counts {
     /// the same instructions ([`crate::Kernel::bundles`]).
     #[inline]
     pub fn issue_run_grouped(&mut self, opcodes: &[(Opcode, u32)], len: u64, mask: u64, helpers: u64, groups: &[u64]) {
+        let mut issuing = 0;
         for &g in groups {
             if mask & g != 0 {
-                self.issue_run(opcodes, len, mask & g, helpers & g);
+                self.lanes_of(len, mask & g, helpers & g);
+                issuing += 1;
             }
+        }
+        self.issued += len * issuing;
+        self.opcodes_of(opcodes, issuing);
+    }
+
+    /// The lane counts of `len` issues under `mask`.
+    #[inline(always)]
+    fn lanes_of(&mut self, len: u64, mask: u64, helpers: u64) {
+        let active = mask.count_ones();
+        self.lane_ops += len * active as u64;
+        self.helper_lane_ops += len * (mask & helpers).count_ones() as u64;
+        self.active_lanes_histogram[active as usize] += len;
+    }
+
+    /// The opcode counts of `times` issues of the run `opcodes`.
+    #[inline(always)]
+    fn opcodes_of(&mut self, opcodes: &[(Opcode, u32)], times: u64) {
+        for &(opcode, n) in opcodes {
+            self.opcodes[opcode as usize] += n as u64 * times;
         }
     }
 

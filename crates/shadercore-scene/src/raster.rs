@@ -622,7 +622,7 @@ fn for_each_triangle(
     mesh: &Mesh,
     camera: &Camera,
     options: &RasterOptions,
-    mut stats: Option<&mut RasterStats>,
+    stats: Option<&mut RasterStats>,
     band: Band,
     mut f: impl FnMut(u32, &Setup),
 ) {
@@ -655,27 +655,22 @@ fn for_each_triangle(
         .collect();
     // Two rows of margin: snapping moves a vertex by far less than a row.
     let (lo, hi) = (band.y0 as f64 - 2.0, band.y1 as f64 + 3.0);
+    // Without counts to keep, they go to a scratch copy and triangles may be skipped.
+    let mut scratch = RasterStats::default();
+    let may_skip = stats.is_none();
+    let stats = stats.unwrap_or(&mut scratch);
     let mut setup = Setup::new();
     let count = (mesh.indices.len() / 3).min(u32::MAX as usize - 1);
     for t in 0..count {
         let idx = &mesh.indices[3 * t..3 * t + 3];
-        let Some(stats) = stats.as_deref_mut() else {
+        if may_skip {
             let ys = [0, 1, 2].map(|k| screen_y.get(idx[k] as usize).copied().unwrap_or(f64::NAN));
             let (ymin, ymax) = (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]));
             // NaN (behind the eye, missing or non-finite) never skips.
             if ys.iter().all(|y| !y.is_nan()) && (ymax < lo || ymin > hi) {
                 continue;
             }
-            let vert = |i: u32| clip.get(i as usize).copied().flatten();
-            if let (Some(a), Some(b), Some(c)) = (vert(idx[0]), vert(idx[1]), vert(idx[2])) {
-                if let Fate::Raster = setup.prepare(&[a, b, c], camera.width, camera.height, options) {
-                    if setup.y1 >= band.y0 && setup.y0 <= band.y1 {
-                        f(t as u32, &setup);
-                    }
-                }
-            }
-            continue;
-        };
+        }
         stats.triangles += 1;
         let vert = |i: u32| clip.get(i as usize).copied().flatten();
         let (Some(a), Some(b), Some(c)) = (vert(idx[0]), vert(idx[1]), vert(idx[2])) else {
@@ -823,7 +818,7 @@ pub fn bands(height: u32, pool: Option<&rayon::ThreadPool>) -> Vec<Band> {
 }
 
 /// `data` (rows of `width`) cut into the rows of each band, in order.
-fn split_rows<'a, T>(mut data: &'a mut [T], width: usize, bands: &[Band]) -> Vec<&'a mut [T]> {
+pub(crate) fn split_rows<'a, T>(mut data: &'a mut [T], width: usize, bands: &[Band]) -> Vec<&'a mut [T]> {
     let mut out = Vec::with_capacity(bands.len());
     for b in bands {
         let rows = (b.y1 - b.y0 + 1).max(0) as usize;
@@ -1011,6 +1006,16 @@ impl Fragments {
         self.bands.iter().enumerate().map(move |(b, (band, v))| {
             (*band, self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.first, &v[r.start..r.end])))
         })
+    }
+}
+
+impl Fragments {
+    /// The fragments of the bands that meet rows `rows`, with their index in
+    /// the draw's order (a band's helper lanes may lie below its rows).
+    pub fn in_rows(&self, rows: Band) -> impl Iterator<Item = (usize, &Fragment)> + '_ {
+        self.by_band()
+            .filter(move |(band, _)| band.y1 >= rows.y0 && band.y0 <= rows.y1)
+            .flat_map(|(_, runs)| runs.flat_map(|(first, run)| (first..).zip(run)))
     }
 }
 

@@ -492,41 +492,32 @@ pub fn compose_on(
     // fragments of the draws' bands that meet its rows, so each fragment is
     // read once.
     let bands = raster::bands(prepared.height, pool);
-    let mut parts = Vec::with_capacity(bands.len());
-    let (mut img, mut cov) = (image.as_mut_slice(), covered.as_mut_slice());
-    for b in &bands {
-        let (y0, y1) = (b.y0 as usize, b.y1 as usize + 1);
-        let (a, rest_img) = std::mem::take(&mut img).split_at_mut((y1 - y0) * w);
-        let (c, rest_cov) = std::mem::take(&mut cov).split_at_mut((y1 - y0) * w);
-        parts.push((y0, y1, a, c));
-        (img, cov) = (rest_img, rest_cov);
-    }
-    let band = |(y0, y1, image, covered): (usize, usize, &mut [[f32; 4]], &mut [bool])| {
+    let parts: Vec<_> = bands
+        .iter()
+        .copied()
+        .zip(raster::split_rows(&mut image, w, &bands))
+        .zip(raster::split_rows(&mut covered, w, &bands))
+        .collect();
+    let band = |((rows, image), covered): ((raster::Band, &mut [[f32; 4]]), &mut [bool])| {
         image.fill(scene.background);
+        let (y0, y1) = (rows.y0 as usize, rows.y1 as usize);
         for (d, o) in prepared.draws.iter().zip(outputs) {
             let Some(outputs) = o else { continue };
             let chans: Vec<Option<&[f32]>> = (0..4).map(|r| outputs.register(r)).collect();
-            for (rows, runs) in d.fragments.by_band() {
-                if rows.y1 < y0 as i64 || rows.y0 >= y1 as i64 {
+            for (i, f) in d.fragments.in_rows(rows) {
+                let y = f.y as usize;
+                if y < y0 || y > y1 || f.helper || outputs.killed[i] {
                     continue;
                 }
-                for (first, run) in runs {
-                    for (i, f) in (first..).zip(run) {
-                        let y = f.y as usize;
-                        if y < y0 || y >= y1 || f.helper || outputs.killed[i] {
-                            continue;
-                        }
-                        let p = (y - y0) * w + f.x as usize;
-                        for (c, ch) in chans.iter().enumerate() {
-                            image[p][c] = match ch {
-                                Some(v) => v[i],
-                                None if c == 3 => 1.0,
-                                None => 0.0,
-                            };
-                        }
-                        covered[p] = true;
-                    }
+                let p = (y - y0) * w + f.x as usize;
+                for (c, ch) in chans.iter().enumerate() {
+                    image[p][c] = match ch {
+                        Some(v) => v[i],
+                        None if c == 3 => 1.0,
+                        None => 0.0,
+                    };
                 }
+                covered[p] = true;
             }
         }
     };

@@ -680,7 +680,7 @@ impl BandCounts {
     fn count(&mut self, job: &Job, groups: Option<&[u64]>) {
         self.fragments += job.covered.count_ones() as u64;
         self.helpers += job.helpers.count_ones() as u64;
-        self.groups += groups.map_or(1, |g| g.iter().filter(|&&m| job.covered & m != 0).count());
+        self.groups += groups.map_or(1, |g| Counts::groups_in(job.covered, g) as usize);
     }
 
     fn add(&mut self, other: &BandCounts) {
