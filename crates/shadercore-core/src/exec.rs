@@ -16,7 +16,7 @@ use crate::run::Precision;
 use crate::stats::Counts;
 use shadercore_isa::Opcode;
 use shadercore_texture::cache::Line;
-use shadercore_texture::{Footprint, Sampler, Texture, TextureKind};
+use shadercore_texture::{Footprint, Footprints8, Sampler, Texture, TextureKind};
 use wide::f32x8;
 
 /// Lanes per vector chunk.
@@ -738,6 +738,26 @@ impl Context {
                     *x = Self::lane_value(regs, stride, op.src[1], l);
                 }
             }
+            _ if quads && lod_matters && kind != TextureKind::Cube => {
+                // Coarse derivatives, one per quad, like most GPUs; eight
+                // quads' LODs at a time.
+                let (u, v) = (&regs[c_at..c_at + lanes], &regs[c_at + stride..c_at + stride + lanes]);
+                for (group, lambda) in lambda[..lanes].chunks_mut(32).enumerate() {
+                    let mut f = Footprints8::default();
+                    let quads_here = lambda.len() / 4;
+                    for q in 0..quads_here {
+                        let b = 32 * group + 4 * q;
+                        f.dudx[q] = u[b + 1] - u[b];
+                        f.dvdx[q] = v[b + 1] - v[b];
+                        f.dudy[q] = u[b + 2] - u[b];
+                        f.dvdy[q] = v[b + 2] - v[b];
+                    }
+                    let lod = shadercore_texture::lod_from_derivatives8(&f, tex.width(), tex.height());
+                    for (quad, &lod) in lambda.chunks_mut(4).zip(&lod) {
+                        quad.fill(lod);
+                    }
+                }
+            }
             _ if quads && lod_matters => {
                 let (w, h) = (tex.width(), tex.height());
                 for q in 0..lanes / 4 {
@@ -797,20 +817,26 @@ impl Context {
                 let Some(r) = shadercore_texture::sample8_bilinear(tex, &sampler, &u, &v, &lam, mask) else {
                     continue;
                 };
+                let keep = chunk_mask(exec, chunk);
                 for (k, values) in r.rgba.iter().enumerate() {
                     let dst = &mut regs[d_at + k * stride + base..d_at + k * stride + base + CHUNK];
-                    for (i, (d, &value)) in dst.iter_mut().zip(values).enumerate() {
-                        if mask >> i & 1 != 0 {
-                            *d = if round { f16::scalar::round(value) } else { value };
-                        }
-                    }
+                    let value = f32x8::new(*values);
+                    let value = if round { f16::vector::round(value) } else { value };
+                    let old = f32x8::new(dst.try_into().unwrap_or([0.0; CHUNK]));
+                    dst.copy_from_slice(&keep.select(value, old).to_array());
                 }
-                let mut m = mask;
-                while m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    texels += r.taps[i] as u64;
-                    counts.record_sample(kind_index, r.minified[i], r.lod[i]);
+                if r.shared {
+                    let (first, n) = (mask.trailing_zeros() as usize, mask.count_ones());
+                    texels += (r.taps[first] * n) as u64;
+                    counts.record_samples(kind_index, r.minified[first], r.lod[first], n as u64);
+                } else {
+                    let mut m = mask;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        texels += r.taps[i] as u64;
+                        counts.record_sample(kind_index, r.minified[i], r.lod[i]);
+                    }
                 }
                 active &= !((mask as u64) << base);
             }

@@ -138,9 +138,15 @@ impl Counts {
 
     #[inline(always)]
     pub fn record_sample(&mut self, kind: usize, minified: bool, lod: f32) {
-        self.samples[kind] += 1;
+        self.record_samples(kind, minified, lod, 1);
+    }
+
+    /// `n` samples of one kind, all in the LOD bucket of `lod`.
+    #[inline]
+    pub fn record_samples(&mut self, kind: usize, minified: bool, lod: f32, n: u64) {
+        self.samples[kind] += n;
         let bucket = if minified { 1 + (lod.floor().clamp(0.0, 15.0) as usize) } else { 0 };
-        self.lod_histogram[bucket] += 1;
+        self.lod_histogram[bucket] += n;
     }
 
     pub fn add(&mut self, other: &Counts) {

@@ -40,6 +40,28 @@ pub fn lod_from_derivatives(f: Footprint, width: u32, height: u32) -> f32 {
     0.5 * scalar::log2(scalar::max(x2, y2))
 }
 
+/// [`lod_from_derivatives`] for eight footprints at once, bit for bit.
+#[inline]
+pub fn lod_from_derivatives8(f: &Footprints8, width: u32, height: u32) -> [f32; 8] {
+    use shadercore_math::vector::{log2, max};
+    use wide::f32x8;
+    let (w, h) = (f32x8::splat(width as f32), f32x8::splat(height as f32));
+    let (dudx, dvdx) = (f32x8::new(f.dudx) * w, f32x8::new(f.dvdx) * h);
+    let (dudy, dvdy) = (f32x8::new(f.dudy) * w, f32x8::new(f.dvdy) * h);
+    let x2 = dudx * dudx + dvdx * dvdx;
+    let y2 = dudy * dudy + dvdy * dvdy;
+    (f32x8::splat(0.5) * log2(max(x2, y2))).to_array()
+}
+
+/// Eight quads' [`Footprint`]s, one array per derivative.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Footprints8 {
+    pub dudx: [f32; 8],
+    pub dvdx: [f32; 8],
+    pub dudy: [f32; 8],
+    pub dvdy: [f32; 8],
+}
+
 /// The texel index for integer position `i` on an axis of `size` texels.
 #[inline]
 pub fn wrap_index(i: i64, size: u32, wrap: Wrap) -> u32 {
@@ -266,6 +288,9 @@ pub struct Samples8 {
     pub taps: [u32; 8],
     pub lod: [f32; 8],
     pub minified: [bool; 8],
+    /// Whether every lane of the mask read the same levels: then their taps,
+    /// minification and LOD bucket (⌊LOD⌋) are the same.
+    pub shared: bool,
 }
 
 /// Whether [`sample8_bilinear`] can serve `sampler` on `tex`: a colour
@@ -309,10 +334,87 @@ fn wrap8(i: wide::i32x8, size: i32, wrap: Wrap) -> wide::i32x8 {
     }
 }
 
-/// The lanes `mask` of (u, v) bilinearly filtered on levels `level`, in
-/// [`bilinear`]'s operations and order on eight lanes.
+/// One level's bilinear taps for eight lanes: the four texels' indices
+/// (p1 top-left, p3 its right neighbour, p2 below p1, p4 diagonal) and the
+/// weights, as [`bilinear`] computes them.
+struct Taps8<'a> {
+    texels: &'a [[f32; 4]],
+    at: [[i32; 8]; 4],
+    s: [f32; 8],
+    t: [f32; 8],
+}
+
+impl Taps8<'_> {
+    /// Lane `l`'s four channels, in [`bilinear`]'s operations and order.
+    #[inline(always)]
+    fn filtered(&self, l: usize) -> wide::f32x4 {
+        use wide::f32x4;
+        let fetch = |i: i32| f32x4::new(self.texels.get(i as usize).copied().unwrap_or([0.0; 4]));
+        let (p1, p3, p2, p4) = (fetch(self.at[0][l]), fetch(self.at[1][l]), fetch(self.at[2][l]), fetch(self.at[3][l]));
+        let (s, t) = (f32x4::splat(self.s[l]), f32x4::splat(self.t[l]));
+        let one = f32x4::splat(1.0);
+        let top = (one - s) * p1 + s * p3;
+        let bottom = (one - s) * p2 + s * p4;
+        (one - t) * top + t * bottom
+    }
+}
+
+/// Eight lanes' texel positions on a level: x = u·w − ½ and its floor (y
+/// likewise), and the lanes within ±2^30 texels, where the fraction is finite
+/// and the i32 index exact.
+struct Positions8 {
+    x: wide::f32x8,
+    y: wide::f32x8,
+    fx: wide::f32x8,
+    fy: wide::f32x8,
+    inside: u8,
+}
+
 #[inline(always)]
-fn bilinear8(
+fn positions8(u: &[f32; 8], v: &[f32; 8], w: wide::i32x8, h: wide::i32x8) -> Positions8 {
+    use shadercore_math::vector::floor;
+    use wide::f32x8;
+    let zero = f32x8::splat(0.0);
+    let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
+    let x = sanitize8(f32x8::new(*u)) * w.round_float() - f32x8::splat(0.5);
+    let y = sanitize8(f32x8::new(*v)) * h.round_float() - f32x8::splat(0.5);
+    let (fx, fy) = (floor(x), floor(y));
+    let limit = f32x8::splat(1_073_741_824.0);
+    let inside = (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8;
+    Positions8 { x, y, fx, fy, inside }
+}
+
+/// Every lane of `mask` addressed on one level `img` (a power-of-two level):
+/// the addresses as vectors. `None` when a lane is outside the ±2^30 window.
+#[inline(always)]
+fn taps8<'a>(img: &'a Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask: u8) -> Option<Taps8<'a>> {
+    use wide::i32x8;
+    let (w, h) = (img.width() as i32, img.height() as i32);
+    let Positions8 { x, y, fx, fy, inside } = positions8(u, v, i32x8::splat(w), i32x8::splat(h));
+    if inside & mask != mask {
+        return None;
+    }
+    let (x0, y0) = (fx.trunc_int(), fy.trunc_int());
+    let one = i32x8::splat(1);
+    let (xi0, xi1) = (wrap8(x0, w, sampler.wrap_u), wrap8(x0 + one, w, sampler.wrap_u));
+    let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one, h, sampler.wrap_v));
+    let wv = i32x8::splat(w);
+    let (row0, row1) = (yi0 * wv, yi1 * wv);
+    Some(Taps8 {
+        texels: img.texels(),
+        at: [(row0 + xi0).to_array(), (row0 + xi1).to_array(), (row1 + xi0).to_array(), (row1 + xi1).to_array()],
+        s: (x - fx).to_array(),
+        t: (y - fy).to_array(),
+    })
+}
+
+fn is_pow2(img: &Image) -> bool {
+    img.width().is_power_of_two() && img.height().is_power_of_two()
+}
+
+/// The lanes `mask` of (u, v) bilinearly filtered, each on its own level
+/// `level[l]`, in [`bilinear`]'s operations and order.
+fn bilinear_per_lane(
     tex: &Texture,
     sampler: &Sampler,
     level: &[usize; 8],
@@ -320,71 +422,29 @@ fn bilinear8(
     v: &[f32; 8],
     mask: u8,
 ) -> Option<[[f32; 4]; 8]> {
-    use shadercore_math::vector::floor;
-    use wide::{f32x4, f32x8, i32x8};
+    use wide::{f32x4, i32x8};
     let (mut w, mut h) = ([1i32; 8], [1i32; 8]);
-    for l in 0..8 {
-        if mask >> l & 1 != 0 {
-            let img = tex.level(0, level[l]);
-            if !img.width().is_power_of_two() || !img.height().is_power_of_two() {
-                return None;
-            }
-            (w[l], h[l]) = (img.width() as i32, img.height() as i32);
+    for l in lanes8(mask) {
+        let img = tex.level(0, level[l]);
+        if !is_pow2(img) {
+            return None;
         }
+        (w[l], h[l]) = (img.width() as i32, img.height() as i32);
     }
-    let zero = f32x8::splat(0.0);
-    let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
-    let x = sanitize8(f32x8::new(*u)) * i32x8::new(w).round_float() - f32x8::splat(0.5);
-    let y = sanitize8(f32x8::new(*v)) * i32x8::new(h).round_float() - f32x8::splat(0.5);
-    let (fx, fy) = (floor(x), floor(y));
-    // Within ±2^30 the fraction is finite and the i32 index exact.
-    let limit = f32x8::splat(1_073_741_824.0);
-    if (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8 & mask != mask {
+    let Positions8 { x, y, fx, fy, inside } = positions8(u, v, i32x8::new(w), i32x8::new(h));
+    if inside & mask != mask {
         return None;
     }
     let (s, t) = ((x - fx).to_array(), (y - fy).to_array());
-    let mut out = [[0.0f32; 4]; 8];
-    let one = f32x4::splat(1.0);
-    let first = (mask.trailing_zeros() as usize).min(7);
-    if mask != 0 && (0..8).all(|l| mask >> l & 1 == 0 || level[l] == level[first]) {
-        // Every lane on one level (a quad's lanes share their LOD): the
-        // addresses as vectors, then four texel loads and the lerps per lane.
-        let img = tex.level(0, level[first]);
-        let (w, h) = (w[first], h[first]);
-        let (x0, y0) = (fx.trunc_int(), fy.trunc_int());
-        let one_i = i32x8::splat(1);
-        let (xi0, xi1) = (wrap8(x0, w, sampler.wrap_u), wrap8(x0 + one_i, w, sampler.wrap_u));
-        let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one_i, h, sampler.wrap_v));
-        let wv = i32x8::splat(w);
-        let (row0, row1) = (yi0 * wv, yi1 * wv);
-        let (a1, a3, a2, a4) =
-            ((row0 + xi0).to_array(), (row0 + xi1).to_array(), (row1 + xi0).to_array(), (row1 + xi1).to_array());
-        let texels = img.texels();
-        let fetch = |i: i32| f32x4::new(texels.get(i as usize).copied().unwrap_or([0.0; 4]));
-        for l in 0..8 {
-            if mask >> l & 1 == 0 {
-                continue;
-            }
-            let (p1, p3, p2, p4) = (fetch(a1[l]), fetch(a3[l]), fetch(a2[l]), fetch(a4[l]));
-            let (s, t) = (f32x4::splat(s[l]), f32x4::splat(t[l]));
-            let top = (one - s) * p1 + s * p3;
-            let bottom = (one - s) * p2 + s * p4;
-            out[l] = ((one - t) * top + t * bottom).to_array();
-        }
-        return Some(out);
-    }
     let (x0, y0) = (fx.trunc_int().to_array(), fy.trunc_int().to_array());
-    for l in 0..8 {
-        if mask >> l & 1 == 0 {
-            continue;
-        }
+    let one = f32x4::splat(1.0);
+    let mut out = [[0.0f32; 4]; 8];
+    for l in lanes8(mask) {
         let img = tex.level(0, level[l]);
         let xi0 = wrap_pow2(x0[l], w[l], sampler.wrap_u) as u32;
         let xi1 = wrap_pow2(x0[l] + 1, w[l], sampler.wrap_u) as u32;
         let yi0 = wrap_pow2(y0[l], h[l], sampler.wrap_v) as u32;
         let yi1 = wrap_pow2(y0[l] + 1, h[l], sampler.wrap_v) as u32;
-        // p1 top-left, p3 its right neighbour, p2 below p1, p4 diagonal; the
-        // four channels of a texel side by side.
         let p1 = f32x4::new(img.texel(xi0, yi0));
         let p3 = f32x4::new(img.texel(xi1, yi0));
         let p2 = f32x4::new(img.texel(xi0, yi1));
@@ -397,12 +457,39 @@ fn bilinear8(
     Some(out)
 }
 
+/// The set lanes of an eight-lane mask, lowest first.
+#[inline(always)]
+fn lanes8(mask: u8) -> impl Iterator<Item = usize> {
+    let mut m = mask;
+    std::iter::from_fn(move || {
+        (m != 0).then(|| {
+            let l = m.trailing_zeros() as usize;
+            m &= m - 1;
+            l
+        })
+    })
+}
+
+/// [`final_lod`] on eight lanes, bit for bit.
+#[inline(always)]
+fn final_lod8(sampler: &Sampler, lambda: &[f32; 8]) -> wide::f32x8 {
+    use shadercore_math::vector::{max, min};
+    use wide::f32x8;
+    let l = f32x8::new(*lambda) + f32x8::splat(sampler.lod_bias);
+    let l = l.simd_ne(l).select(f32x8::splat(0.0), l);
+    min(max(l, f32x8::splat(sampler.min_lod)), f32x8::splat(sampler.max_lod))
+}
+
 /// [`sample_texture`] for the lanes `mask` of eight at once, when
 /// [`sample8_applies`]: the same f32 operations in the same order, so every
-/// lane's result is bit-identical, with the per-texel arithmetic on arrays
-/// the compiler vectorises. `None` when a lane leaves the fast path (a level
-/// side that is not a power of two, or a coordinate beyond ±2^30 texels):
-/// sample those lanes one by one.
+/// lane's result is bit-identical. Lanes outside `mask` are left at zero.
+/// `None` when a lane leaves the fast path (a level side that is not a power
+/// of two, or a coordinate beyond ±2^30 texels): sample those lanes one by one.
+///
+/// Where every lane reads the same levels (a quad's lanes share their LOD,
+/// and neighbouring quads mostly fall in one level pair) the addresses are
+/// computed as vectors and each lane's taps on both levels are filtered and
+/// blended in one pass; otherwise each lane finds its own levels.
 pub fn sample8_bilinear(
     tex: &Texture,
     sampler: &Sampler,
@@ -411,17 +498,66 @@ pub fn sample8_bilinear(
     lambda: &[f32; 8],
     mask: u8,
 ) -> Option<Samples8> {
+    use wide::{f32x4, f32x8};
     let last = tex.levels() - 1;
+    let lod8 = final_lod8(sampler, lambda);
+    let floor8 = shadercore_math::vector::floor(lod8);
+    let minified = lod8.simd_gt(f32x8::splat(0.0)).to_bitmask() as u8 & mask;
+    let mut out = Samples8 { rgba: [[0.0; 8]; 4], taps: [0; 8], lod: [0.0; 8], minified: [false; 8], shared: false };
+    if mask == 0 {
+        return Some(out);
+    }
+    let lod = lod8.to_array();
+    let first = mask.trailing_zeros() as usize;
+    let one_floor = floor8.simd_eq(f32x8::splat(floor8.to_array()[first])).to_bitmask() as u8 & mask == mask;
+    // The levels every lane reads, when they are the same for all.
+    let shared = if minified == 0 || (minified == mask && sampler.mip == MipMode::None) {
+        Some((0, None))
+    } else if minified == mask && sampler.mip == MipMode::Linear && one_floor {
+        let d1 = (lod[first].floor() as usize).min(last);
+        Some(if d1 >= last { (last, None) } else { (d1, Some(d1 + 1)) })
+    } else {
+        None
+    };
+    if let Some((level, next)) = shared {
+        let (a, b) = (tex.level(0, level), next.map(|n| tex.level(0, n)));
+        if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
+            return None;
+        }
+        let a = taps8(a, sampler, u, v, mask)?;
+        let b = match b {
+            Some(b) => Some(taps8(b, sampler, u, v, mask)?),
+            None => None,
+        };
+        // Every lane magnified, or all on one floor: one LOD bucket.
+        out.shared = minified == 0 || one_floor;
+        let blend = (lod8 - floor8).to_array();
+        let one = f32x4::splat(1.0);
+        let taps = if b.is_some() { 8 } else { 4 };
+        for l in lanes8(mask) {
+            let near = a.filtered(l);
+            let rgba = match &b {
+                Some(b) => {
+                    let f = f32x4::splat(blend[l]);
+                    (one - f) * near + f * b.filtered(l)
+                }
+                None => near,
+            };
+            for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
+                channel[l] = value;
+            }
+            out.taps[l] = taps;
+            out.lod[l] = lod[l];
+            out.minified[l] = minified != 0;
+        }
+        return Some(out);
+    }
     let mut first = [0usize; 8];
     let mut second = [0usize; 8];
     let mut blend = [0.0f32; 8];
     let mut two = 0u8;
-    let mut out = Samples8 { rgba: [[0.0; 8]; 4], taps: [0; 8], lod: [0.0; 8], minified: [false; 8] };
-    for l in 0..8 {
-        if mask >> l & 1 == 0 {
-            continue;
-        }
-        let lod = final_lod(sampler, lambda[l]);
+    for l in lanes8(mask) {
+        let lod = lod[l];
         out.lod[l] = lod;
         out.taps[l] = 4;
         if lod <= 0.0 {
@@ -443,13 +579,13 @@ pub fn sample8_bilinear(
             }
         }
     }
-    let a = bilinear8(tex, sampler, &first, u, v, mask)?;
-    let b = if two == 0 { [[0.0; 4]; 8] } else { bilinear8(tex, sampler, &second, u, v, two)? };
-    let one = wide::f32x4::splat(1.0);
-    for l in 0..8 {
+    let a = bilinear_per_lane(tex, sampler, &first, u, v, mask)?;
+    let b = if two == 0 { [[0.0; 4]; 8] } else { bilinear_per_lane(tex, sampler, &second, u, v, two)? };
+    let one = f32x4::splat(1.0);
+    for l in lanes8(mask) {
         let rgba = if two >> l & 1 != 0 {
-            let f = wide::f32x4::splat(blend[l]);
-            ((one - f) * wide::f32x4::new(a[l]) + f * wide::f32x4::new(b[l])).to_array()
+            let f = f32x4::splat(blend[l]);
+            ((one - f) * f32x4::new(a[l]) + f * f32x4::new(b[l])).to_array()
         } else {
             a[l]
         };

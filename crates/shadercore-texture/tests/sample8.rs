@@ -8,7 +8,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use proptest::prelude::*;
-use shadercore_texture::{sample8_applies, sample8_bilinear, sample_texture, Filter, MipMode, Sampler, Texture, Wrap};
+use shadercore_texture::{
+    lod_from_derivatives, lod_from_derivatives8, sample8_applies, sample8_bilinear, sample_texture, Filter, Footprint,
+    Footprints8, MipMode, Sampler, Texture, Wrap,
+};
 
 fn texture(log_w: u32, log_h: u32, seed: u32) -> Texture {
     let (w, h) = (1u32 << log_w, 1u32 << log_h);
@@ -48,14 +51,28 @@ proptest! {
         bias in prop_oneof![Just(0.0f32), -2.0f32..2.0],
         u in prop::array::uniform8(coordinate()), v in prop::array::uniform8(coordinate()),
         lambda in prop::array::uniform8(prop_oneof![-3.0f32..12.0, Just(f32::NAN), Just(f32::NEG_INFINITY)]),
+        fractions in prop::array::uniform8(0.0f32..1.0),
         mask in any::<u8>(),
-        shared in any::<bool>(),
+        spread in 0u8..3,
+        clamps in prop_oneof![Just(None), (-2.0f32..4.0, 0.0f32..8.0).prop_map(Some)],
     ) {
-        // A quad's lanes share their LOD: then all lanes are on the same
-        // levels and the sampler takes its vector-addressing path.
-        let lambda = if shared { [lambda[0]; 8] } else { lambda };
+        // A quad's lanes share their LOD, and neighbouring quads often fall
+        // on one level pair: then all lanes read the same levels and the
+        // sampler takes its shared-level path.
+        let lambda = match spread {
+            0 => [lambda[0]; 8],
+            1 => std::array::from_fn(|l| lambda[0].floor() + fractions[l]),
+            _ => lambda,
+        };
         let tex = texture(log_w, log_h, seed);
-        let sampler = Sampler { mag: Filter::Bilinear, min: Filter::Bilinear, mip, wrap_u, wrap_v, lod_bias: bias, ..Sampler::default() };
+        let (min_lod, max_lod) = match clamps {
+            Some((lo, span)) => (lo, lo + span),
+            None => (Sampler::default().min_lod, Sampler::default().max_lod),
+        };
+        let sampler = Sampler {
+            mag: Filter::Bilinear, min: Filter::Bilinear, mip, wrap_u, wrap_v, lod_bias: bias, min_lod, max_lod,
+            ..Sampler::default()
+        };
         prop_assert!(sample8_applies(&tex, &sampler));
         let in_window = |x: f32| x.is_nan() || x.abs() < 1e5;
         let expect_some = (0..8).filter(|l| mask >> l & 1 != 0).all(|l| in_window(u[l]) && in_window(v[l]));
@@ -69,6 +86,18 @@ proptest! {
                     prop_assert_eq!(r.taps[l], want.taps);
                     prop_assert_eq!(r.lod[l].to_bits(), want.lod.to_bits());
                     prop_assert_eq!(r.minified[l], want.minified);
+                }
+                // Lanes said to share their levels share taps, minification and LOD bucket.
+                if r.shared {
+                    let active: Vec<usize> = (0..8).filter(|l| mask >> l & 1 != 0).collect();
+                    for &l in &active {
+                        let (a, b) = (active[0], l);
+                        prop_assert_eq!(r.taps[a], r.taps[b]);
+                        prop_assert_eq!(r.minified[a], r.minified[b]);
+                        if r.minified[a] {
+                            prop_assert_eq!(r.lod[a].floor().to_bits(), r.lod[b].floor().to_bits());
+                        }
+                    }
                 }
             }
         }
@@ -86,4 +115,30 @@ fn declines_what_it_does_not_cover() {
     let tex = texture(2, 2, 1);
     assert!(!sample8_applies(&tex, &Sampler { min: Filter::Nearest, ..s }));
     assert!(!sample8_applies(&tex, &Sampler { mag: Filter::Nearest, ..s }));
+}
+
+fn derivative() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        6 => -0.1f32..0.1,
+        1 => -1e4f32..1e4,
+        1 => prop_oneof![Just(0.0f32), Just(-0.0f32), Just(f32::NAN), Just(f32::INFINITY), Just(1e-30f32), Just(1e20f32)],
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+    /// Eight quads' LODs at once, against one quad at a time.
+    #[test]
+    fn eight_footprints_equal_one_by_one(
+        dudx in prop::array::uniform8(derivative()), dvdx in prop::array::uniform8(derivative()),
+        dudy in prop::array::uniform8(derivative()), dvdy in prop::array::uniform8(derivative()),
+        log_w in 0u32..15, log_h in 0u32..15,
+    ) {
+        let (w, h) = (1u32 << log_w, 1u32 << log_h);
+        let got = lod_from_derivatives8(&Footprints8 { dudx, dvdx, dudy, dvdy }, w, h);
+        for q in 0..8 {
+            let want = lod_from_derivatives(Footprint { dudx: dudx[q], dvdx: dvdx[q], dudy: dudy[q], dvdy: dvdy[q] }, w, h);
+            prop_assert_eq!(got[q].to_bits(), want.to_bits(), "quad {}", q);
+        }
+    }
 }
