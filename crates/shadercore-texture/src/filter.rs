@@ -482,7 +482,8 @@ fn final_lod8(sampler: &Sampler, lambda: &[f32; 8]) -> wide::f32x8 {
 
 /// [`sample_texture`] for the lanes `mask` of eight at once, when
 /// [`sample8_applies`]: the same f32 operations in the same order, so every
-/// lane's result is bit-identical. Lanes outside `mask` are left at zero.
+/// lane's result is bit-identical. What lanes outside `mask` hold is not
+/// specified.
 /// `None` when a lane leaves the fast path (a level side that is not a power
 /// of two, or a coordinate beyond ±2^30 texels): sample those lanes one by one.
 ///
@@ -534,7 +535,10 @@ pub fn sample8_bilinear(
         let blend = (lod8 - floor8).to_array();
         let one = f32x4::splat(1.0);
         let taps = if b.is_some() { 8 } else { 4 };
-        for l in lanes8(mask) {
+        // All eight lanes, without a branch per lane: an inactive lane's
+        // addresses are wrapped into the level too (and `filtered` reads
+        // through `get`), so it reads some texel, and the caller drops it.
+        for l in 0..8 {
             let near = a.filtered(l);
             let rgba = match &b {
                 Some(b) => {
@@ -546,10 +550,10 @@ pub fn sample8_bilinear(
             for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
                 channel[l] = value;
             }
-            out.taps[l] = taps;
-            out.lod[l] = lod[l];
-            out.minified[l] = minified != 0;
         }
+        out.taps = [taps; 8];
+        out.lod = lod;
+        out.minified = [minified != 0; 8];
         return Some(out);
     }
     let mut first = [0usize; 8];
