@@ -713,7 +713,7 @@ impl Context {
         let sampler = env.samplers[op.sampler as usize];
         let stride = self.chunks * CHUNK;
         let quads = self.quads;
-        let exec = self.exec;
+        let (exec, full) = (self.exec, self.full);
         let lanes = self.lanes;
         let collect = env.collect_lines;
         let tile_shift = env.tile.trailing_zeros();
@@ -817,13 +817,14 @@ impl Context {
                 let Some(r) = shadercore_texture::sample8_bilinear(tex, &sampler, &u, &v, &lam, mask) else {
                     continue;
                 };
-                let keep = chunk_mask(exec, chunk);
+                // Written as the ALU writes: whole under a full mask, else
+                // through the chunk's lane mask.
+                let regs8: &mut [f32x8] = wide::bytemuck::cast_slice_mut(regs);
                 for (k, values) in r.rgba.iter().enumerate() {
-                    let dst = &mut regs[d_at + k * stride + base..d_at + k * stride + base + CHUNK];
+                    let at = (d_at + k * stride) / CHUNK + chunk;
                     let value = f32x8::new(*values);
                     let value = if round { f16::vector::round(value) } else { value };
-                    let old = f32x8::new(dst.try_into().unwrap_or([0.0; CHUNK]));
-                    dst.copy_from_slice(&keep.select(value, old).to_array());
+                    regs8[at] = if full { value } else { self.lane_masks[chunk].select(value, regs8[at]) };
                 }
                 if r.shared {
                     let (first, n) = (mask.trailing_zeros() as usize, mask.count_ones());

@@ -197,6 +197,26 @@ pub fn final_lod(sampler: &Sampler, lambda: f32) -> f32 {
     scalar::min(scalar::max(l, sampler.min_lod), sampler.max_lod)
 }
 
+/// The levels a minified lookup at final LOD `lod` (> 0) reads from a chain
+/// whose last level is `last`: one, or a second with its blend weight.
+#[inline(always)]
+fn mip_levels(mip: MipMode, lod: f32, last: usize) -> (usize, Option<(usize, f32)>) {
+    match mip {
+        MipMode::None => (0, None),
+        // OpenGL: level ⌈λ + ½⌉ − 1, i.e. λ rounded half down, clamped to the chain.
+        // Computed as ⌈λ − ½⌉, which is exact in f32 (λ + ½ can round onto an integer).
+        MipMode::Nearest => (if lod <= 0.5 { 0 } else { ((lod - 0.5).ceil() as usize).min(last) }, None),
+        MipMode::Linear => {
+            let d1 = (lod.floor() as usize).min(last);
+            if d1 >= last {
+                (last, None)
+            } else {
+                (d1, Some((d1 + 1, lod - lod.floor())))
+            }
+        }
+    }
+}
+
 /// Samples one face of `tex` with LOD `lod` (final, see [`final_lod`]).
 #[inline]
 fn sample_face(
@@ -210,30 +230,18 @@ fn sample_face(
         let rgba = filter_level(tex, 0, sampler.mag, l, touch);
         return SampleResult { rgba, taps: sampler.mag.taps(), lod, minified: false };
     }
-    let last = tex.levels() - 1;
     let per = sampler.min.taps();
-    let (rgba, n) = match sampler.mip {
-        MipMode::None => (filter_level(tex, 0, sampler.min, l, touch), per),
-        MipMode::Nearest => {
-            // OpenGL: level ⌈λ + ½⌉ − 1, i.e. λ rounded half down, clamped to the chain.
-            // Computed as ⌈λ − ½⌉, which is exact in f32 (λ + ½ can round onto an integer).
-            let d = if lod <= 0.5 { 0 } else { ((lod - 0.5).ceil() as usize).min(last) };
-            (filter_level(tex, d, sampler.min, l, touch), per)
-        }
-        MipMode::Linear => {
-            let d1 = (lod.floor() as usize).min(last);
-            if d1 >= last {
-                (filter_level(tex, last, sampler.min, l, touch), per)
-            } else {
-                let f = lod - lod.floor();
-                let a = filter_level(tex, d1, sampler.min, l, touch);
-                let b = filter_level(tex, d1 + 1, sampler.min, l, touch);
-                let mut out = [0.0; 4];
-                for c in 0..4 {
-                    out[c] = (1.0 - f) * a[c] + f * b[c];
-                }
-                (out, 2 * per)
+    let (level, next) = mip_levels(sampler.mip, lod, tex.levels() - 1);
+    let a = filter_level(tex, level, sampler.min, l, touch);
+    let (rgba, n) = match next {
+        None => (a, per),
+        Some((level, f)) => {
+            let b = filter_level(tex, level, sampler.min, l, touch);
+            let mut out = [0.0; 4];
+            for c in 0..4 {
+                out[c] = (1.0 - f) * a[c] + f * b[c];
             }
+            (out, 2 * per)
         }
     };
     SampleResult { rgba, taps: n, lod, minified: true }
@@ -351,12 +359,25 @@ impl Taps8<'_> {
         use wide::f32x4;
         let fetch = |i: i32| f32x4::new(self.texels.get(i as usize).copied().unwrap_or([0.0; 4]));
         let (p1, p3, p2, p4) = (fetch(self.at[0][l]), fetch(self.at[1][l]), fetch(self.at[2][l]), fetch(self.at[3][l]));
-        let (s, t) = (f32x4::splat(self.s[l]), f32x4::splat(self.t[l]));
-        let one = f32x4::splat(1.0);
-        let top = (one - s) * p1 + s * p3;
-        let bottom = (one - s) * p2 + s * p4;
-        (one - t) * top + t * bottom
+        lerp2(p1, p3, p2, p4, self.s[l], self.t[l])
     }
+}
+
+/// [`bilinear`]'s weighting of one lane's four taps, the channels side by side.
+#[inline(always)]
+fn lerp2(p1: wide::f32x4, p3: wide::f32x4, p2: wide::f32x4, p4: wide::f32x4, s: f32, t: f32) -> wide::f32x4 {
+    use wide::f32x4;
+    let (s, t, one) = (f32x4::splat(s), f32x4::splat(t), f32x4::splat(1.0));
+    let top = (one - s) * p1 + s * p3;
+    let bottom = (one - s) * p2 + s * p4;
+    (one - t) * top + t * bottom
+}
+
+/// [`sample_face`]'s blend of two levels, weight `f` on the second.
+#[inline(always)]
+fn blend_levels(a: wide::f32x4, b: wide::f32x4, f: f32) -> wide::f32x4 {
+    let (f, one) = (wide::f32x4::splat(f), wide::f32x4::splat(1.0));
+    (one - f) * a + f * b
 }
 
 /// Eight lanes' texel positions on a level: x = u·w − ½ and its floor (y
@@ -437,7 +458,6 @@ fn bilinear_per_lane(
     }
     let (s, t) = ((x - fx).to_array(), (y - fy).to_array());
     let (x0, y0) = (fx.trunc_int().to_array(), fy.trunc_int().to_array());
-    let one = f32x4::splat(1.0);
     let mut out = [[0.0f32; 4]; 8];
     for l in lanes8(mask) {
         let img = tex.level(0, level[l]);
@@ -445,14 +465,8 @@ fn bilinear_per_lane(
         let xi1 = wrap_pow2(x0[l] + 1, w[l], sampler.wrap_u) as u32;
         let yi0 = wrap_pow2(y0[l], h[l], sampler.wrap_v) as u32;
         let yi1 = wrap_pow2(y0[l] + 1, h[l], sampler.wrap_v) as u32;
-        let p1 = f32x4::new(img.texel(xi0, yi0));
-        let p3 = f32x4::new(img.texel(xi1, yi0));
-        let p2 = f32x4::new(img.texel(xi0, yi1));
-        let p4 = f32x4::new(img.texel(xi1, yi1));
-        let (s, t) = (f32x4::splat(s[l]), f32x4::splat(t[l]));
-        let top = (one - s) * p1 + s * p3;
-        let bottom = (one - s) * p2 + s * p4;
-        out[l] = ((one - t) * top + t * bottom).to_array();
+        let texel = |x: u32, y: u32| f32x4::new(img.texel(x, y));
+        out[l] = lerp2(texel(xi0, yi0), texel(xi1, yi0), texel(xi0, yi1), texel(xi1, yi1), s[l], t[l]).to_array();
     }
     Some(out)
 }
@@ -509,19 +523,15 @@ pub fn sample8_bilinear(
         return Some(out);
     }
     let lod = lod8.to_array();
-    let first = mask.trailing_zeros() as usize;
-    let one_floor = floor8.simd_eq(f32x8::splat(floor8.to_array()[first])).to_bitmask() as u8 & mask == mask;
-    // The levels every lane reads, when they are the same for all.
-    let shared = if minified == 0 || (minified == mask && sampler.mip == MipMode::None) {
-        Some((0, None))
-    } else if minified == mask && sampler.mip == MipMode::Linear && one_floor {
-        let d1 = (lod[first].floor() as usize).min(last);
-        Some(if d1 >= last { (last, None) } else { (d1, Some(d1 + 1)) })
-    } else {
-        None
-    };
-    if let Some((level, next)) = shared {
-        let (a, b) = (tex.level(0, level), next.map(|n| tex.level(0, n)));
+    let lead = mask.trailing_zeros() as usize;
+    let one_floor = floor8.simd_eq(f32x8::splat(floor8.to_array()[lead])).to_bitmask() as u8 & mask == mask;
+    // Every lane reads the levels the lowest lane reads when all are
+    // magnified, or all minified with no mips or, trilinear, on one ⌊LOD⌋.
+    let same_levels = minified == 0
+        || (minified == mask && (sampler.mip == MipMode::None || (sampler.mip == MipMode::Linear && one_floor)));
+    if same_levels {
+        let (level, next) = if minified == 0 { (0, None) } else { mip_levels(sampler.mip, lod[lead], last) };
+        let (a, b) = (tex.level(0, level), next.map(|(n, _)| tex.level(0, n)));
         if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
             return None;
         }
@@ -533,25 +543,20 @@ pub fn sample8_bilinear(
         // Every lane magnified, or all on one floor: one LOD bucket.
         out.shared = minified == 0 || one_floor;
         let blend = (lod8 - floor8).to_array();
-        let one = f32x4::splat(1.0);
-        let taps = if b.is_some() { 8 } else { 4 };
         // All eight lanes, without a branch per lane: an inactive lane's
         // addresses are wrapped into the level too (and `filtered` reads
         // through `get`), so it reads some texel, and the caller drops it.
         for l in 0..8 {
             let near = a.filtered(l);
             let rgba = match &b {
-                Some(b) => {
-                    let f = f32x4::splat(blend[l]);
-                    (one - f) * near + f * b.filtered(l)
-                }
+                Some(b) => blend_levels(near, b.filtered(l), blend[l]),
                 None => near,
             };
             for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
                 channel[l] = value;
             }
         }
-        out.taps = [taps; 8];
+        out.taps = [if b.is_some() { 8 } else { 4 }; 8];
         out.lod = lod;
         out.minified = [minified != 0; 8];
         return Some(out);
@@ -568,28 +573,20 @@ pub fn sample8_bilinear(
             continue;
         }
         out.minified[l] = true;
-        match sampler.mip {
-            MipMode::None => {}
-            MipMode::Nearest => first[l] = if lod <= 0.5 { 0 } else { ((lod - 0.5).ceil() as usize).min(last) },
-            MipMode::Linear => {
-                let d1 = (lod.floor() as usize).min(last);
-                first[l] = d1;
-                if d1 < last {
-                    second[l] = d1 + 1;
-                    blend[l] = lod - lod.floor();
-                    two |= 1 << l;
-                    out.taps[l] = 8;
-                }
-            }
+        let (level, next) = mip_levels(sampler.mip, lod, last);
+        first[l] = level;
+        if let Some((level, f)) = next {
+            second[l] = level;
+            blend[l] = f;
+            two |= 1 << l;
+            out.taps[l] = 8;
         }
     }
     let a = bilinear_per_lane(tex, sampler, &first, u, v, mask)?;
     let b = if two == 0 { [[0.0; 4]; 8] } else { bilinear_per_lane(tex, sampler, &second, u, v, two)? };
-    let one = f32x4::splat(1.0);
     for l in lanes8(mask) {
         let rgba = if two >> l & 1 != 0 {
-            let f = f32x4::splat(blend[l]);
-            ((one - f) * f32x4::new(a[l]) + f * f32x4::new(b[l])).to_array()
+            blend_levels(f32x4::new(a[l]), f32x4::new(b[l]), blend[l]).to_array()
         } else {
             a[l]
         };
