@@ -212,6 +212,12 @@ pub struct Context {
     /// Empty, or the lanes of each group when this context runs a bundle of
     /// narrower groups side by side ([`Context::bundling`]).
     group_masks: Vec<u64>,
+    /// Bundled: the lanes of the groups that, alone, would have jumped ahead
+    /// (all their lanes off) and are not yet at the `else` or `endif` they
+    /// jumped to. They issue nothing until the bundle gets there.
+    absent: u64,
+    /// Bundled: for each group, the pc it jumped to while it is absent.
+    waiting_for: [u32; 8],
 }
 
 impl Context {
@@ -259,17 +265,23 @@ impl Context {
             lines: Vec::new(),
             precision,
             group_masks: Vec::new(),
+            absent: 0,
+            waiting_for: [u32::MAX; 8],
         }
     }
 
     /// A context of `lanes` lanes that runs several narrower groups side by
     /// side, `group_masks` holding each one's lanes, and counts each group's
     /// issues as that group alone would make them. Only for a kernel that
-    /// [`Kernel::bundles`]: without control flow every group issues the same
-    /// instructions, each lane computes as it would in any group, and the
-    /// lane-by-lane counts (texels, samples) are the same sums.
+    /// [`Kernel::bundles`] (no loops). Masks are kept lane by lane, so each
+    /// lane computes as it would in any group, and the lane-by-lane counts
+    /// (texels, samples, kills) are the same sums. Where a group alone would
+    /// jump ahead because none of its lanes runs a block, the bundle marks it
+    /// absent until it reaches the jump's target: a group issues exactly the
+    /// instructions it would alone, even the `else` or `endif` it reaches with
+    /// every lane off.
     pub fn bundling(kernel: &Kernel, lanes: usize, group_masks: &[u64], budget: u64, precision: Precision) -> Context {
-        debug_assert!(kernel.bundles(budget));
+        debug_assert!(kernel.bundles(budget) && group_masks.len() <= 8);
         Context { group_masks: group_masks.to_vec(), ..Context::with_precision(kernel, lanes, budget, precision) }
     }
 
@@ -385,6 +397,14 @@ impl Context {
         self.cond_stack.clear();
         self.loop_stack.clear();
         self.update_exec();
+        // A bundle's group without lanes never issues.
+        self.absent = 0;
+        for &g in &self.group_masks {
+            if self.exec & g == 0 {
+                self.absent |= g;
+            }
+        }
+        self.waiting_for = [u32::MAX; 8];
         let stride = self.chunks * CHUNK;
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
         for &slot in &kernel.cleared {
@@ -1069,7 +1089,16 @@ impl Context {
             }
             Opcode::If => {
                 let taken = self.nonzero_lanes(op.src[0]) & self.exec;
-                Self::branch_stat(counts, taken, self.exec);
+                if B {
+                    // Each group with a running lane branches on its own lanes.
+                    for &g in &self.group_masks {
+                        if self.exec & g != 0 {
+                            Self::branch_stat(counts, taken & g, self.exec & g);
+                        }
+                    }
+                } else {
+                    Self::branch_stat(counts, taken, self.exec);
+                }
                 self.cond_stack.push(self.cond);
                 self.cond &= taken | !self.exec;
                 self.update_exec();
@@ -1082,6 +1111,9 @@ impl Context {
                 // compiled from a checked Program.
                 #[allow(clippy::expect_used)]
                 let outer = *self.cond_stack.last().expect("validated: else is inside an if");
+                if B {
+                    self.arrive(pc);
+                }
                 issue.mask = outer & self.loop_mask & self.alive;
                 self.cond = outer & !self.cond;
                 self.update_exec();
@@ -1094,6 +1126,9 @@ impl Context {
                 // compiled from a checked Program.
                 #[allow(clippy::expect_used)]
                 let outer = self.cond_stack.pop().expect("validated: endif closes an if");
+                if B {
+                    self.arrive(pc);
+                }
                 self.cond = outer;
                 self.update_exec();
                 issue.mask = self.exec;
@@ -1146,11 +1181,50 @@ impl Context {
             _ => self.execute_alu::<P, N>(op),
         }
         if B {
-            counts.issue_run_grouped(&[(op.opcode, 1)], 1, issue.mask, self.helper_mask, &self.group_masks);
+            debug_assert!(
+                matches!(op.opcode, Opcode::Else | Opcode::Endif)
+                    || self.group_masks.iter().all(|&g| (issue.mask & g != 0) == (self.absent & g == 0)),
+                "away from a marker a group is present exactly when a lane of it runs"
+            );
+            counts.issue_grouped(op.opcode, issue.mask, self.helper_mask, &self.group_masks, !self.absent);
+            // Where the bundle goes on, the groups with no lane left running
+            // would jump alone: they wait for the jump's target.
+            if next == pc + 1 {
+                match op.opcode {
+                    Opcode::If | Opcode::Else => self.depart(op.target),
+                    Opcode::Endif => self.depart(op.skip),
+                    _ => {}
+                }
+            }
         } else {
             counts.issue(op.opcode, issue.mask, self.helper_mask);
         }
         self.pc = next;
         Ok(issue)
+    }
+
+    /// Bundled: the absent groups that jumped to `pc` are back.
+    #[inline]
+    fn arrive(&mut self, pc: usize) {
+        if self.absent == 0 {
+            return;
+        }
+        for (k, &g) in self.group_masks.iter().enumerate() {
+            if self.waiting_for[k] == pc as u32 {
+                self.absent &= !g;
+                self.waiting_for[k] = u32::MAX;
+            }
+        }
+    }
+
+    /// Bundled: the present groups with no lane running jump, alone, to `to`.
+    #[inline]
+    fn depart(&mut self, to: u32) {
+        for (k, &g) in self.group_masks.iter().enumerate() {
+            if self.absent & g == 0 && self.exec & g == 0 {
+                self.absent |= g;
+                self.waiting_for[k] = to;
+            }
+        }
     }
 }

@@ -153,11 +153,14 @@ pub const TEMP_BASE: u16 = 16;
 impl Kernel {
     /// Whether narrower groups may run bundled side by side in one wider
     /// context ([`crate::exec::Context::bundling`]) with exact per-group
-    /// counts: no control flow or `kill` (so every group issues every
-    /// instruction once, in order, whatever its lanes), and no more
-    /// instructions than the per-group `budget` (so no group is stopped).
+    /// counts: no loops, so every group issues each instruction at most once,
+    /// in program order, and the bundle can follow each group's forward
+    /// jumps (`if`, `else`, `endif`, `kill`); and no more instructions than
+    /// the per-group `budget`, so no group is stopped.
     pub fn bundles(&self, budget: u64) -> bool {
-        self.ops.iter().all(|op| op.opcode.class() != OpClass::Flow) && self.ops.len() as u64 <= budget
+        let looping =
+            |op: &MicroOp| matches!(op.opcode, Opcode::Loop | Opcode::Endloop | Opcode::Break | Opcode::Breakc);
+        !self.ops.iter().any(looping) && self.ops.len() as u64 <= budget
     }
 
     pub fn output_base(&self) -> u16 {

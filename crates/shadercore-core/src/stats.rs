@@ -83,8 +83,8 @@ impl Counts {
     /// [`Counts::issue_run`] for a bundle of groups run side by side in one
     /// wider context, `groups` holding each group's lanes: each group whose
     /// lanes of `mask` are not all off issues the run, as it would alone.
-    /// Exact only for code without control flow, where every group issues
-    /// the same instructions ([`crate::Kernel::bundles`]).
+    /// Exact for runs of ALU instructions, where a group that would be there
+    /// alone is a group with a lane running ([`crate::exec::Context::bundling`]).
     #[inline]
     pub fn issue_run_grouped(&mut self, opcodes: &[(Opcode, u32)], len: u64, mask: u64, helpers: u64, groups: &[u64]) {
         let mut issuing = 0;
@@ -96,6 +96,23 @@ impl Counts {
         }
         self.issued += len * issuing;
         self.opcodes_of(opcodes, issuing);
+    }
+
+    /// One issue in a bundle ([`Counts::issue_run_grouped`]) by the groups
+    /// with a lane in `present`: those that, alone, would be at this
+    /// instruction, even with every lane off (an `else` or `endif` that
+    /// a group reaches after its lanes were killed).
+    #[inline]
+    pub fn issue_grouped(&mut self, opcode: Opcode, mask: u64, helpers: u64, groups: &[u64], present: u64) {
+        let mut issuing = 0;
+        for &g in groups {
+            if present & g != 0 {
+                self.lanes_of(1, mask & g, helpers & g);
+                issuing += 1;
+            }
+        }
+        self.issued += issuing;
+        self.opcodes[opcode as usize] += issuing;
     }
 
     /// The lane counts of `len` issues under `mask`.

@@ -29,7 +29,9 @@ use shadercore_reference::interp::{same_value, Interpreter, DEFAULT_BUDGET};
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 
 mod common;
-use common::{batch, program, quad_batch, straight_program, straight_program_with};
+use common::{
+    batch, forward_program, program, quad_batch, straight_program, straight_program_with, with_blocky_inputs,
+};
 
 /// Runs `program` on the core at `lanes` and compares everything with the interpreter.
 #[allow(clippy::needless_range_loop)] // f indexes the core's, the interpreter's and the batch's columns
@@ -125,6 +127,45 @@ proptest! {
     fn bundled_quads_count_as_the_cycle_core_runs_them(
         program in straight_program_with(&[Opcode::Ddx, Opcode::Ddy]),
         batch in quad_batch(),
+        lanes in prop::sample::select(vec![8usize, 16, 32]),
+    ) {
+        let config = RunConfig::new(lanes).unwrap();
+        let kernel = Kernel::compile(&program, &batch).unwrap();
+        prop_assert_eq!(execution_lanes(&kernel, &config), 64, "the run is bundled");
+        let functional = run_functional(&program, &batch, &config).unwrap();
+        let cycle = run_cycle(&kernel, &batch, &config, &CycleConfig::default(), &mut NoObserver).unwrap();
+        prop_assert_eq!(&functional.stats, &cycle.stats);
+        prop_assert_eq!(&functional.outputs.killed, &cycle.outputs.killed);
+        for (a, b) in functional.outputs.values.iter().zip(&cycle.outputs.values) {
+            prop_assert!(a.iter().zip(b).all(|(x, y)| same_value(*x, *y)), "outputs differ");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// With `if`/`else`/`endif` and `kill` (no loops), bundled groups jump
+    /// apart and meet again; every count must still be the W-lane walk's.
+    /// The conditions read inputs that are constant over runs of 4 to 32
+    /// fragments, so some groups of a bundle skip a side that others run.
+    #[test]
+    fn bundled_branches_count_as_the_interpreter_walks_them(
+        program in forward_program(),
+        batch in with_blocky_inputs(batch()),
+        lanes in prop::sample::select(vec![8usize, 16, 32]),
+    ) {
+        let config = RunConfig::new(lanes).unwrap();
+        let kernel = Kernel::compile(&program, &batch).unwrap();
+        prop_assert_eq!(execution_lanes(&kernel, &config), 64, "the run is bundled");
+        check(&program, &batch, lanes)?;
+    }
+
+    /// The same on quads (helper lanes too), against the cycle-level core.
+    #[test]
+    fn bundled_branchy_quads_count_as_the_cycle_core_runs_them(
+        program in forward_program(),
+        batch in with_blocky_inputs(quad_batch()),
         lanes in prop::sample::select(vec![8usize, 16, 32]),
     ) {
         let config = RunConfig::new(lanes).unwrap();

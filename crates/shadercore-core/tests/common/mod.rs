@@ -191,20 +191,22 @@ fn imm(x: f32) -> Operand {
     Operand::Src(Src::imm(x))
 }
 
-fn lower(nodes: &[Node], out: &mut Vec<Instruction>, loop_depth: usize, in_if: bool) {
+/// `max_loops`: loops nested deeper are lowered as their bodies (0: no loops,
+/// and no `break`/`breakc`).
+fn lower(nodes: &[Node], out: &mut Vec<Instruction>, loop_depth: usize, max_loops: usize, in_if: bool) {
     for n in nodes {
         match n {
             Node::Op(i) => out.push(i.clone()),
             Node::If(c, t, e) => {
                 out.push(Instruction::new(Opcode::If, vec![Operand::Src(*c)]));
-                lower(t, out, loop_depth, true);
+                lower(t, out, loop_depth, max_loops, true);
                 if let Some(e) = e {
                     out.push(Instruction::new(Opcode::Else, vec![]));
-                    lower(e, out, loop_depth, true);
+                    lower(e, out, loop_depth, max_loops, true);
                 }
                 out.push(Instruction::new(Opcode::Endif, vec![]));
             }
-            Node::Loop { body, .. } if loop_depth >= MAX_LOOP_DEPTH => lower(body, out, loop_depth, in_if),
+            Node::Loop { body, .. } if loop_depth >= max_loops => lower(body, out, loop_depth, max_loops, in_if),
             Node::Loop { trips, test_at_end, body } => {
                 let counter = reg(RegFile::Temp, COUNTER + loop_depth as u8);
                 let test = reg(RegFile::Temp, COUNTER_TEST + loop_depth as u8);
@@ -224,7 +226,7 @@ fn lower(nodes: &[Node], out: &mut Vec<Instruction>, loop_depth: usize, in_if: b
                 if !test_at_end {
                     out.extend(exit_test.iter().cloned());
                 }
-                lower(body, out, loop_depth + 1, in_if);
+                lower(body, out, loop_depth + 1, max_loops, in_if);
                 if *test_at_end {
                     out.extend(exit_test.iter().cloned());
                 }
@@ -239,15 +241,25 @@ fn lower(nodes: &[Node], out: &mut Vec<Instruction>, loop_depth: usize, in_if: b
 }
 
 pub fn program() -> impl Strategy<Value = Program> {
-    prop::collection::vec(node(), 1..10).prop_map(|nodes| {
+    program_with_loops(MAX_LOOP_DEPTH)
+}
+
+/// [`program`] without loops: `if`/`else`/`endif` and `kill` besides ALU
+/// instructions and `sample`s, which functional runs bundle ([`shadercore_core::Kernel::bundles`]).
+#[allow(dead_code)]
+pub fn forward_program() -> impl Strategy<Value = Program> {
+    program_with_loops(0)
+}
+
+fn program_with_loops(max_loops: usize) -> impl Strategy<Value = Program> {
+    prop::collection::vec(node(), 1..10).prop_map(move |nodes| {
         let mut instructions = Vec::new();
-        lower(&nodes, &mut instructions, 0, false);
+        lower(&nodes, &mut instructions, 0, max_loops, false);
         Program { name: None, bindings: Vec::new(), instructions }
     })
 }
 
-/// A program without control flow or `kill`: ALU instructions and
-/// `sample`s, which functional runs bundle ([`shadercore_core::Kernel::bundles`]).
+/// A program without control flow or `kill`: ALU instructions and `sample`s.
 #[allow(dead_code)] // each test binary uses only some of the strategies
 pub fn straight_program() -> impl Strategy<Value = Program> {
     straight_program_with(&[])
@@ -294,6 +306,22 @@ pub fn quad_batch() -> impl Strategy<Value = Batch> {
             )
         }),
     ]
+}
+
+/// Replaces some input columns of each batch `batches` makes with values
+/// constant over runs of 4, 8, 16 or 32 fragments (0, -0, 1 or NaN), so
+/// that conditions on them are coherent in some groups and not in others:
+/// the bundle goes on while some of its groups jump.
+#[allow(dead_code)]
+pub fn with_blocky_inputs(batches: impl Strategy<Value = Batch>) -> impl Strategy<Value = Batch> {
+    let column = (0usize..4, prop::sample::select(vec![4usize, 8, 16, 32]), prop::collection::vec(0u8..4, 1..64));
+    (batches, prop::collection::vec(column, 1..4)).prop_map(|(mut b, columns)| {
+        for (k, run, values) in columns {
+            let value = |f: usize| [0.0, -0.0, 1.0, f32::NAN][values[(f / run) % values.len()] as usize];
+            b.set_input(k, (0..b.fragments).map(value).collect());
+        }
+        b
+    })
 }
 
 fn batch_of(n: usize) -> impl Strategy<Value = Batch> {
