@@ -277,6 +277,13 @@ pub trait Observer {
     /// result (`on_texture`; the part from `unqueued` on is the texture unit's queue)
     /// or on an ALU result.
     fn wait(&mut self, _slot: usize, _from: u64, _until: u64, _unqueued: u64, _on_texture: bool) {}
+    /// Whether every issue goes through the core's general path, one a
+    /// cycle, instead of stretches of ALU issues from one context run in one
+    /// go. Results, figures and events are the same either way: this is the
+    /// reference the tests hold the stretches to.
+    fn one_issue_at_a_time(&self) -> bool {
+        false
+    }
 }
 
 /// An observer that watches nothing.
@@ -603,9 +610,23 @@ pub fn simulate(
             stalls.switch += config.switch_cost;
             now += config.switch_cost;
         }
+        // A stretch of ALU issues from this slot that nothing interrupts (no
+        // load, no other slot's turn, no operand still pending) runs in one
+        // go, with the cycles, counts and events of one issue at a time;
+        // its last issue goes through the general path below.
+        let stretch = if observer.one_issue_at_a_time() { 1 } else { alu_stretch(&mut slots, i, now, kernel, config) };
         let slot = &mut slots[i];
-        let pc = slot.ctx.pc();
         let group = slot.ctx.group();
+        if stretch > 1 {
+            let (start, mask) = (slot.ctx.pc(), slot.ctx.exec_mask());
+            slot.ctx.step_alu(kernel, &mut counts, stretch - 1);
+            for k in 0..stretch - 1 {
+                observer.issue(now + k as u64, i, group, &Issue { pc: (start + k) as u32, mask, texels: 0 });
+            }
+            slot.issued += stretch as u64 - 1;
+            now += stretch as u64 - 1;
+        }
+        let pc = slot.ctx.pc();
         let issue = slot.ctx.step(kernel, env, &mut counts).map_err(RunError::Exec)?;
         slot.issued += 1;
         observer.issue(now, i, group, &issue);
@@ -663,6 +684,55 @@ pub fn simulate(
     };
     debug_assert_eq!(cycles, counts.issued + stalls.total());
     Ok((counts, cycle))
+}
+
+/// How many instructions slot `i`, picked at `now`, issues one a cycle
+/// before anything else can happen (at least 1): ALU instructions only,
+/// within the group's budget, before any draining slot frees (a load), before
+/// any other slot gets ready under round robin (greedy-then-oldest keeps the
+/// slot while it is ready), and before an operand still pending. Under an
+/// ALU latency above 1 it marks the destinations it issues, as their issues
+/// would.
+fn alu_stretch(slots: &mut [Slot], i: usize, now: u64, kernel: &Kernel, config: &CycleConfig) -> usize {
+    let pc = slots[i].ctx.pc();
+    let run = kernel.blocks.alu_end(pc).saturating_sub(pc);
+    if run < 2 {
+        return 1;
+    }
+    let mut most = (run as u64).min(slots[i].ctx.issues_left());
+    for (j, s) in slots.iter().enumerate() {
+        let event = match s.state {
+            _ if j == i => continue,
+            SlotState::Draining { free_at } => free_at,
+            SlotState::Running if config.scheduler == Scheduler::Lrr => s.ready_at,
+            _ => continue,
+        };
+        most = most.min(event.saturating_sub(now));
+    }
+    let slot = &mut slots[i];
+    // With one-cycle ALU results only texture results are ever pending:
+    // where none lands after the next cycle, no operand can hold the stretch.
+    if config.alu_latency == 1 && slot.reg_ready.iter().all(|&t| t <= now + 1) {
+        return most as usize;
+    }
+    let mut k = 1usize;
+    while (k as u64) < most {
+        let (at, t) = (pc + k, now + k as u64);
+        // The instruction before, issued at t - 1 (the general path marks the
+        // stretch's last one again, the same way).
+        let previous = &kernel.ops[at - 1];
+        if config.alu_latency > 1 && previous.opcode.has_destination() {
+            let d = previous.dst as usize;
+            slot.reg_ready[d] = t - 1 + config.alu_latency;
+            slot.reg_unqueued[d] = t - 1 + config.alu_latency;
+            slot.reg_texture[d] = false;
+        }
+        if kernel.deps[at].as_slice().iter().any(|&r| slot.reg_ready[r as usize] > t) {
+            break;
+        }
+        k += 1;
+    }
+    k
 }
 
 /// Recomputes when a running slot's next instruction can issue (not before `not_before`).

@@ -930,6 +930,44 @@ impl Context {
         }
     }
 
+    /// The issues the group may still make before it passes its budget.
+    pub fn issues_left(&self) -> u64 {
+        self.budget.saturating_sub(self.issued_in_group)
+    }
+
+    /// Issues the next `k` instructions, which must all be ALU ones (no mask
+    /// changes, no failure), as `k` calls of [`Context::step`] would, each
+    /// counted as its own issue under the unchanged mask: a cycle-level
+    /// core's stretch of issues from one context that nothing interrupts.
+    /// The caller keeps `k` within [`Context::issues_left`].
+    pub fn step_alu(&mut self, kernel: &Kernel, counts: &mut Counts, k: usize) {
+        debug_assert!(self.group_masks.is_empty() && k as u64 <= self.issues_left());
+        debug_assert!(kernel.blocks.alu_end(self.pc) >= self.pc + k);
+        match (self.precision, self.chunks) {
+            (Precision::F32, 1) => self.step_alu_n::<P_F32, 1>(kernel, counts, k),
+            (Precision::F32, 2) => self.step_alu_n::<P_F32, 2>(kernel, counts, k),
+            (Precision::F32, 4) => self.step_alu_n::<P_F32, 4>(kernel, counts, k),
+            (Precision::F32, 8) => self.step_alu_n::<P_F32, 8>(kernel, counts, k),
+            (Precision::F32, _) => self.step_alu_n::<P_F32, 0>(kernel, counts, k),
+            (Precision::F16, _) => self.step_alu_n::<P_F16, 0>(kernel, counts, k),
+            (Precision::Fast, 1) => self.step_alu_n::<P_FAST, 1>(kernel, counts, k),
+            (Precision::Fast, 8) => self.step_alu_n::<P_FAST, 8>(kernel, counts, k),
+            (Precision::Fast, _) => self.step_alu_n::<P_FAST, 0>(kernel, counts, k),
+        }
+    }
+
+    #[inline(never)]
+    fn step_alu_n<const P: u8, const N: usize>(&mut self, kernel: &Kernel, counts: &mut Counts, k: usize) {
+        let pc = self.pc;
+        let ops = &kernel.ops[pc..pc + k];
+        for op in ops {
+            self.execute_alu::<P, N>(op);
+        }
+        counts.issue_ops(ops, self.exec, self.helper_mask);
+        self.issued_in_group += k as u64;
+        self.pc = pc + k;
+    }
+
     /// Runs the loaded group to its end: [`Context::step`] until
     /// [`Context::finished`], with the dispatch chosen once per group.
     pub fn run_group(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<(), ExecError> {

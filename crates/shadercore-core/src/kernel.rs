@@ -104,13 +104,20 @@ pub struct Blocks {
     summary: Vec<(u32, u32)>,
     /// Each run's opcodes with their numbers of instructions.
     opcodes: Vec<(Opcode, u32)>,
+    /// Per pc: the end of the ALU instructions from pc on (pc itself when
+    /// the instruction at pc is not one), for runs entered in the middle.
+    alu_end: Vec<u32>,
 }
 
 impl Blocks {
     pub fn new(ops: &[MicroOp]) -> Blocks {
         let alu = |op: &MicroOp| op.opcode.class() == OpClass::Alu;
-        let mut blocks =
-            Blocks { end: (0..ops.len() as u32).collect(), summary: vec![(0, 0); ops.len()], opcodes: Vec::new() };
+        let mut blocks = Blocks {
+            end: (0..ops.len() as u32).collect(),
+            summary: vec![(0, 0); ops.len()],
+            opcodes: Vec::new(),
+            alu_end: (0..ops.len() as u32).collect(),
+        };
         let mut start = 0;
         while start < ops.len() {
             if !alu(&ops[start]) {
@@ -127,6 +134,7 @@ impl Blocks {
                 }
             }
             blocks.end[start] = end as u32;
+            blocks.alu_end[start..end].fill(end as u32);
             blocks.summary[start] = (first, blocks.opcodes.len() as u32);
             start = end;
         }
@@ -137,6 +145,12 @@ impl Blocks {
     #[inline(always)]
     pub fn end(&self, pc: usize) -> usize {
         self.end[pc] as usize
+    }
+
+    /// The end of the ALU instructions from `pc` on, wherever in a run `pc` is.
+    #[inline(always)]
+    pub fn alu_end(&self, pc: usize) -> usize {
+        self.alu_end[pc] as usize
     }
 
     /// The opcodes of the run that starts at `pc`, with their numbers of instructions.

@@ -98,6 +98,16 @@ impl Counts {
         self.opcodes_of(opcodes, issuing);
     }
 
+    /// One issue of each of `ops`, all under `mask`.
+    #[inline]
+    pub fn issue_ops(&mut self, ops: &[crate::kernel::MicroOp], mask: u64, helpers: u64) {
+        self.lanes_of(ops.len() as u64, mask, helpers);
+        self.issued += ops.len() as u64;
+        for op in ops {
+            self.opcodes[op.opcode as usize] += 1;
+        }
+    }
+
     /// One issue in a bundle ([`Counts::issue_run_grouped`]) by the groups
     /// with a lane in `present`: those that, alone, would be at this
     /// instruction, even with every lane off (an `else` or `endif` that
