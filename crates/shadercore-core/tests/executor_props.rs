@@ -98,6 +98,22 @@ fn check(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseE
     Ok(())
 }
 
+/// A bundled functional run at `lanes` against the cycle-level core, which
+/// runs every W-lane group in a context of its own: the same outputs and counts.
+fn check_bundled_against_the_cycle_core(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseError> {
+    let config = RunConfig::new(lanes).unwrap();
+    let kernel = Kernel::compile(program, batch).unwrap();
+    prop_assert_eq!(execution_lanes(&kernel, &config), 64, "the run is bundled");
+    let functional = run_functional(program, batch, &config).unwrap();
+    let cycle = run_cycle(&kernel, batch, &config, &CycleConfig::default(), &mut NoObserver).unwrap();
+    prop_assert_eq!(&functional.stats, &cycle.stats);
+    prop_assert_eq!(&functional.outputs.killed, &cycle.outputs.killed);
+    for (a, b) in functional.outputs.values.iter().zip(&cycle.outputs.values) {
+        prop_assert!(a.iter().zip(b).all(|(x, y)| same_value(*x, *y)), "outputs differ");
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::default() })]
 
@@ -129,16 +145,7 @@ proptest! {
         batch in quad_batch(),
         lanes in prop::sample::select(vec![8usize, 16, 32]),
     ) {
-        let config = RunConfig::new(lanes).unwrap();
-        let kernel = Kernel::compile(&program, &batch).unwrap();
-        prop_assert_eq!(execution_lanes(&kernel, &config), 64, "the run is bundled");
-        let functional = run_functional(&program, &batch, &config).unwrap();
-        let cycle = run_cycle(&kernel, &batch, &config, &CycleConfig::default(), &mut NoObserver).unwrap();
-        prop_assert_eq!(&functional.stats, &cycle.stats);
-        prop_assert_eq!(&functional.outputs.killed, &cycle.outputs.killed);
-        for (a, b) in functional.outputs.values.iter().zip(&cycle.outputs.values) {
-            prop_assert!(a.iter().zip(b).all(|(x, y)| same_value(*x, *y)), "outputs differ");
-        }
+        check_bundled_against_the_cycle_core(&program, &batch, lanes)?;
     }
 }
 
@@ -168,16 +175,7 @@ proptest! {
         batch in with_blocky_inputs(quad_batch()),
         lanes in prop::sample::select(vec![8usize, 16, 32]),
     ) {
-        let config = RunConfig::new(lanes).unwrap();
-        let kernel = Kernel::compile(&program, &batch).unwrap();
-        prop_assert_eq!(execution_lanes(&kernel, &config), 64, "the run is bundled");
-        let functional = run_functional(&program, &batch, &config).unwrap();
-        let cycle = run_cycle(&kernel, &batch, &config, &CycleConfig::default(), &mut NoObserver).unwrap();
-        prop_assert_eq!(&functional.stats, &cycle.stats);
-        prop_assert_eq!(&functional.outputs.killed, &cycle.outputs.killed);
-        for (a, b) in functional.outputs.values.iter().zip(&cycle.outputs.values) {
-            prop_assert!(a.iter().zip(b).all(|(x, y)| same_value(*x, *y)), "outputs differ");
-        }
+        check_bundled_against_the_cycle_core(&program, &batch, lanes)?;
     }
 }
 
