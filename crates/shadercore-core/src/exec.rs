@@ -179,6 +179,25 @@ impl std::fmt::Display for ExecError {
     }
 }
 
+/// `$ctx.$method::<P, N>(args)` for the context's precision `P` and, for the
+/// common widths, its chunk count `N` (0: read at run time): one
+/// well-predicted branch into a copy of the code made for them.
+macro_rules! specialized {
+    ($ctx:ident, $method:ident ( $($arg:expr),* )) => {
+        match ($ctx.precision, $ctx.chunks) {
+            (Precision::F32, 1) => $ctx.$method::<P_F32, 1>($($arg),*),
+            (Precision::F32, 2) => $ctx.$method::<P_F32, 2>($($arg),*),
+            (Precision::F32, 4) => $ctx.$method::<P_F32, 4>($($arg),*),
+            (Precision::F32, 8) => $ctx.$method::<P_F32, 8>($($arg),*),
+            (Precision::F32, _) => $ctx.$method::<P_F32, 0>($($arg),*),
+            (Precision::F16, _) => $ctx.$method::<P_F16, 0>($($arg),*),
+            (Precision::Fast, 1) => $ctx.$method::<P_FAST, 1>($($arg),*),
+            (Precision::Fast, 8) => $ctx.$method::<P_FAST, 8>($($arg),*),
+            (Precision::Fast, _) => $ctx.$method::<P_FAST, 0>($($arg),*),
+        }
+    };
+}
+
 /// One resident context.
 pub struct Context {
     chunks: usize,
@@ -915,19 +934,7 @@ impl Context {
     /// Issues the instruction at the program counter.
     #[inline]
     pub fn step(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
-        // One well-predicted branch per issue into a copy of the dispatch made
-        // for the precision and, for the common widths, the chunk count.
-        match (self.precision, self.chunks) {
-            (Precision::F32, 1) => self.step_n::<P_F32, 1>(kernel, env, counts),
-            (Precision::F32, 2) => self.step_n::<P_F32, 2>(kernel, env, counts),
-            (Precision::F32, 4) => self.step_n::<P_F32, 4>(kernel, env, counts),
-            (Precision::F32, 8) => self.step_n::<P_F32, 8>(kernel, env, counts),
-            (Precision::F32, _) => self.step_n::<P_F32, 0>(kernel, env, counts),
-            (Precision::F16, _) => self.step_n::<P_F16, 0>(kernel, env, counts),
-            (Precision::Fast, 1) => self.step_n::<P_FAST, 1>(kernel, env, counts),
-            (Precision::Fast, 8) => self.step_n::<P_FAST, 8>(kernel, env, counts),
-            (Precision::Fast, _) => self.step_n::<P_FAST, 0>(kernel, env, counts),
-        }
+        specialized!(self, step_n(kernel, env, counts))
     }
 
     /// The issues the group may still make before it passes its budget.
@@ -943,17 +950,7 @@ impl Context {
     pub fn step_alu(&mut self, kernel: &Kernel, counts: &mut Counts, k: usize) {
         debug_assert!(self.group_masks.is_empty() && k as u64 <= self.issues_left());
         debug_assert!(kernel.blocks.alu_end(self.pc) >= self.pc + k);
-        match (self.precision, self.chunks) {
-            (Precision::F32, 1) => self.step_alu_n::<P_F32, 1>(kernel, counts, k),
-            (Precision::F32, 2) => self.step_alu_n::<P_F32, 2>(kernel, counts, k),
-            (Precision::F32, 4) => self.step_alu_n::<P_F32, 4>(kernel, counts, k),
-            (Precision::F32, 8) => self.step_alu_n::<P_F32, 8>(kernel, counts, k),
-            (Precision::F32, _) => self.step_alu_n::<P_F32, 0>(kernel, counts, k),
-            (Precision::F16, _) => self.step_alu_n::<P_F16, 0>(kernel, counts, k),
-            (Precision::Fast, 1) => self.step_alu_n::<P_FAST, 1>(kernel, counts, k),
-            (Precision::Fast, 8) => self.step_alu_n::<P_FAST, 8>(kernel, counts, k),
-            (Precision::Fast, _) => self.step_alu_n::<P_FAST, 0>(kernel, counts, k),
-        }
+        specialized!(self, step_alu_n(kernel, counts, k))
     }
 
     #[inline(never)]

@@ -98,26 +98,20 @@ pub struct Kernel {
 /// where every branch lands.
 #[derive(Clone, Debug, Default)]
 pub struct Blocks {
-    /// Per pc: the end of the run that starts there (pc itself where none starts).
-    end: Vec<u32>,
     /// Per pc: the range of `opcodes` that counts the run that starts there.
     summary: Vec<(u32, u32)>,
     /// Each run's opcodes with their numbers of instructions.
     opcodes: Vec<(Opcode, u32)>,
     /// Per pc: the end of the ALU instructions from pc on (pc itself when
-    /// the instruction at pc is not one), for runs entered in the middle.
+    /// the instruction at pc is not one), wherever in its run pc is.
     alu_end: Vec<u32>,
 }
 
 impl Blocks {
     pub fn new(ops: &[MicroOp]) -> Blocks {
         let alu = |op: &MicroOp| op.opcode.class() == OpClass::Alu;
-        let mut blocks = Blocks {
-            end: (0..ops.len() as u32).collect(),
-            summary: vec![(0, 0); ops.len()],
-            opcodes: Vec::new(),
-            alu_end: (0..ops.len() as u32).collect(),
-        };
+        let mut blocks =
+            Blocks { summary: vec![(0, 0); ops.len()], opcodes: Vec::new(), alu_end: (0..ops.len() as u32).collect() };
         let mut start = 0;
         while start < ops.len() {
             if !alu(&ops[start]) {
@@ -133,7 +127,6 @@ impl Blocks {
                     None => blocks.opcodes.push((op.opcode, 1)),
                 }
             }
-            blocks.end[start] = end as u32;
             blocks.alu_end[start..end].fill(end as u32);
             blocks.summary[start] = (first, blocks.opcodes.len() as u32);
             start = end;
@@ -144,7 +137,13 @@ impl Blocks {
     /// The end of the run that starts at `pc` (`pc` where none starts).
     #[inline(always)]
     pub fn end(&self, pc: usize) -> usize {
-        self.end[pc] as usize
+        let end = self.alu_end[pc] as usize;
+        // The run starts at pc where the instruction before is not in it.
+        if pc == 0 || self.alu_end[pc - 1] as usize != end {
+            end
+        } else {
+            pc
+        }
     }
 
     /// The end of the ALU instructions from `pc` on, wherever in a run `pc` is.
