@@ -43,17 +43,7 @@ fn program(name: &str) -> shadercore_isa::Program {
 fn batch(shader: Shader) -> Batch {
     let mut b = Batch::new(FRAGMENTS);
     b.image_size = Some((SIDE, SIDE));
-    let mut cols: Vec<Vec<f32>> = (0..8).map(|_| Vec::with_capacity(FRAGMENTS)).collect();
-    for r in 0..SIDE {
-        for px in 0..SIDE {
-            let (x, y) = peer::ndc(px, SIDE - 1 - r, SIDE, SIDE);
-            let (w, n, uv) = peer::attributes(x, y, SIDE, SIDE);
-            for (k, a) in [w.x, w.y, w.z, n.x, n.y, n.z, uv[0], uv[1]].into_iter().enumerate() {
-                cols[k].push(a as f32);
-            }
-        }
-    }
-    for (k, c) in cols.into_iter().enumerate() {
+    for (k, c) in peer::attribute_columns(SIDE, SIDE).into_iter().enumerate() {
         b.set_input(k, c);
     }
     b.constants = shader.constants(SIDE, SIDE);

@@ -30,18 +30,8 @@ fn screen(shader: Shader) -> Value {
 /// framebuffer (rows top first, so image row r is GL row N-1-r), with the
 /// uniforms bench.c sets for that size and the screen file's texture and sampler.
 fn image_batch(shader: Shader, dir: &Path) -> PathBuf {
-    let mut inputs: Vec<Vec<f32>> = vec![Vec::new(); 8];
-    for r in 0..N {
-        for px in 0..N {
-            let (x, y) = peer::ndc(px, N - 1 - r, N, N);
-            let (w, n, uv) = peer::attributes(x, y, N, N);
-            for (k, a) in [w.x, w.y, w.z, n.x, n.y, n.z, uv[0], uv[1]].into_iter().enumerate() {
-                inputs[k].push(a as f32);
-            }
-        }
-    }
     let mut batch = json!({ "width": N, "height": N, "inputs": {} });
-    for (k, values) in inputs.into_iter().enumerate() {
+    for (k, values) in peer::attribute_columns(N, N).into_iter().enumerate() {
         batch["inputs"][format!("v{k}")] = json!(values);
     }
     let cb0 = shader.constants(N, N);
@@ -168,17 +158,7 @@ fn full_size_matches_the_reference_within_one_step() {
     for shader in Shader::ALL {
         let mut b = Batch::new((S * S) as usize);
         b.image_size = Some((S, S));
-        let mut cols: Vec<Vec<f32>> = (0..8).map(|_| Vec::with_capacity((S * S) as usize)).collect();
-        for r in 0..S {
-            for px in 0..S {
-                let (x, y) = peer::ndc(px, S - 1 - r, S, S);
-                let (w, n, uv) = peer::attributes(x, y, S, S);
-                for (k, a) in [w.x, w.y, w.z, n.x, n.y, n.z, uv[0], uv[1]].into_iter().enumerate() {
-                    cols[k].push(a as f32);
-                }
-            }
-        }
-        for (k, c) in cols.into_iter().enumerate() {
+        for (k, c) in peer::attribute_columns(S, S).into_iter().enumerate() {
             b.set_input(k, c);
         }
         b.constants = shader.constants(S, S);

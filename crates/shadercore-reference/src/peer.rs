@@ -144,6 +144,24 @@ pub fn ndc(px: u32, py: u32, width: u32, height: u32) -> (f64, f64) {
     ((px as f64 + 0.5) / width as f64 * 2.0 - 1.0, (py as f64 + 0.5) / height as f64 * 2.0 - 1.0)
 }
 
+/// The attributes of every pixel centre of a `width`×`height` framebuffer as
+/// f32 columns v0..v7 (vWorld, vNormal, vUV), in image order: rows top
+/// first, so image row r is GL row `height - 1 - r`.
+pub fn attribute_columns(width: u32, height: u32) -> [Vec<f32>; 8] {
+    let n = width as usize * height as usize;
+    let mut columns: [Vec<f32>; 8] = std::array::from_fn(|_| Vec::with_capacity(n));
+    for r in 0..height {
+        for px in 0..width {
+            let (x, y) = ndc(px, height - 1 - r, width, height);
+            let (w, nrm, uv) = attributes(x, y, width, height);
+            for (column, a) in columns.iter_mut().zip([w.x, w.y, w.z, nrm.x, nrm.y, nrm.z, uv[0], uv[1]]) {
+                column.push(a as f32);
+            }
+        }
+    }
+    columns
+}
+
 /// The smooth periodic texture function.
 pub fn tex_fn(u: f64, v: f64) -> [f64; 3] {
     let tp = 2.0 * std::f64::consts::PI;
