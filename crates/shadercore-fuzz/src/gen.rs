@@ -12,7 +12,7 @@
 use arbitrary::{Result, Unstructured};
 use shadercore_core::cycle::{CycleConfig, Scheduler, TexturePolicy};
 use shadercore_core::{Batch, Precision};
-use shadercore_isa::{Instruction, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase};
+use shadercore_isa::{Instruction, OpClass, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase};
 use shadercore_scene::screen::Screen;
 use shadercore_texture::cache::CacheConfig;
 use shadercore_texture::{Compare, Filter, MipMode, Sampler, Texture, Wrap};
@@ -23,35 +23,9 @@ const MAX_DEPTH: usize = 4;
 /// Instructions a generated program may have (before block closers).
 const MAX_INSTRUCTIONS: usize = 48;
 
-const ALU_OPS: &[Opcode] = &[
-    Opcode::Mov,
-    Opcode::Add,
-    Opcode::Sub,
-    Opcode::Mul,
-    Opcode::Madd,
-    Opcode::Min,
-    Opcode::Max,
-    Opcode::Clmp,
-    Opcode::Rcp,
-    Opcode::Rsq,
-    Opcode::Sqrt,
-    Opcode::Exp2,
-    Opcode::Log2,
-    Opcode::Sin,
-    Opcode::Cos,
-    Opcode::Pow,
-    Opcode::Dp3,
-    Opcode::Floor,
-    Opcode::Fract,
-    Opcode::Slt,
-    Opcode::Sge,
-    Opcode::Sgt,
-    Opcode::Sle,
-    Opcode::Seq,
-    Opcode::Sne,
-    Opcode::Ddx,
-    Opcode::Ddy,
-];
+/// Every ALU opcode of the ISA table, derivatives included.
+static ALU_OPS: std::sync::LazyLock<Vec<Opcode>> =
+    std::sync::LazyLock::new(|| Opcode::ALL.iter().copied().filter(|o| o.class() == OpClass::Alu).collect());
 
 const SPECIAL: &[f32] = &[
     0.0,
@@ -159,7 +133,7 @@ impl ProgramGen<'_, '_> {
             }
             match self.u.int_in_range(0u8..=15)? {
                 0..=7 => {
-                    let op = *self.u.choose(ALU_OPS)?;
+                    let op = *self.u.choose(&ALU_OPS)?;
                     let i = instruction(self.u, op)?;
                     self.out.push(i);
                 }

@@ -9,7 +9,7 @@
 
 use proptest::prelude::*;
 use shadercore_core::Batch;
-use shadercore_isa::{Instruction, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase};
+use shadercore_isa::{Instruction, OpClass, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase};
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 
 /// Loop counters and their test registers: never the destination of a random instruction.
@@ -17,33 +17,12 @@ const COUNTER: u8 = 60;
 const COUNTER_TEST: u8 = 56;
 const MAX_LOOP_DEPTH: usize = 4;
 
-const ALU_OPS: &[Opcode] = &[
-    Opcode::Mov,
-    Opcode::Add,
-    Opcode::Sub,
-    Opcode::Mul,
-    Opcode::Madd,
-    Opcode::Min,
-    Opcode::Max,
-    Opcode::Clmp,
-    Opcode::Rcp,
-    Opcode::Rsq,
-    Opcode::Sqrt,
-    Opcode::Exp2,
-    Opcode::Log2,
-    Opcode::Sin,
-    Opcode::Cos,
-    Opcode::Pow,
-    Opcode::Dp3,
-    Opcode::Floor,
-    Opcode::Fract,
-    Opcode::Slt,
-    Opcode::Sge,
-    Opcode::Sgt,
-    Opcode::Sle,
-    Opcode::Seq,
-    Opcode::Sne,
-];
+/// The ISA table's ALU opcodes but the derivatives, which are 0 without quads
+/// (the tests that want them ask for them with [`straight_program_with`]).
+fn alu_ops() -> Vec<Opcode> {
+    let derivative = |o: &Opcode| matches!(o, Opcode::Ddx | Opcode::Ddy);
+    Opcode::ALL.iter().copied().filter(|o| o.class() == OpClass::Alu && !derivative(o)).collect()
+}
 
 /// Values that exercise the edge cases of every opcode.
 fn special_f32() -> impl Strategy<Value = f32> {
@@ -171,7 +150,7 @@ enum Node {
 
 fn node() -> impl Strategy<Value = Node> {
     let leaf = prop_oneof![
-        8 => prop::sample::select(ALU_OPS).prop_flat_map(instruction).prop_map(Node::Op),
+        8 => prop::sample::select(alu_ops()).prop_flat_map(instruction).prop_map(Node::Op),
         2 => instruction(Opcode::Sample).prop_map(Node::Op),
         1 => src(1).prop_map(Node::Breakc),
         1 => Just(Node::Break),
@@ -268,7 +247,7 @@ pub fn straight_program() -> impl Strategy<Value = Program> {
 /// [`straight_program`] with some instructions of `extra` too (such as the derivatives).
 #[allow(dead_code)]
 pub fn straight_program_with(extra: &'static [Opcode]) -> impl Strategy<Value = Program> {
-    let ops: Vec<Opcode> = ALU_OPS.iter().chain(extra).copied().collect();
+    let ops: Vec<Opcode> = alu_ops().into_iter().chain(extra.iter().copied()).collect();
     let op = prop_oneof![
         8 => prop::sample::select(ops).prop_flat_map(instruction),
         2 => instruction(Opcode::Sample),
