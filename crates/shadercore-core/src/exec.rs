@@ -98,8 +98,17 @@ fn chunks<const N: usize>(regs: &[Cell<f32x8>], slot: u16) -> &[Cell<f32x8>; N] 
     let at = slot as usize * N;
     match regs.get(at..at + N).and_then(|s| s.try_into().ok()) {
         Some(c) => c,
-        None => unreachable!("slot {slot} is outside the register file"),
+        None => outside_the_register_file(slot),
     }
+}
+
+/// Out of line and taking the slot by value: a panic message formatted in
+/// place would make every ALU instruction store its operand slots to the
+/// stack first, for this path that a valid kernel never takes.
+#[cold]
+#[inline(never)]
+fn outside_the_register_file(slot: u16) -> ! {
+    unreachable!("slot {slot} is outside the register file")
 }
 
 /// An output value as stored: any NaN as the canonical quiet NaN. Inside the
