@@ -34,7 +34,6 @@ use common::{
 };
 
 /// Runs `program` on the core at `lanes` and compares everything with the interpreter.
-#[allow(clippy::needless_range_loop)] // f indexes the core's, the interpreter's and the batch's columns
 fn check(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseError> {
     if let Err(e) = validate(program) {
         return Err(TestCaseError::fail(format!("the generator made an invalid program: {e:?}\n{program}")));
@@ -44,48 +43,7 @@ fn check(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseE
     let interp = Interpreter::new(program).map_err(|e| TestCaseError::fail(format!("{e}")))?;
     let scalar = interp.run_batch(batch, DEFAULT_BUDGET).map_err(|e| TestCaseError::fail(format!("{e}")))?;
     let group = interp.group_run(batch, lanes, DEFAULT_BUDGET).map_err(|e| TestCaseError::fail(format!("{e}")))?;
-    prop_assert_eq!(&run.outputs.registers, &program.written_outputs());
-    for f in 0..batch.fragments {
-        let inputs = shadercore_reference::interp::inputs_of(batch, f);
-        prop_assert_eq!(
-            run.outputs.killed[f],
-            scalar[f].killed,
-            "W = {}, fragment {} (inputs {:?}): killed flag\n{}",
-            lanes,
-            f,
-            inputs,
-            program
-        );
-        // Killed fragments keep the outputs they had at the kill, on both
-        // sides (stricter than the documented "meaningless", and it catches
-        // writes to lanes that should be masked off).
-        for (k, &o) in run.outputs.registers.iter().enumerate() {
-            let got = run.outputs.values[k][f];
-            let want = scalar[f].outputs[o as usize];
-            prop_assert!(
-                same_value(got, want),
-                "W = {}, fragment {} (inputs {:?}): o{} is {:?} ({:#x}) on the core, {:?} ({:#x}) in the interpreter\n{}",
-                lanes,
-                f,
-                inputs,
-                o,
-                got,
-                got.to_bits(),
-                want,
-                want.to_bits(),
-                program
-            );
-        }
-        // The interpreter's two walks agree with each other.
-        prop_assert_eq!(group.fragments[f].killed, scalar[f].killed);
-        for o in 0..8 {
-            prop_assert!(
-                same_value(group.fragments[f].outputs[o], scalar[f].outputs[o]),
-                "group walk vs scalar o{}",
-                o
-            );
-        }
-    }
+    common::outputs_match_the_interpreter(&format!("W = {lanes}"), &run.outputs, &scalar, &group, batch, program)?;
     let diff = group.diff_stats(&run.stats);
     prop_assert!(
         diff.is_empty(),

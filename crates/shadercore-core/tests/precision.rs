@@ -45,7 +45,6 @@ fn config(lanes: usize, precision: Precision) -> RunConfig {
 /// Runs `program` on the core at `lanes` in `precision` and compares
 /// everything with the interpreter in the same precision, and cycle mode's
 /// outputs with functional mode's.
-#[allow(clippy::needless_range_loop)] // f indexes the core's, the interpreter's and the batch's columns
 fn check(program: &Program, batch: &Batch, lanes: usize, precision: Precision) -> Result<(), TestCaseError> {
     if let Err(e) = validate(program) {
         return Err(TestCaseError::fail(format!("the generator made an invalid program: {e:?}\n{program}")));
@@ -62,38 +61,11 @@ fn check(program: &Program, batch: &Batch, lanes: usize, precision: Precision) -
             .map_err(|e| TestCaseError::fail(format!("cycle run failed: {e}\n{program}")))?;
         shadercore_core::RunResult { outputs: c.outputs, stats: c.stats }
     };
-    prop_assert_eq!(&run.outputs.registers, &program.written_outputs());
+    let label = format!("{precision:?}, W = {lanes}");
+    common::outputs_match_the_interpreter(&label, &run.outputs, &scalar, &group, batch, program)?;
     prop_assert_eq!(&cycle.outputs.killed, &run.outputs.killed);
-    for f in 0..batch.fragments {
-        let inputs = shadercore_reference::interp::inputs_of(batch, f);
-        prop_assert_eq!(
-            run.outputs.killed[f],
-            scalar[f].killed,
-            "{:?}, W = {}, fragment {} (inputs {:?}): killed flag\n{}",
-            precision,
-            lanes,
-            f,
-            inputs,
-            program
-        );
-        for (k, &o) in run.outputs.registers.iter().enumerate() {
-            let got = run.outputs.values[k][f];
-            let want = scalar[f].outputs[o as usize];
-            prop_assert!(
-                same_value(got, want),
-                "{:?}, W = {}, fragment {} (inputs {:?}): o{} is {:?} ({:#x}) on the core, {:?} ({:#x}) in the interpreter\n{}",
-                precision,
-                lanes,
-                f,
-                inputs,
-                o,
-                got,
-                got.to_bits(),
-                want,
-                want.to_bits(),
-                program
-            );
-            let c = cycle.outputs.values[k][f];
+    for (k, &o) in run.outputs.registers.iter().enumerate() {
+        for (f, (&got, &c)) in run.outputs.values[k].iter().zip(&cycle.outputs.values[k]).enumerate() {
             prop_assert!(
                 same_value(got, c),
                 "{:?}: o{} of fragment {}: functional {:?}, cycle {:?}",
@@ -102,14 +74,6 @@ fn check(program: &Program, batch: &Batch, lanes: usize, precision: Precision) -
                 f,
                 got,
                 c
-            );
-        }
-        prop_assert_eq!(group.fragments[f].killed, scalar[f].killed);
-        for o in 0..8 {
-            prop_assert!(
-                same_value(group.fragments[f].outputs[o], scalar[f].outputs[o]),
-                "group walk vs scalar o{}",
-                o
             );
         }
     }

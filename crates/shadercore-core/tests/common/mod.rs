@@ -8,8 +8,10 @@
 #![allow(dead_code)]
 
 use proptest::prelude::*;
-use shadercore_core::Batch;
+use proptest::test_runner::TestCaseError;
+use shadercore_core::{Batch, Outputs};
 use shadercore_isa::{Instruction, OpClass, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase};
+use shadercore_reference::interp::{inputs_of, same_value, Fragment, GroupRun};
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 
 /// Loop counters and their test registers: never the destination of a random instruction.
@@ -329,4 +331,55 @@ fn batch_of(n: usize) -> impl Strategy<Value = Batch> {
             }
             b
         })
+}
+
+/// The core's outputs against the scalar interpreter's, fragment by fragment:
+/// the written registers, the killed flags, and every output bit for bit
+/// (any NaN equals any NaN). Killed fragments keep the outputs they had at
+/// the kill on both sides (stricter than the documented "meaningless", and
+/// it catches writes to lanes that should be masked off). Also checks that
+/// the interpreter's two walks agree. `label` names the configuration.
+#[allow(dead_code)]
+pub fn outputs_match_the_interpreter(
+    label: &str,
+    outputs: &Outputs,
+    scalar: &[Fragment],
+    group: &GroupRun,
+    batch: &Batch,
+    program: &Program,
+) -> Result<(), TestCaseError> {
+    prop_assert_eq!(&outputs.registers, &program.written_outputs());
+    for (f, want) in scalar.iter().enumerate() {
+        let inputs = inputs_of(batch, f);
+        prop_assert_eq!(
+            outputs.killed[f],
+            want.killed,
+            "{}, fragment {} (inputs {:?}): killed flag\n{}",
+            label,
+            f,
+            inputs,
+            program
+        );
+        for (k, &o) in outputs.registers.iter().enumerate() {
+            let (got, want) = (outputs.values[k][f], want.outputs[o as usize]);
+            prop_assert!(
+                same_value(got, want),
+                "{}, fragment {} (inputs {:?}): o{} is {:?} ({:#x}) on the core, {:?} ({:#x}) in the interpreter\n{}",
+                label,
+                f,
+                inputs,
+                o,
+                got,
+                got.to_bits(),
+                want,
+                want.to_bits(),
+                program
+            );
+        }
+        prop_assert_eq!(group.fragments[f].killed, want.killed);
+        for o in 0..8 {
+            prop_assert!(same_value(group.fragments[f].outputs[o], want.outputs[o]), "group walk vs scalar o{}", o);
+        }
+    }
+    Ok(())
 }
