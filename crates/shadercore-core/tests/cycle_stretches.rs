@@ -12,7 +12,6 @@
 use proptest::prelude::*;
 use shadercore_core::cycle::{run_cycle, CycleConfig, Observer, Scheduler, StallReason, TexturePolicy};
 use shadercore_core::{Issue, Kernel, RunConfig};
-use shadercore_reference::interp::same_value;
 
 mod common;
 use common::{batch, program, with_blocky_inputs};
@@ -94,10 +93,7 @@ proptest! {
             (Ok(a), Ok(b)) => {
                 prop_assert_eq!(&a.cycle, &b.cycle);
                 prop_assert_eq!(&a.stats, &b.stats);
-                prop_assert_eq!(&a.outputs.killed, &b.outputs.killed);
-                for (x, y) in a.outputs.values.iter().zip(&b.outputs.values) {
-                    prop_assert!(x.iter().zip(y).all(|(p, q)| same_value(*p, *q)), "outputs differ");
-                }
+                common::same_outputs("one issue at a time against stretched", &a.outputs, &b.outputs)?;
             }
             (Err(a), Err(b)) => prop_assert_eq!(a.to_string(), b.to_string()),
             (a, b) => prop_assert!(false, "one failed, the other did not: {:?} / {:?}", a.err(), b.err()),

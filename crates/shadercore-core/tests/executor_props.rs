@@ -24,7 +24,7 @@ use proptest::test_runner::TestCaseError;
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
 use shadercore_core::{run::execution_lanes, run_functional, Batch, Kernel, RunConfig};
 use shadercore_isa::{validate, Opcode, Program};
-use shadercore_reference::interp::{same_value, Interpreter, DEFAULT_BUDGET};
+use shadercore_reference::interp::{Interpreter, DEFAULT_BUDGET};
 
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 
@@ -65,11 +65,7 @@ fn check_bundled_against_the_cycle_core(program: &Program, batch: &Batch, lanes:
     let functional = run_functional(program, batch, &config).unwrap();
     let cycle = run_cycle(&kernel, batch, &config, &CycleConfig::default(), &mut NoObserver).unwrap();
     prop_assert_eq!(&functional.stats, &cycle.stats);
-    prop_assert_eq!(&functional.outputs.killed, &cycle.outputs.killed);
-    for (a, b) in functional.outputs.values.iter().zip(&cycle.outputs.values) {
-        prop_assert!(a.iter().zip(b).all(|(x, y)| same_value(*x, *y)), "outputs differ");
-    }
-    Ok(())
+    common::same_outputs("bundled functional against cycle", &functional.outputs, &cycle.outputs)
 }
 
 proptest! {

@@ -56,27 +56,11 @@ fn check(program: &Program, batch: &Batch, lanes: usize, precision: Precision) -
     let scalar = interp.run_batch(batch, DEFAULT_BUDGET).map_err(|e| TestCaseError::fail(format!("{e}")))?;
     let group = interp.group_run(batch, lanes, DEFAULT_BUDGET).map_err(|e| TestCaseError::fail(format!("{e}")))?;
     let kernel = Kernel::compile(program, batch).unwrap();
-    let cycle = {
-        let c = run_cycle(&kernel, batch, &run_config, &CycleConfig::default(), &mut NoObserver)
-            .map_err(|e| TestCaseError::fail(format!("cycle run failed: {e}\n{program}")))?;
-        shadercore_core::RunResult { outputs: c.outputs, stats: c.stats }
-    };
+    let cycle = run_cycle(&kernel, batch, &run_config, &CycleConfig::default(), &mut NoObserver)
+        .map_err(|e| TestCaseError::fail(format!("cycle run failed: {e}\n{program}")))?;
     let label = format!("{precision:?}, W = {lanes}");
     common::outputs_match_the_interpreter(&label, &run.outputs, &scalar, &group, batch, program)?;
-    prop_assert_eq!(&cycle.outputs.killed, &run.outputs.killed);
-    for (k, &o) in run.outputs.registers.iter().enumerate() {
-        for (f, (&got, &c)) in run.outputs.values[k].iter().zip(&cycle.outputs.values[k]).enumerate() {
-            prop_assert!(
-                same_value(got, c),
-                "{:?}: o{} of fragment {}: functional {:?}, cycle {:?}",
-                precision,
-                o,
-                f,
-                got,
-                c
-            );
-        }
-    }
+    common::same_outputs(&format!("{label}: functional against cycle"), &run.outputs, &cycle.outputs)?;
     let diff = group.diff_stats(&run.stats);
     prop_assert!(diff.is_empty(), "{:?}, W = {}: counts differ: {:#?}\n{}", precision, lanes, diff, program);
     Ok(())

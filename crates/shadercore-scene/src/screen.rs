@@ -514,8 +514,8 @@ impl<'a> Raster<'a> {
         let first = job.y0 as usize * self.screen.width as usize + job.x0 as usize;
         // Pixel centres first (exact: integers plus ½ below 2^23), then their
         // offset from the triangle's origin, so a pixel's inputs depend on its
-        // coordinates only, never on the block it falls in.
-        // The offsets are the same for every input: computed once per group.
+        // coordinates only, never on the block it falls in. The offsets are
+        // the same for every input, so they are computed once per group.
         let (bx, by) = (f32x8::splat(job.x0 as f32), f32x8::splat(job.y0 as f32));
         let (ox, oy) = (f32x8::splat(s.origin.0), f32x8::splat(s.origin.1));
         let (mut rx, mut ry) = ([f32x8::splat(0.0); 8], [f32x8::splat(0.0); 8]);
@@ -764,12 +764,10 @@ fn write_pixels(
         let at = |dx: u32, dy: u32| (y0 + cy + dy) as usize * width + (x0 + cx + dx) as usize;
         if m == 0xff && grid.row_pairs {
             // Two side-by-side quads: lanes 0 1 4 5 are the top row, 2 3 6 7 the bottom.
-            // As pairs of lanes, (0 1) (2 3) (4 5) (6 7): one shuffle, two stores.
-            let pairs: [u64; 4] = wide::bytemuck::cast(px);
             let top = at(0, 0);
-            rows[top..top + 4].copy_from_slice(&wide::bytemuck::cast::<_, [u32; 4]>([pairs[0], pairs[2]]));
+            rows[top..top + 4].copy_from_slice(&[px[0], px[1], px[4], px[5]]);
             let bottom = at(0, 1);
-            rows[bottom..bottom + 4].copy_from_slice(&wide::bytemuck::cast::<_, [u32; 4]>([pairs[1], pairs[3]]));
+            rows[bottom..bottom + 4].copy_from_slice(&[px[2], px[3], px[6], px[7]]);
         } else {
             let mut bits = m;
             while bits != 0 {

@@ -383,3 +383,19 @@ pub fn outputs_match_the_interpreter(
     }
     Ok(())
 }
+
+/// Two runs' outputs are the same: the same registers, the same killed
+/// flags, and every value bit for bit (any NaN equals any NaN), reporting the
+/// first one that differs. `what` names the two runs.
+#[allow(dead_code)]
+pub fn same_outputs(what: &str, a: &Outputs, b: &Outputs) -> Result<(), TestCaseError> {
+    prop_assert_eq!(&a.registers, &b.registers, "{}: registers", what);
+    prop_assert_eq!(&a.killed, &b.killed, "{}: killed flags", what);
+    for (k, (x, y)) in a.values.iter().zip(&b.values).enumerate() {
+        prop_assert_eq!(x.len(), y.len(), "{}: o{} column lengths", what, a.registers[k]);
+        if let Some(f) = x.iter().zip(y).position(|(p, q)| !same_value(*p, *q)) {
+            prop_assert!(false, "{}: o{} of fragment {}: {:?} against {:?}", what, a.registers[k], f, x[f], y[f]);
+        }
+    }
+    Ok(())
+}
