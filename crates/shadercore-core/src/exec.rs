@@ -612,19 +612,22 @@ impl Context {
 
     /// Computes `f` of the `K` sources for every chunk and writes it to `dst`
     /// on the active lanes (rounded to f16 first under `P_F16`, so masked-off
-    /// lanes keep their values). `N` is the chunk count when known at compile
+    /// lanes keep their values), or, when `whole` ([`MicroOp::writes_whole`]:
+    /// no lane that is off reads the old values), to every lane of each chunk
+    /// with an active lane, without the blend. `N` is the chunk count when known at compile
     /// time (0: read it from the context), so the common widths get straight-line code.
     #[inline(always)]
     fn alu<const P: u8, const N: usize, const K: usize>(
         &mut self,
         dst: u16,
+        whole: bool,
         srcs: [SrcRef; K],
         f: impl Fn([f32x8; K]) -> f32x8,
     ) {
         if srcs.iter().all(|s| s.mods == 0) {
-            self.alu_with::<P, N, K, false>(dst, srcs, f)
+            self.alu_with::<P, N, K, false>(dst, whole, srcs, f)
         } else {
-            self.alu_with::<P, N, K, true>(dst, srcs, f)
+            self.alu_with::<P, N, K, true>(dst, whole, srcs, f)
         }
     }
 
@@ -632,12 +635,13 @@ impl Context {
     fn alu_with<const P: u8, const N: usize, const K: usize, const MODS: bool>(
         &mut self,
         dst: u16,
+        whole: bool,
         srcs: [SrcRef; K],
         f: impl Fn([f32x8; K]) -> f32x8,
     ) {
         // One chunk (8 lanes) measured faster on the plain path below.
         if N > 1 {
-            return self.alu_fixed::<P, N, K, MODS>(dst, srcs, f);
+            return self.alu_fixed::<P, N, K, MODS>(dst, whole, srcs, f);
         }
         let n = if N == 0 { self.chunks } else { N };
         // Plain loops, not array maps: those are not always inlined.
@@ -664,15 +668,20 @@ impl Context {
             for c in 0..n {
                 regs[d + c] = compute(regs, c);
             }
-        } else {
+        } else if whole {
             for c in 0..n {
                 // A chunk with no running lane keeps its values: skip its work
                 // (a branch coherent over 8 lanes costs only the side it takes).
-                if (self.exec >> (c * CHUNK)) & 0xff == 0 {
-                    continue;
+                if (self.exec >> (c * CHUNK)) & 0xff != 0 {
+                    regs[d + c] = compute(regs, c);
                 }
-                let v = compute(regs, c);
-                regs[d + c] = self.lane_masks[c].select(v, regs[d + c]);
+            }
+        } else {
+            for c in 0..n {
+                if (self.exec >> (c * CHUNK)) & 0xff != 0 {
+                    let v = compute(regs, c);
+                    regs[d + c] = self.lane_masks[c].select(v, regs[d + c]);
+                }
             }
         }
     }
@@ -685,6 +694,7 @@ impl Context {
     fn alu_fixed<const P: u8, const N: usize, const K: usize, const MODS: bool>(
         &mut self,
         dst: u16,
+        whole: bool,
         srcs: [SrcRef; K],
         f: impl Fn([f32x8; K]) -> f32x8,
     ) {
@@ -707,10 +717,16 @@ impl Context {
             for (c, out) in d.iter().enumerate() {
                 out.set(compute(c));
             }
-        } else {
+        } else if whole {
             for (c, out) in d.iter().enumerate() {
                 // A chunk with no running lane keeps its values: skip its work
                 // (a branch coherent over 8 lanes costs only the side it takes).
+                if (self.exec >> (c * CHUNK)) & 0xff != 0 {
+                    out.set(compute(c));
+                }
+            }
+        } else {
+            for (c, out) in d.iter().enumerate() {
                 if (self.exec >> (c * CHUNK)) & 0xff != 0 {
                     out.set(self.lane_masks[c].select(compute(c), out.get()));
                 }
@@ -720,12 +736,12 @@ impl Context {
 
     #[inline(always)]
     fn unary<const P: u8, const N: usize>(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
-        self.alu::<P, N, 1>(op.dst, [op.src[0]], |[a]| f(a));
+        self.alu::<P, N, 1>(op.dst, op.writes_whole, [op.src[0]], |[a]| f(a));
     }
 
     #[inline(always)]
     fn binary<const P: u8, const N: usize>(&mut self, op: &MicroOp, f: impl Fn(f32x8, f32x8) -> f32x8) {
-        self.alu::<P, N, 2>(op.dst, [op.src[0], op.src[1]], |[a, b]| f(a, b));
+        self.alu::<P, N, 2>(op.dst, op.writes_whole, [op.src[0], op.src[1]], |[a, b]| f(a, b));
     }
 
     /// The lanes where source `a` is not zero (NaN counts as not zero).
@@ -916,11 +932,11 @@ impl Context {
     fn derivative<const P: u8, const N: usize>(&mut self, op: &MicroOp, vertical: bool) {
         let a = op.src[0];
         if !self.quads {
-            self.alu::<P, N, 1>(op.dst, [a], |_| f32x8::splat(0.0));
+            self.alu::<P, N, 1>(op.dst, op.writes_whole, [a], |_| f32x8::splat(0.0));
             return;
         }
         let other = if vertical { 2 } else { 1 };
-        self.alu::<P, N, 1>(op.dst, [a], |[v]| {
+        self.alu::<P, N, 1>(op.dst, op.writes_whole, [a], |[v]| {
             let x = v.to_array();
             let mut out = [0.0f32; 8];
             for q in 0..2 {
@@ -1050,7 +1066,7 @@ impl Context {
             Opcode::Sub => self.binary::<P, N>(op, |a, b| a - b),
             Opcode::Mul => self.binary::<P, N>(op, |a, b| a * b),
             Opcode::Madd => {
-                self.alu::<P, N, 3>(op.dst, op.src, |[a, b, c]| a * b + c);
+                self.alu::<P, N, 3>(op.dst, op.writes_whole, op.src, |[a, b, c]| a * b + c);
             }
             // A uniform bound that `Kernel::compile` found exact for a compare
             // and a select takes two instructions instead of nine.
@@ -1065,11 +1081,11 @@ impl Context {
                 _ => self.binary::<P, N>(op, m::max),
             },
             Opcode::Clmp => match op.select_bounds {
-                0b110 => self.alu::<P, N, 3>(op.dst, op.src, |[a, lo, hi]| {
+                0b110 => self.alu::<P, N, 3>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| {
                     let y = a.simd_gt(lo).select(a, lo);
                     y.simd_lt(hi).select(y, hi)
                 }),
-                _ => self.alu::<P, N, 3>(op.dst, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
+                _ => self.alu::<P, N, 3>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
             },
             Opcode::Rcp if P == P_FAST => self.unary::<P, N>(op, fast::vector::rcp),
             Opcode::Rsq if P == P_FAST => self.unary::<P, N>(op, fast::vector::rsq),
@@ -1089,7 +1105,7 @@ impl Context {
                 let [a, b, _] = op.src;
                 let (a1, a2) = (Self::component(a, 1), Self::component(a, 2));
                 let (b1, b2) = (Self::component(b, 1), Self::component(b, 2));
-                self.alu::<P, N, 6>(op.dst, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
+                self.alu::<P, N, 6>(op.dst, op.writes_whole, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
                     (x0 * y0 + x1 * y1) + x2 * y2
                 });
             }

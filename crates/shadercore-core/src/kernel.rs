@@ -37,6 +37,11 @@ pub struct MicroOp {
     /// value that a plain compare-and-select bounds exactly as IEEE
     /// `maximumNumber`/`minimumNumber` do (see [`select_bound`]).
     pub select_bounds: u8,
+    /// An ALU write that may fill every lane of the destination, not only
+    /// the running ones: no lane that is off reads what it leaves there
+    /// ([`shadercore_isa::live::whole_writes`]), so the executor skips the
+    /// blend with the old values.
+    pub writes_whole: bool,
 }
 
 /// Whether a uniform `bound` of `max(x, bound)` (`upper` false) or
@@ -241,6 +246,7 @@ impl Kernel {
         // None: not mentioned yet; Some(true): must be cleared.
         let mut first_use: Vec<Option<bool>> = vec![None; uniform_base as usize];
         let mut depth = 0usize;
+        let whole = shadercore_isa::live::whole_writes(&program.instructions, &flow);
         for (pc, instr) in program.instructions.iter().enumerate() {
             let mut d = Deps::default();
             let mut reads = instr.read_registers();
@@ -285,6 +291,7 @@ impl Kernel {
                 skip: flow.skip[pc],
                 coord3: false,
                 select_bounds: 0,
+                writes_whole: whole[pc],
             };
             if let Some(Operand::Src(Src { base: SrcBase::Reg(r), .. })) = instr.operands.get(1) {
                 op.coord3 = instr.opcode.class() == shadercore_isa::OpClass::Tex && r.index + 2 < r.file.size();

@@ -121,6 +121,31 @@ fn derivatives_are_coarse_and_helpers_extrapolate() {
 }
 
 /// A list of fragments has no quads: ddx and ddy are +0, there are no helper lanes.
+/// `ddx` in a divergent block reads a lane that is off as its register last
+/// held: the value from before the block, not what the block computed on the
+/// running lanes. With only the left column running (v1 = x mod 2 < 0.5), r1
+/// is 2x on the left lane and still x + 1 on the right one, so ddx is
+/// (x + 1) − 2x = 1 − x, exact for these small integers. The block's write of
+/// r1 is dead after it, so only the rule that registers other lanes read are
+/// never written whole ([`shadercore_isa::live`]) keeps the right lane's x + 1.
+#[test]
+fn derivatives_in_a_divergent_block_read_the_lanes_that_are_off() {
+    let src = "mov r1, v0\nslt r3, v1, l(0.5)\nif r3\n  mul r1, v0, l(2.0)\n  ddx r2, r1\n  mov o0, r2\nendif";
+    for &(w, h) in &[(2u32, 2u32), (8, 8), (16, 3), (34, 6)] {
+        let batch = image_batch(w, h, &[&|x, _| x as f32, &|x, _| (x % 2) as f32]);
+        for lanes in LANES {
+            let r = run(src, &batch, lanes);
+            for y in 0..h {
+                for x in 0..w {
+                    let want = if x % 2 == 0 { 1.0 - x as f32 } else { 0.0 };
+                    let got = r.outputs.register(0).unwrap()[(y * w + x) as usize];
+                    assert_eq!(got, want, "{w}x{h} at ({x}, {y}), {lanes} lanes");
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn list_batches_have_zero_derivatives() {
     let mut batch = Batch::new(37);

@@ -9,6 +9,7 @@ pub mod check;
 pub mod diag;
 pub mod flow;
 pub mod listing;
+pub mod live;
 pub mod op;
 pub mod program;
 
