@@ -614,10 +614,11 @@ impl Context {
     /// on the active lanes (rounded to f16 first under `P_F16`, so masked-off
     /// lanes keep their values), or, when `whole` ([`MicroOp::writes_whole`]:
     /// no lane that is off reads the old values), to every lane of each chunk
-    /// with an active lane, without the blend. `N` is the chunk count when known at compile
+    /// with an active lane, without the blend. `F`: every lane of the group
+    /// runs (`self.full`), tested once per ALU run by the caller. `N` is the chunk count when known at compile
     /// time (0: read it from the context), so the common widths get straight-line code.
     #[inline(always)]
-    fn alu<const P: u8, const N: usize, const K: usize>(
+    fn alu<const P: u8, const N: usize, const K: usize, const F: bool>(
         &mut self,
         dst: u16,
         whole: bool,
@@ -625,14 +626,14 @@ impl Context {
         f: impl Fn([f32x8; K]) -> f32x8,
     ) {
         if srcs.iter().all(|s| s.mods == 0) {
-            self.alu_with::<P, N, K, false>(dst, whole, srcs, f)
+            self.alu_with::<P, N, K, false, F>(dst, whole, srcs, f)
         } else {
-            self.alu_with::<P, N, K, true>(dst, whole, srcs, f)
+            self.alu_with::<P, N, K, true, F>(dst, whole, srcs, f)
         }
     }
 
     #[inline(always)]
-    fn alu_with<const P: u8, const N: usize, const K: usize, const MODS: bool>(
+    fn alu_with<const P: u8, const N: usize, const K: usize, const MODS: bool, const F: bool>(
         &mut self,
         dst: u16,
         whole: bool,
@@ -641,7 +642,7 @@ impl Context {
     ) {
         // One chunk (8 lanes) measured faster on the plain path below.
         if N > 1 {
-            return self.alu_fixed::<P, N, K, MODS>(dst, whole, srcs, f);
+            return self.alu_fixed::<P, N, K, MODS, F>(dst, whole, srcs, f);
         }
         let n = if N == 0 { self.chunks } else { N };
         // Plain loops, not array maps: those are not always inlined.
@@ -664,7 +665,7 @@ impl Context {
             }
             finish::<P>(f(x))
         };
-        if self.full {
+        if F {
             for c in 0..n {
                 regs[d + c] = compute(regs, c);
             }
@@ -691,7 +692,7 @@ impl Context {
     /// bounds check each, none per chunk, however many sources; cells because
     /// the destination may be a source), so every chunk loop unrolls.
     #[inline(always)]
-    fn alu_fixed<const P: u8, const N: usize, const K: usize, const MODS: bool>(
+    fn alu_fixed<const P: u8, const N: usize, const K: usize, const MODS: bool, const F: bool>(
         &mut self,
         dst: u16,
         whole: bool,
@@ -713,7 +714,7 @@ impl Context {
             }
             finish::<P>(f(x))
         };
-        if self.full {
+        if F {
             for (c, out) in d.iter().enumerate() {
                 out.set(compute(c));
             }
@@ -735,13 +736,13 @@ impl Context {
     }
 
     #[inline(always)]
-    fn unary<const P: u8, const N: usize>(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
-        self.alu::<P, N, 1>(op.dst, op.writes_whole, [op.src[0]], |[a]| f(a));
+    fn unary<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
+        self.alu::<P, N, 1, F>(op.dst, op.writes_whole, [op.src[0]], |[a]| f(a));
     }
 
     #[inline(always)]
-    fn binary<const P: u8, const N: usize>(&mut self, op: &MicroOp, f: impl Fn(f32x8, f32x8) -> f32x8) {
-        self.alu::<P, N, 2>(op.dst, op.writes_whole, [op.src[0], op.src[1]], |[a, b]| f(a, b));
+    fn binary<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp, f: impl Fn(f32x8, f32x8) -> f32x8) {
+        self.alu::<P, N, 2, F>(op.dst, op.writes_whole, [op.src[0], op.src[1]], |[a, b]| f(a, b));
     }
 
     /// The lanes where source `a` is not zero (NaN counts as not zero).
@@ -929,14 +930,14 @@ impl Context {
 
     /// `ddx`/`ddy`: within each quad, the difference right − left (top row) or
     /// bottom − top (left column), the same for the quad's four lanes.
-    fn derivative<const P: u8, const N: usize>(&mut self, op: &MicroOp, vertical: bool) {
+    fn derivative<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp, vertical: bool) {
         let a = op.src[0];
         if !self.quads {
-            self.alu::<P, N, 1>(op.dst, op.writes_whole, [a], |_| f32x8::splat(0.0));
+            self.alu::<P, N, 1, F>(op.dst, op.writes_whole, [a], |_| f32x8::splat(0.0));
             return;
         }
         let other = if vertical { 2 } else { 1 };
-        self.alu::<P, N, 1>(op.dst, op.writes_whole, [a], |[v]| {
+        self.alu::<P, N, 1, F>(op.dst, op.writes_whole, [a], |[v]| {
             let x = v.to_array();
             let mut out = [0.0f32; 8];
             for q in 0..2 {
@@ -982,8 +983,14 @@ impl Context {
     fn step_alu_n<const P: u8, const N: usize>(&mut self, kernel: &Kernel, counts: &mut Counts, k: usize) {
         let pc = self.pc;
         let ops = &kernel.ops[pc..pc + k];
-        for op in ops {
-            self.execute_alu::<P, N>(op);
+        if self.full {
+            for op in ops {
+                self.execute_alu::<P, N, true>(op);
+            }
+        } else {
+            for op in ops {
+                self.execute_alu::<P, N, false>(op);
+            }
         }
         counts.issue_ops(ops, self.exec, self.helper_mask);
         self.issued_in_group += k as u64;
@@ -1038,8 +1045,15 @@ impl Context {
             // A straight ALU run within the budget goes in one step; anything
             // else (and a run that would pass the budget, to stop at its exact pc) one instruction at a time.
             if len > 1 && self.issued_in_group + len <= self.budget {
-                for op in &kernel.ops[pc..end] {
-                    self.execute_alu::<P, N>(op);
+                // The mask is the same for the whole run: test it once.
+                if self.full {
+                    for op in &kernel.ops[pc..end] {
+                        self.execute_alu::<P, N, true>(op);
+                    }
+                } else {
+                    for op in &kernel.ops[pc..end] {
+                        self.execute_alu::<P, N, false>(op);
+                    }
                 }
                 self.issued_in_group += len;
                 let opcodes = kernel.blocks.opcodes(pc);
@@ -1059,66 +1073,66 @@ impl Context {
     /// Runs an ALU instruction (the ISA table's `Alu` class) on the active
     /// lanes; it changes no mask, counts nothing and cannot fail.
     #[inline(always)]
-    fn execute_alu<const P: u8, const N: usize>(&mut self, op: &MicroOp) {
+    fn execute_alu<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp) {
         match op.opcode {
-            Opcode::Mov => self.unary::<P, N>(op, |a| a),
-            Opcode::Add => self.binary::<P, N>(op, |a, b| a + b),
-            Opcode::Sub => self.binary::<P, N>(op, |a, b| a - b),
-            Opcode::Mul => self.binary::<P, N>(op, |a, b| a * b),
+            Opcode::Mov => self.unary::<P, N, F>(op, |a| a),
+            Opcode::Add => self.binary::<P, N, F>(op, |a, b| a + b),
+            Opcode::Sub => self.binary::<P, N, F>(op, |a, b| a - b),
+            Opcode::Mul => self.binary::<P, N, F>(op, |a, b| a * b),
             Opcode::Madd => {
-                self.alu::<P, N, 3>(op.dst, op.writes_whole, op.src, |[a, b, c]| a * b + c);
+                self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, b, c]| a * b + c);
             }
             // A uniform bound that `Kernel::compile` found exact for a compare
             // and a select takes two instructions instead of nine.
             Opcode::Min => match op.select_bounds {
-                0b10 => self.binary::<P, N>(op, |a, b| a.simd_lt(b).select(a, b)),
-                0b01 => self.binary::<P, N>(op, |a, b| b.simd_lt(a).select(b, a)),
-                _ => self.binary::<P, N>(op, m::min),
+                0b10 => self.binary::<P, N, F>(op, |a, b| a.simd_lt(b).select(a, b)),
+                0b01 => self.binary::<P, N, F>(op, |a, b| b.simd_lt(a).select(b, a)),
+                _ => self.binary::<P, N, F>(op, m::min),
             },
             Opcode::Max => match op.select_bounds {
-                0b10 => self.binary::<P, N>(op, |a, b| a.simd_gt(b).select(a, b)),
-                0b01 => self.binary::<P, N>(op, |a, b| b.simd_gt(a).select(b, a)),
-                _ => self.binary::<P, N>(op, m::max),
+                0b10 => self.binary::<P, N, F>(op, |a, b| a.simd_gt(b).select(a, b)),
+                0b01 => self.binary::<P, N, F>(op, |a, b| b.simd_gt(a).select(b, a)),
+                _ => self.binary::<P, N, F>(op, m::max),
             },
             Opcode::Clmp => match op.select_bounds {
-                0b110 => self.alu::<P, N, 3>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| {
+                0b110 => self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| {
                     let y = a.simd_gt(lo).select(a, lo);
                     y.simd_lt(hi).select(y, hi)
                 }),
-                _ => self.alu::<P, N, 3>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
+                _ => self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
             },
-            Opcode::Rcp if P == P_FAST => self.unary::<P, N>(op, fast::vector::rcp),
-            Opcode::Rsq if P == P_FAST => self.unary::<P, N>(op, fast::vector::rsq),
-            Opcode::Sqrt if P == P_FAST => self.unary::<P, N>(op, fast::vector::sqrt),
-            Opcode::Exp2 if P == P_FAST => self.unary::<P, N>(op, fast::vector::exp2),
-            Opcode::Log2 if P == P_FAST => self.unary::<P, N>(op, fast::vector::log2),
-            Opcode::Pow if P == P_FAST => self.binary::<P, N>(op, fast::vector::pow),
-            Opcode::Rcp => self.unary::<P, N>(op, |a| f32x8::splat(1.0) / a),
-            Opcode::Rsq => self.unary::<P, N>(op, m::rsq),
-            Opcode::Sqrt => self.unary::<P, N>(op, |a| a.sqrt()),
-            Opcode::Exp2 => self.unary::<P, N>(op, m::exp2),
-            Opcode::Log2 => self.unary::<P, N>(op, m::log2),
-            Opcode::Sin => self.unary::<P, N>(op, m::sin),
-            Opcode::Cos => self.unary::<P, N>(op, m::cos),
-            Opcode::Pow => self.binary::<P, N>(op, m::pow),
+            Opcode::Rcp if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rcp),
+            Opcode::Rsq if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rsq),
+            Opcode::Sqrt if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::sqrt),
+            Opcode::Exp2 if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::exp2),
+            Opcode::Log2 if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::log2),
+            Opcode::Pow if P == P_FAST => self.binary::<P, N, F>(op, fast::vector::pow),
+            Opcode::Rcp => self.unary::<P, N, F>(op, |a| f32x8::splat(1.0) / a),
+            Opcode::Rsq => self.unary::<P, N, F>(op, m::rsq),
+            Opcode::Sqrt => self.unary::<P, N, F>(op, |a| a.sqrt()),
+            Opcode::Exp2 => self.unary::<P, N, F>(op, m::exp2),
+            Opcode::Log2 => self.unary::<P, N, F>(op, m::log2),
+            Opcode::Sin => self.unary::<P, N, F>(op, m::sin),
+            Opcode::Cos => self.unary::<P, N, F>(op, m::cos),
+            Opcode::Pow => self.binary::<P, N, F>(op, m::pow),
             Opcode::Dp3 => {
                 let [a, b, _] = op.src;
                 let (a1, a2) = (Self::component(a, 1), Self::component(a, 2));
                 let (b1, b2) = (Self::component(b, 1), Self::component(b, 2));
-                self.alu::<P, N, 6>(op.dst, op.writes_whole, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
+                self.alu::<P, N, 6, F>(op.dst, op.writes_whole, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
                     (x0 * y0 + x1 * y1) + x2 * y2
                 });
             }
-            Opcode::Floor => self.unary::<P, N>(op, m::floor),
-            Opcode::Fract => self.unary::<P, N>(op, m::fract),
-            Opcode::Slt => self.binary::<P, N>(op, |a, b| m::bool(a.simd_lt(b))),
-            Opcode::Sge => self.binary::<P, N>(op, |a, b| m::bool(a.simd_ge(b))),
-            Opcode::Sgt => self.binary::<P, N>(op, |a, b| m::bool(a.simd_gt(b))),
-            Opcode::Sle => self.binary::<P, N>(op, |a, b| m::bool(a.simd_le(b))),
-            Opcode::Seq => self.binary::<P, N>(op, |a, b| m::bool(a.simd_eq(b))),
-            Opcode::Sne => self.binary::<P, N>(op, |a, b| m::bool(a.simd_ne(b))),
-            Opcode::Ddx => self.derivative::<P, N>(op, false),
-            Opcode::Ddy => self.derivative::<P, N>(op, true),
+            Opcode::Floor => self.unary::<P, N, F>(op, m::floor),
+            Opcode::Fract => self.unary::<P, N, F>(op, m::fract),
+            Opcode::Slt => self.binary::<P, N, F>(op, |a, b| m::bool(a.simd_lt(b))),
+            Opcode::Sge => self.binary::<P, N, F>(op, |a, b| m::bool(a.simd_ge(b))),
+            Opcode::Sgt => self.binary::<P, N, F>(op, |a, b| m::bool(a.simd_gt(b))),
+            Opcode::Sle => self.binary::<P, N, F>(op, |a, b| m::bool(a.simd_le(b))),
+            Opcode::Seq => self.binary::<P, N, F>(op, |a, b| m::bool(a.simd_eq(b))),
+            Opcode::Sne => self.binary::<P, N, F>(op, |a, b| m::bool(a.simd_ne(b))),
+            Opcode::Ddx => self.derivative::<P, N, F>(op, false),
+            Opcode::Ddy => self.derivative::<P, N, F>(op, true),
             // Not ALU instructions: `step_as` runs them.
             _ => debug_assert!(false, "{:?} is not an ALU instruction", op.opcode),
         }
@@ -1238,7 +1252,8 @@ impl Context {
                 self.update_exec();
                 next = op.skip as usize;
             }
-            _ => self.execute_alu::<P, N>(op),
+            _ if self.full => self.execute_alu::<P, N, true>(op),
+            _ => self.execute_alu::<P, N, false>(op),
         }
         if B {
             debug_assert!(
