@@ -615,8 +615,9 @@ impl Context {
     /// lanes keep their values), or, when `whole` ([`MicroOp::writes_whole`]:
     /// no lane that is off reads the old values), to every lane of each chunk
     /// with an active lane, without the blend. `F`: every lane of the group
-    /// runs (`self.full`), tested once per ALU run by the caller. `N` is the chunk count when known at compile
-    /// time (0: read it from the context), so the common widths get straight-line code.
+    /// runs (`self.full`), tested once per ALU run by the caller. `N` is the
+    /// chunk count when known at compile time (0: read it from the context),
+    /// so the common widths get straight-line code.
     #[inline(always)]
     fn alu<const P: u8, const N: usize, const K: usize, const F: bool>(
         &mut self,

@@ -99,28 +99,28 @@ pub fn whole_writes(instructions: &[Instruction], flow: &Flow) -> Vec<bool> {
         }
     }
     let shared = read_across_lanes(instructions);
-    // Walking the program in order, the registers live where the lanes that
-    // are off come back, over the blocks open here.
+    // Walking the program in order: per open block, the registers live where
+    // the lanes that are off come back, in it and in every block around it
+    // (where `if` and `else` send the lanes that skip a part, and past the
+    // loop). The end, where killed lanes go, is under them all.
     let mut open: Vec<Regs> = Vec::new();
     let mut whole = vec![false; n];
     for (pc, instr) in instructions.iter().enumerate() {
-        let t = flow.target[pc] as usize;
+        let around = open.last().copied().unwrap_or(OUTPUTS);
         match instr.opcode {
-            Opcode::If => {
-                let resume = if instructions[t].opcode == Opcode::Else { t + 1 } else { t };
-                open.push(live[resume]);
-            }
+            Opcode::If => open.push(around | live[successors(pc)[1]]),
             Opcode::Else => {
                 open.pop();
-                open.push(live[t]);
+                let around = open.last().copied().unwrap_or(OUTPUTS);
+                open.push(around | live[successors(pc)[0]]);
             }
-            Opcode::Loop => open.push(live[t + 1]),
+            Opcode::Loop => open.push(around | live[flow.target[pc] as usize + 1]),
             Opcode::Endif | Opcode::Endloop => {
                 open.pop();
             }
             _ => {}
         }
-        let awaited = open.iter().fold(OUTPUTS, |acc, &l| acc | l);
+        let awaited = open.last().copied().unwrap_or(OUTPUTS);
         let dst = writes[pc];
         whole[pc] = instr.opcode.class() == OpClass::Alu && dst != 0 && dst & (awaited | shared) == 0;
     }
