@@ -746,6 +746,27 @@ impl Context {
         self.alu::<P, N, 2, F>(op.dst, op.writes_whole, [op.src[0], op.src[1]], |[a, b]| f(a, b));
     }
 
+    /// [`Context::unary`] as a call, for the long polynomials (`exp2`, `log2`,
+    /// `sin`, `cos`, `pow`), so that the ALU's copies do not each carry them
+    /// (build time, see [`Context::execute_run`]). One call per instruction
+    /// and group costs nothing beside the polynomial on every chunk; a call
+    /// per chunk measured 4.5% more instructions a fragment on
+    /// branchy_heavy_pixel.
+    #[inline(never)]
+    fn unary_outlined<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
+        self.unary::<P, N, F>(op, f);
+    }
+
+    /// [`Context::binary`] as a call: see [`Context::unary_outlined`].
+    #[inline(never)]
+    fn binary_outlined<const P: u8, const N: usize, const F: bool>(
+        &mut self,
+        op: &MicroOp,
+        f: impl Fn(f32x8, f32x8) -> f32x8,
+    ) {
+        self.binary::<P, N, F>(op, f);
+    }
+
     /// The lanes where source `a` is not zero (NaN counts as not zero).
     #[inline(always)]
     fn nonzero_lanes(&self, a: SrcRef) -> u64 {
@@ -984,15 +1005,7 @@ impl Context {
     fn step_alu_n<const P: u8, const N: usize>(&mut self, kernel: &Kernel, counts: &mut Counts, k: usize) {
         let pc = self.pc;
         let ops = &kernel.ops[pc..pc + k];
-        if self.full {
-            for op in ops {
-                self.execute_alu::<P, N, true>(op);
-            }
-        } else {
-            for op in ops {
-                self.execute_alu::<P, N, false>(op);
-            }
-        }
+        self.execute_run::<P, N>(ops);
         counts.issue_ops(ops, self.exec, self.helper_mask);
         self.issued_in_group += k as u64;
         self.pc = pc + k;
@@ -1046,16 +1059,7 @@ impl Context {
             // A straight ALU run within the budget goes in one step; anything
             // else (and a run that would pass the budget, to stop at its exact pc) one instruction at a time.
             if len > 1 && self.issued_in_group + len <= self.budget {
-                // The mask is the same for the whole run: test it once.
-                if self.full {
-                    for op in &kernel.ops[pc..end] {
-                        self.execute_alu::<P, N, true>(op);
-                    }
-                } else {
-                    for op in &kernel.ops[pc..end] {
-                        self.execute_alu::<P, N, false>(op);
-                    }
-                }
+                self.execute_run::<P, N>(&kernel.ops[pc..end]);
                 self.issued_in_group += len;
                 let opcodes = kernel.blocks.opcodes(pc);
                 if B {
@@ -1105,17 +1109,17 @@ impl Context {
             Opcode::Rcp if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rcp),
             Opcode::Rsq if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rsq),
             Opcode::Sqrt if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::sqrt),
-            Opcode::Exp2 if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::exp2),
-            Opcode::Log2 if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::log2),
-            Opcode::Pow if P == P_FAST => self.binary::<P, N, F>(op, fast::vector::pow),
+            Opcode::Exp2 if P == P_FAST => self.unary_outlined::<P, N, F>(op, fast::vector::exp2),
+            Opcode::Log2 if P == P_FAST => self.unary_outlined::<P, N, F>(op, fast::vector::log2),
+            Opcode::Pow if P == P_FAST => self.binary_outlined::<P, N, F>(op, fast::vector::pow),
             Opcode::Rcp => self.unary::<P, N, F>(op, |a| f32x8::splat(1.0) / a),
             Opcode::Rsq => self.unary::<P, N, F>(op, m::rsq),
             Opcode::Sqrt => self.unary::<P, N, F>(op, |a| a.sqrt()),
-            Opcode::Exp2 => self.unary::<P, N, F>(op, m::exp2),
-            Opcode::Log2 => self.unary::<P, N, F>(op, m::log2),
-            Opcode::Sin => self.unary::<P, N, F>(op, m::sin),
-            Opcode::Cos => self.unary::<P, N, F>(op, m::cos),
-            Opcode::Pow => self.binary::<P, N, F>(op, m::pow),
+            Opcode::Exp2 => self.unary_outlined::<P, N, F>(op, m::exp2),
+            Opcode::Log2 => self.unary_outlined::<P, N, F>(op, m::log2),
+            Opcode::Sin => self.unary_outlined::<P, N, F>(op, m::sin),
+            Opcode::Cos => self.unary_outlined::<P, N, F>(op, m::cos),
+            Opcode::Pow => self.binary_outlined::<P, N, F>(op, m::pow),
             Opcode::Dp3 => {
                 let [a, b, _] = op.src;
                 let (a1, a2) = (Self::component(a, 1), Self::component(a, 2));
@@ -1136,6 +1140,26 @@ impl Context {
             Opcode::Ddy => self.derivative::<P, N, F>(op, true),
             // Not ALU instructions: `step_as` runs them.
             _ => debug_assert!(false, "{:?} is not an ALU instruction", op.opcode),
+        }
+    }
+
+    /// Runs a straight stretch of ALU instructions under the unchanged mask,
+    /// which it tests once. This is the one place [`Context::execute_alu`] is
+    /// inlined, one copy for each specialization and mask: a functional run,
+    /// a cycle-level stretch and a single instruction all call it. Inlined
+    /// into each of those in each specialization, the ALU was copied 92 times
+    /// and the crate took 18 minutes to build at opt-level 1; the call costs
+    /// a few instructions a run.
+    #[inline(never)]
+    fn execute_run<const P: u8, const N: usize>(&mut self, ops: &[MicroOp]) {
+        if self.full {
+            for op in ops {
+                self.execute_alu::<P, N, true>(op);
+            }
+        } else {
+            for op in ops {
+                self.execute_alu::<P, N, false>(op);
+            }
         }
     }
 
@@ -1253,8 +1277,7 @@ impl Context {
                 self.update_exec();
                 next = op.skip as usize;
             }
-            _ if self.full => self.execute_alu::<P, N, true>(op),
-            _ => self.execute_alu::<P, N, false>(op),
+            _ => self.execute_run::<P, N>(std::slice::from_ref(op)),
         }
         if B {
             debug_assert!(
