@@ -7,7 +7,7 @@
 // Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
+use crate::common;
 
 use common::shadercore;
 use serde_json::{json, Value};
@@ -148,7 +148,7 @@ fn the_texture_is_bench_c_s() {
 
 /// The same check at bench.c's 1024×1024 in process (the core's functional
 /// run on an in-memory image batch, 64 lanes), for every pixel: slow in debug
-/// builds, so `cargo test --release --test peer -- --ignored --nocapture`.
+/// builds, so `cargo test --release --test integration peer:: -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn full_size_matches_the_reference_within_one_step() {

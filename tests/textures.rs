@@ -5,7 +5,7 @@
 // Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
+use crate::common;
 use common::shadercore;
 
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};

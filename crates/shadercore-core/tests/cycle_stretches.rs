@@ -13,7 +13,7 @@ use proptest::prelude::*;
 use shadercore_core::cycle::{run_cycle, CycleConfig, Observer, Scheduler, StallReason, TexturePolicy};
 use shadercore_core::{Issue, Kernel, RunConfig};
 
-mod common;
+use crate::common;
 use common::{batch, program, with_blocky_inputs};
 
 #[derive(Debug, PartialEq)]

@@ -28,7 +28,7 @@ use shadercore_reference::interp::{Interpreter, DEFAULT_BUDGET};
 
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 
-mod common;
+use crate::common;
 use common::{
     batch, forward_program, program, quad_batch, straight_program, straight_program_with, with_blocky_inputs,
 };

@@ -243,7 +243,7 @@ proptest! {
 
 /// The largest errors of sin and cos over every f32 in [-8192, 8192] (in ulp
 /// on [0, π/4], in 2^-24 elsewhere): `cargo test --release -p shadercore-core
-/// --test math_props -- --ignored --nocapture`.
+/// --test integration math_props:: -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn sin_cos_exhaustive_sweep() {

@@ -8,7 +8,7 @@
 //! bit (any NaN equals any NaN) against `Interpreter::with_precision`, the
 //! killed flags, the counts, and that cycle mode computes the same outputs.
 //!
-//! `cargo test --release -p shadercore-core --test precision -- --ignored`
+//! `cargo test --release -p shadercore-core --test integration precision:: -- --ignored`
 //! adds the exhaustive sweeps: f16 rounding against the `half` crate on all
 //! 2^32 f32 values, and the fast functions' error over every normal f32
 //! (they print the table the ISA manual's Precision section quotes).
@@ -33,7 +33,7 @@ type BoundCase = (&'static str, Unary, Exact, f64, fn(f32) -> bool);
 
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 
-mod common;
+use crate::common;
 use common::{batch, program};
 
 const PRECISIONS: [Precision; 3] = [Precision::F32, Precision::F16, Precision::Fast];

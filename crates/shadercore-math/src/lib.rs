@@ -565,7 +565,7 @@ pub mod f16 {
 /// and [`fast::vector`](vector) equals [`fast::scalar`](scalar) bit for bit.
 ///
 /// Maximum relative errors, measured against f64 by exhaustive sweeps over
-/// every normal f32 (`cargo test --release -p shadercore-core --test precision
+/// every normal f32 (`cargo test --release -p shadercore-core --test integration precision::
 /// -- --ignored --nocapture`; the ISA manual's Precision section has the
 /// table): `rcp` 6.7e-6 (normal results), `rsq` and `sqrt` 6.6e-4 (denormal
 /// inputs too), `exp2` 4.4e-4 (arguments in [-126, 128)), `log2` 5.1e-5, and
