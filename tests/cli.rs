@@ -1,9 +1,6 @@
 //! The command line, end to end: exit statuses and the exact messages a
 //! person sees for bad input (snapshots), and the files `run` writes.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 use common::shadercore;
 

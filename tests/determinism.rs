@@ -4,9 +4,6 @@
 //! object of `screen --stats`, which records the thread count) are
 //! measurements of the run and the only fields left out of the comparison.
 
-// Test code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 use common::shadercore;
 use std::path::{Path, PathBuf};

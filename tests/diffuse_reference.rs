@@ -22,9 +22,6 @@
 //! fall in under a 2^-20 (|u| size + 1)-texel perturbation is accepted (see
 //! `shadercore_reference::filter::nearest_candidates`).
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_core::{run_functional, Batch, RunConfig, RunResult};
 use shadercore_isa::{assemble, Program};
 use shadercore_reference::filter::{self, TexRef};

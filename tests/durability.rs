@@ -9,9 +9,6 @@
 //! normal exit, ended it. Their jobs run for seconds to hours, and are killed
 //! as soon as they are seen working.
 
-// Test code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 use common::shadercore;
 use std::path::{Path, PathBuf};

@@ -4,9 +4,6 @@
 //! backtrace, names the file and place (or the flag) it complains about, and
 //! writes no output file. The messages themselves are pinned in one snapshot.
 
-// Test code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 use common::shadercore;
 use std::path::Path;

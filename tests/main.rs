@@ -2,6 +2,9 @@
 //! binary per file linked the whole workspace again for each (CI's build
 //! time). `cargo test --test integration cli::` runs one module.
 
+// Test code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 mod cli;
@@ -18,3 +21,18 @@ mod stability;
 mod sweep;
 mod textures;
 mod trace;
+
+/// With `autotests = false` a file in `tests/` that no `mod` line names is
+/// never compiled, so its tests would silently not run.
+#[test]
+fn every_test_file_is_a_module_of_this_binary() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests");
+    let main = include_str!("main.rs");
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let stem = path.file_stem().unwrap().to_str().unwrap().to_owned();
+        if path.extension().is_some_and(|e| e == "rs") && stem != "main" {
+            assert!(main.contains(&format!("\nmod {stem};\n")), "{} is not declared in tests/main.rs", path.display());
+        }
+    }
+}

@@ -3,9 +3,6 @@
 //! functional mode and the same exact counts; and the outputs are the same
 //! bits whatever the lane count.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver, Scheduler, TexturePolicy};
 use shadercore_core::{run_kernel, Kernel, Outputs, RunConfig};
 use std::path::Path;

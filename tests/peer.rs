@@ -4,9 +4,6 @@
 //! `ref_pixel`) within 1/255 on every pixel and channel; and the shipped
 //! screen files and texture hold bench.c's uniforms and texels.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 
 use common::shadercore;

@@ -1,9 +1,6 @@
 //! `shadercore render` end to end: the files it writes, and the messages for
 //! malformed scenes (snapshots).
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 use common::shadercore;
 

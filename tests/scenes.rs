@@ -25,9 +25,6 @@
 //! Each scene also has to exercise what it claims (divergent branches, lit
 //! and shadowed pixels, the three zones of a spot light, minification, ...).
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_core::cycle::{CycleConfig, NoObserver};
 use shadercore_core::RunConfig;
 use shadercore_reference::glam::DVec3;

@@ -9,9 +9,6 @@
 //! - A malformed screen file names the file, the JSON path, what was found
 //!   and what was expected.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -32,8 +32,6 @@
 //! Not here: a nearly edge-on triangle and vertices at the near plane are the
 //! rasterizer's cases, covered by `crates/shadercore-scene/tests/raster.rs`.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 // A channel k indexes the outputs, the case's colours and the reference at once.
 #![allow(clippy::needless_range_loop)]
 

@@ -2,9 +2,6 @@
 //! independence from the thread count, resuming, sharding and merging, bad
 //! flags, and the measured figures against `run`/`render` and the theory.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 use common::shadercore;
 

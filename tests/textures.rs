@@ -2,9 +2,6 @@
 //! texture kind and sampler field of the batch format, their errors, the
 //! cache model, and the filter comparison.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 use common::shadercore;
 

@@ -1,9 +1,6 @@
 //! Traces: the Chrome Trace Event file parses back and agrees with the run's
 //! statistics; the terminal views are pinned as snapshots.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common;
 use common::shadercore;
 

@@ -1,8 +1,5 @@
 //! Shared by the integration tests: running the built binary.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use std::process::Command;
 
 /// Runs `shadercore` with `args` from the project root: (exit status, stdout, stderr).

@@ -1,4 +1,3 @@
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 //! A cube map (or a comparison) reads its coordinate's third register c+2
 //! even when no other instruction names it: that register is a temporary of
 //! its own, initially 0, never an output slot (found by the pipeline fuzz

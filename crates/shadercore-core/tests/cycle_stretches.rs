@@ -6,9 +6,6 @@
 //! must give the same outputs, counts, cycle figures, errors and the same
 //! events in the same order.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use proptest::prelude::*;
 use shadercore_core::cycle::{run_cycle, CycleConfig, Observer, Scheduler, StallReason, TexturePolicy};
 use shadercore_core::{Issue, Kernel, RunConfig};

@@ -11,9 +11,6 @@
 //! bit. Where they cannot be (a scale k that is not a power of two), the
 //! tolerance is stated at the check.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_core::{run_functional, Batch, RunConfig, RunResult};
 use shadercore_isa::assemble;
 use shadercore_reference::texture as reference;

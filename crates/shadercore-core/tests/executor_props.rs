@@ -16,9 +16,6 @@
 //! interpreter's group-level walk (which must also agree with its own
 //! one-fragment-at-a-time results).
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};

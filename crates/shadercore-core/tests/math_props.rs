@@ -1,9 +1,6 @@
 //! The ISA's arithmetic: the vector functions equal the scalar specification
 //! bit for bit, and the scalar specification is accurate against f64.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use proptest::prelude::*;
 use shadercore_core::math::{scalar, vector};
 use wide::f32x8;

@@ -13,9 +13,6 @@
 //! 2^32 f32 values, and the fast functions' error over every normal f32
 //! (they print the table the ISA manual's Precision section quotes).
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};

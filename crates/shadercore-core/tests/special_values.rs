@@ -5,9 +5,6 @@
 //! compares the outputs bit for bit: `+0` and `-0` differ, and any NaN
 //! matches a NaN.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_core::{run_functional, Batch, RunConfig, RunResult};
 use shadercore_isa::assemble;
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};

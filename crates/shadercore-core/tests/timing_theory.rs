@@ -2,9 +2,6 @@
 //! (Little's law), the texture unit's throughput bound, divergence and
 //! occupancy. These are what make the model usable for experiments.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleResult, NoObserver, Scheduler, StallReason, TexturePolicy};
 use shadercore_core::{run_kernel, Batch, Kernel, RunConfig};
 use shadercore_isa::assemble;

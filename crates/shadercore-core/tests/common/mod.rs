@@ -3,8 +3,6 @@
 //! that always end) and random batches full of special values, including the
 //! f16 and fast-function edges.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 #![allow(dead_code)]
 
 use proptest::prelude::*;
