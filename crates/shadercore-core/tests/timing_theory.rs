@@ -98,20 +98,29 @@ fn steady_utilization(n: usize, l: u64, c: usize, scheduler: Scheduler, rate: Op
 
 /// Both schedulers, the sweep N = 1..32, L = 20..1000, C = 1..64: greedy-then-
 /// oldest follows min(1, N·(C+1)/(C+1+L)); loose round robin its lockstep form.
+// One test per scheduler, so that the test harness runs the two halves of this,
+// the longest test of the crate, at once.
 #[test]
-fn latency_hiding_follows_littles_law() {
-    for scheduler in [Scheduler::Gto, Scheduler::Lrr] {
-        for &n in &[1, 2, 3, 5, 8, 13, 16, 32] {
-            for &l in &[20, 100, 333, 1000] {
-                for &c in &[1, 3, 7, 20, 64] {
-                    let (measured, predicted) = steady_utilization(n, l, c, scheduler, None);
-                    let error = (measured - predicted).abs() / predicted;
-                    assert!(
-                        error <= 0.01,
-                        "{scheduler:?} N={n} L={l} C={c}: utilization {measured:.5}, theory {predicted:.5} ({:.2}% off)",
-                        error * 100.0
-                    );
-                }
+fn latency_hiding_follows_littles_law_under_greedy_then_oldest() {
+    latency_hiding_follows_littles_law(Scheduler::Gto);
+}
+
+#[test]
+fn latency_hiding_follows_littles_law_under_loose_round_robin() {
+    latency_hiding_follows_littles_law(Scheduler::Lrr);
+}
+
+fn latency_hiding_follows_littles_law(scheduler: Scheduler) {
+    for &n in &[1, 2, 3, 5, 8, 13, 16, 32] {
+        for &l in &[20, 100, 333, 1000] {
+            for &c in &[1, 3, 7, 20, 64] {
+                let (measured, predicted) = steady_utilization(n, l, c, scheduler, None);
+                let error = (measured - predicted).abs() / predicted;
+                assert!(
+                    error <= 0.01,
+                    "{scheduler:?} N={n} L={l} C={c}: utilization {measured:.5}, theory {predicted:.5} ({:.2}% off)",
+                    error * 100.0
+                );
             }
         }
     }
