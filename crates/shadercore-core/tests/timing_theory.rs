@@ -96,22 +96,30 @@ fn steady_utilization(n: usize, l: u64, c: usize, scheduler: Scheduler, rate: Op
     (r.cycle.issue_utilization, bound)
 }
 
-/// Both schedulers, the sweep N = 1..32, L = 20..1000, C = 1..64: greedy-then-
-/// oldest follows min(1, N·(C+1)/(C+1+L)); loose round robin its lockstep form.
-// One test per scheduler, so that the test harness runs the two halves of this,
-// the longest test of the crate, at once.
+// Split so that the test harness runs the parts of this, the longest test of
+// the crate, at once. Round robin switches contexts at every issue, so no
+// stretch of ALU issues runs in one go and its runs take about three times as long.
+const CONTEXT_COUNTS: [usize; 8] = [1, 2, 3, 5, 8, 13, 16, 32];
+
 #[test]
 fn latency_hiding_follows_littles_law_under_greedy_then_oldest() {
-    latency_hiding_follows_littles_law(Scheduler::Gto);
+    latency_hiding_follows_littles_law(Scheduler::Gto, &CONTEXT_COUNTS);
 }
 
 #[test]
-fn latency_hiding_follows_littles_law_under_loose_round_robin() {
-    latency_hiding_follows_littles_law(Scheduler::Lrr);
+fn latency_hiding_follows_littles_law_under_loose_round_robin_up_to_13_contexts() {
+    latency_hiding_follows_littles_law(Scheduler::Lrr, &CONTEXT_COUNTS[..6]);
 }
 
-fn latency_hiding_follows_littles_law(scheduler: Scheduler) {
-    for &n in &[1, 2, 3, 5, 8, 13, 16, 32] {
+#[test]
+fn latency_hiding_follows_littles_law_under_loose_round_robin_from_16_contexts() {
+    latency_hiding_follows_littles_law(Scheduler::Lrr, &CONTEXT_COUNTS[6..]);
+}
+
+/// The sweep N = 1..32, L = 20..1000, C = 1..64: greedy-then-oldest follows
+/// min(1, N·(C+1)/(C+1+L)); loose round robin its lockstep form.
+fn latency_hiding_follows_littles_law(scheduler: Scheduler, context_counts: &[usize]) {
+    for &n in context_counts {
         for &l in &[20, 100, 333, 1000] {
             for &c in &[1, 3, 7, 20, 64] {
                 let (measured, predicted) = steady_utilization(n, l, c, scheduler, None);
