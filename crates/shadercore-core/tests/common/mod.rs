@@ -3,8 +3,6 @@
 //! that always end) and random batches full of special values, including the
 //! f16 and fast-function edges.
 
-#![allow(dead_code)]
-
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use shadercore_core::{Batch, Outputs};
@@ -225,7 +223,6 @@ pub fn program() -> impl Strategy<Value = Program> {
 
 /// [`program`] without loops: `if`/`else`/`endif` and `kill` besides ALU
 /// instructions and `sample`s, which functional runs bundle ([`shadercore_core::Kernel::bundles`]).
-#[allow(dead_code)]
 pub fn forward_program() -> impl Strategy<Value = Program> {
     program_with_loops(0)
 }
@@ -239,13 +236,11 @@ fn program_with_loops(max_loops: usize) -> impl Strategy<Value = Program> {
 }
 
 /// A program without control flow or `kill`: ALU instructions and `sample`s.
-#[allow(dead_code)] // each test binary uses only some of the strategies
 pub fn straight_program() -> impl Strategy<Value = Program> {
     straight_program_with(&[])
 }
 
 /// [`straight_program`] with some instructions of `extra` too (such as the derivatives).
-#[allow(dead_code)]
 pub fn straight_program_with(extra: &'static [Opcode]) -> impl Strategy<Value = Program> {
     let ops: Vec<Opcode> = alu_ops().into_iter().chain(extra.iter().copied()).collect();
     let op = prop_oneof![
@@ -267,7 +262,6 @@ pub fn batch() -> impl Strategy<Value = Batch> {
 
 /// [`batch`] as an image of `w × h` fragments, or as a rasterizer's list of
 /// quads (every fourth fragment starting a quad, some lanes helpers).
-#[allow(dead_code)]
 pub fn quad_batch() -> impl Strategy<Value = Batch> {
     prop_oneof![
         (1u32..14, 1u32..14).prop_flat_map(|(w, h)| {
@@ -291,7 +285,6 @@ pub fn quad_batch() -> impl Strategy<Value = Batch> {
 /// constant over runs of 4, 8, 16 or 32 fragments (0, -0, 1 or NaN), so
 /// that conditions on them are coherent in some groups and not in others:
 /// the bundle goes on while some of its groups jump.
-#[allow(dead_code)]
 pub fn with_blocky_inputs(batches: impl Strategy<Value = Batch>) -> impl Strategy<Value = Batch> {
     let column = (0usize..4, prop::sample::select(vec![4usize, 8, 16, 32]), prop::collection::vec(0u8..4, 1..64));
     (batches, prop::collection::vec(column, 1..4)).prop_map(|(mut b, columns)| {
@@ -337,7 +330,6 @@ fn batch_of(n: usize) -> impl Strategy<Value = Batch> {
 /// the kill on both sides (stricter than the documented "meaningless", and
 /// it catches writes to lanes that should be masked off). Also checks that
 /// the interpreter's two walks agree. `label` names the configuration.
-#[allow(dead_code)]
 pub fn outputs_match_the_interpreter(
     label: &str,
     outputs: &Outputs,
@@ -385,7 +377,6 @@ pub fn outputs_match_the_interpreter(
 /// Two runs' outputs are the same: the same registers, the same killed
 /// flags, and every value bit for bit (any NaN equals any NaN), reporting the
 /// first one that differs. `what` names the two runs.
-#[allow(dead_code)]
 pub fn same_outputs(what: &str, a: &Outputs, b: &Outputs) -> Result<(), TestCaseError> {
     prop_assert_eq!(&a.registers, &b.registers, "{}: registers", what);
     prop_assert_eq!(&a.killed, &b.killed, "{}: killed flags", what);
