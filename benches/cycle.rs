@@ -17,7 +17,7 @@ use std::path::Path;
 use std::time::Duration;
 
 fn load(name: &str) -> (Kernel, shadercore_core::Batch) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("programs");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../programs");
     let src = std::fs::read_to_string(dir.join(format!("{name}.sasm"))).unwrap();
     let program = shadercore_isa::assemble(name, &src).unwrap().program;
     let batch = shadercore_batch::load_batch(&dir.join(format!("{name}.batch.json"))).unwrap();

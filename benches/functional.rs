@@ -29,7 +29,7 @@ impl Lcg {
 }
 
 fn program(name: &str) -> shadercore_isa::Program {
-    let path = format!("{}/programs/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../programs/{name}", env!("CARGO_MANIFEST_DIR"));
     let source = std::fs::read_to_string(&path).expect("shipped program");
     assemble(&path, &source).expect("shipped program assembles").program
 }

@@ -32,7 +32,7 @@ const SIDE: u32 = 256;
 const FRAGMENTS: usize = (SIDE * SIDE) as usize;
 
 fn program(name: &str) -> shadercore_isa::Program {
-    let path = format!("{}/programs/peer/{name}.sasm", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../programs/peer/{name}.sasm", env!("CARGO_MANIFEST_DIR"));
     let source = std::fs::read_to_string(&path).expect("shipped program");
     assemble(&path, &source).expect("shipped program assembles").program
 }

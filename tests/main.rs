@@ -25,7 +25,7 @@ mod trace;
 /// With `autotests = false` a file in `tests/` that no `mod` line of its
 /// `tests/main.rs` names is never compiled, so its tests would silently not
 /// run. Checked here for every package of the workspace that turns them off
-/// (this one and shadercore-core), found from the manifests.
+/// (this one and five of the crates), found from the manifests.
 #[test]
 fn every_test_file_is_a_module_of_its_package_s_binary() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -54,5 +54,5 @@ fn every_test_file_is_a_module_of_its_package_s_binary() {
         }
         checked += 1;
     }
-    assert_eq!(checked, 2, "packages with autotests = false");
+    assert_eq!(checked, 6, "packages with autotests = false");
 }

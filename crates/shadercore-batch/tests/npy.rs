@@ -3,9 +3,6 @@
 //! form of the same data, field by field and bit for bit; bad files are
 //! errors that name the file and what was expected; no bytes make it panic.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use npyz::{DType, Order, WriterBuilder};
 use proptest::prelude::*;
 use serde_json::{json, Value};

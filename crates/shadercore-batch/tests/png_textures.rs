@@ -2,9 +2,6 @@
 //! linear values (8-bit v → v/255, 16-bit v → v/65535; grey fills r, g, b;
 //! a missing alpha is 1); malformed bytes give an error, never a panic.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_batch::image::decode_png;
 
 fn encode(width: u32, height: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) -> Vec<u8> {

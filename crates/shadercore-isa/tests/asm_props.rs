@@ -1,9 +1,6 @@
 //! Property tests of the assembler: it never panics, whatever the text, and
 //! disassembly round-trips: assemble(disassemble(p)) == p for generated programs.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use proptest::prelude::*;
 use shadercore_isa::*;
 

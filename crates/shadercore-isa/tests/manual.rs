@@ -3,9 +3,6 @@
 //! opcode, each naming the opcode's aliases, no section for an opcode that
 //! does not exist, and one row per opcode in the manual's opcode table.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_isa::Opcode;
 
 const MANUAL_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../isa/README.md");

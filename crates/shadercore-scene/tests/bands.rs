@@ -4,9 +4,6 @@
 //! shipped scenes at their own sizes and at sizes that are no multiple of the
 //! tile size.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use shadercore_scene::raster::{
     bands, coverage_counts_on, depth_prepass_on, rasterize_on, Camera, Fragment, Fragments, RasterOptions, RasterStats,
     TILE_SIZE,

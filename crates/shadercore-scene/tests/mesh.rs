@@ -1,9 +1,6 @@
 //! The built-in shapes' parameterisations, tangents, normals, winding and
 //! areas, `transformed`, `validate` and the OBJ loader.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use glam::{DVec2, DVec3, Mat4, Quat, Vec2, Vec3};
 use shadercore_scene::mesh::{self, Mesh, Vertex};
 use std::collections::BTreeMap;

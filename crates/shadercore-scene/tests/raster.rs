@@ -3,9 +3,6 @@
 //! early depth test, quads and helper lanes, exact statistics, and
 //! degenerate input.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use glam::{DVec3, DVec4, Mat4, Vec2, Vec3};
 use proptest::prelude::*;
 use shadercore_scene::mesh::{self, Mesh, Vertex};

@@ -23,9 +23,6 @@
 //!   an axis, far wider than the 2^-24 |u| w rounding) any texel the point
 //!   could fall in is accepted; elsewhere exactly one is.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use proptest::prelude::*;
 use shadercore_reference::filter::{self as reference, TexRef};
 use shadercore_texture::{sample, Filter, Sampler, Texture, Wrap};

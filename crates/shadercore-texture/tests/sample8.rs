@@ -4,9 +4,6 @@
 //! wrap and mip mode, and coordinates well past the texture (including NaN,
 //! ±Inf and values beyond the ±2^30-texel window, where it must decline).
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use proptest::prelude::*;
 use shadercore_texture::{
     lod_from_derivatives, lod_from_derivatives8, sample8_applies, sample8_bilinear, sample_texture, Filter, Footprint,

@@ -61,9 +61,6 @@
 //! Linear-mip at an integer λ is *not* a discontinuity: the pair of levels
 //! changes there, but the blend weight of the new level is 0.
 
-// Test, bench and example code may unwrap: it runs on the project's own files, not on user input.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use shadercore_reference::mip as rmip;

@@ -1,0 +1,9 @@
+//! The batch crate's integration tests, one module per file, in one test binary (one link of the
+//! workspace instead of one per file). `cargo test -p shadercore-batch --test
+//! integration npy::` runs one module.
+
+// Test code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod npy;
+mod png_textures;

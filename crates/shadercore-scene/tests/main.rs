@@ -1,0 +1,10 @@
+//! The scene crate's integration tests, one module per file, in one test binary (one link of the
+//! workspace instead of one per file). `cargo test -p shadercore-scene --test
+//! integration bands::` runs one module.
+
+// Test code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod bands;
+mod mesh;
+mod raster;

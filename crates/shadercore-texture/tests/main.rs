@@ -1,0 +1,10 @@
+//! The texture crate's integration tests, one module per file, in one test binary (one link of the
+//! workspace instead of one per file). `cargo test -p shadercore-texture --test
+//! integration filter_props::` runs one module.
+
+// Test code may unwrap: it runs on the project's own files, not on user input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod filter_props;
+mod sample8;
+mod texture_props;
