@@ -287,8 +287,8 @@ mod killed {
     #[test]
     fn a_killed_sweep_keeps_its_whole_rows_and_resumes_to_the_uninterrupted_file() {
         let dir = scratch("sweep");
-        // About 0.1 s a point (4096 fragments counting to 2000, cycle mode), 16 points, one thread.
-        let program = counting_program(&dir, 2000);
+        // About 0.15 s a point (4096 fragments counting to 500, cycle mode), 16 points, one thread.
+        let program = counting_program(&dir, 500);
         let batch = plain_batch(&dir, 4096);
         let (full, part) = (dir.join("full.csv"), dir.join("part.csv"));
         let sweep = |out: &Path, extra: &[&str]| -> Vec<String> {
@@ -315,7 +315,7 @@ mod killed {
         assert!(expected.starts_with(&partial), "rows the full run does not have, or out of order:\n{partial}");
         let kept = rows(&partial);
         assert!((1..points).contains(&kept), "{kept} of {points} rows after the kill");
-        assert_eq!(listing(&dir), ["count2000.sasm", "frags4096.batch.json", "full.csv", "part.csv"]);
+        assert_eq!(listing(&dir), ["count500.sasm", "frags4096.batch.json", "full.csv", "part.csv"]);
 
         // --resume keeps those rows, runs the rest and ends with the uninterrupted file.
         let (code, stdout, stderr) = run(&sweep(&part, &["--resume"]));
@@ -327,7 +327,7 @@ mod killed {
         assert_eq!(std::fs::read_to_string(&part).unwrap(), expected);
         assert_eq!(
             listing(&dir),
-            ["count2000.sasm", "frags4096.batch.json", "full.csv", "part.csv"],
+            ["count500.sasm", "frags4096.batch.json", "full.csv", "part.csv"],
             "temporary files left behind"
         );
         std::fs::remove_dir_all(&dir).unwrap();
