@@ -141,6 +141,11 @@ impl Layout {
     }
 
     /// Lanes holding fragments or helpers in a full group.
+    /// Fragments in the batch.
+    pub(crate) fn fragments(&self) -> usize {
+        self.fragments
+    }
+
     /// Whether lanes hold 2×2 quads (so derivatives exist).
     pub fn has_quads(&self) -> bool {
         self.quads.is_some() || self.quad_list

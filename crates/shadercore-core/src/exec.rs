@@ -125,6 +125,12 @@ pub fn canonical(x: f32) -> f32 {
     }
 }
 
+/// [`canonical`] on a chunk of eight lanes.
+#[inline(always)]
+fn canonical8(x: f32x8) -> [f32; 8] {
+    x.simd_ne(x).select(f32x8::splat(f32::from_bits(0x7fc0_0000)), x).to_array()
+}
+
 const fn lane_mask_table() -> [[u32; 8]; 256] {
     let mut t = [[0u32; 8]; 256];
     let mut b = 0;
@@ -347,26 +353,28 @@ impl Context {
         self.issued_in_group = 0;
         self.quads = layout.has_quads();
         self.helper_mask = 0;
-        let mut mask = 0u64;
-        layout.sources_into(group, batch.quad_helpers.as_deref(), &mut self.sources);
-        for (lane, src) in self.sources.iter().enumerate() {
-            match src {
-                LaneSource::Fragment(_) => mask |= 1 << lane,
-                LaneSource::Helper(_) | LaneSource::HelperFragment(_) => {
-                    mask |= 1 << lane;
-                    self.helper_mask |= 1 << lane;
+        if !self.load_whole_group(layout, group) {
+            let mut mask = 0u64;
+            layout.sources_into(group, batch.quad_helpers.as_deref(), &mut self.sources);
+            for (lane, src) in self.sources.iter().enumerate() {
+                match src {
+                    LaneSource::Fragment(_) => mask |= 1 << lane,
+                    LaneSource::Helper(_) | LaneSource::HelperFragment(_) => {
+                        mask |= 1 << lane;
+                        self.helper_mask |= 1 << lane;
+                    }
+                    LaneSource::Empty => {}
                 }
-                LaneSource::Empty => {}
             }
-        }
-        for (c, kind) in self.chunk_sources.iter_mut().enumerate().take(self.chunks) {
-            *kind = ChunkSource::of(self.sources.get(c * CHUNK..(c + 1) * CHUNK).unwrap_or(&[]));
+            for (c, kind) in self.chunk_sources.iter_mut().enumerate().take(self.chunks) {
+                *kind = ChunkSource::of(self.sources.get(c * CHUNK..(c + 1) * CHUNK).unwrap_or(&[]));
+            }
+            self.group_mask = mask;
         }
         self.first = match self.sources.first() {
             Some(LaneSource::Fragment(i)) => *i,
             _ => 0,
         };
-        self.group_mask = mask;
         self.start_group(kernel);
         let stride = self.chunks * CHUNK;
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
@@ -412,6 +420,58 @@ impl Context {
                 }
             }
         }
+    }
+
+    /// The general path of [`Context::load`] (sources lane by lane, then the
+    /// mask and each chunk's [`ChunkSource::of`]) with the same outcome, for
+    /// the common group whose every lane is a fragment and whose every chunk
+    /// is a run of a list batch or two side-by-side quads inside an image:
+    /// found per chunk, not per lane. False, with nothing changed, otherwise.
+    fn load_whole_group(&mut self, layout: &Layout, group: usize) -> bool {
+        let lanes = layout.lanes;
+        if lanes % CHUNK != 0 || lanes != self.chunks * CHUNK || layout.quad_list {
+            return false;
+        }
+        match layout.quads {
+            None => {
+                let first = group * lanes;
+                if first + lanes > layout.fragments() {
+                    return false;
+                }
+                self.sources.clear();
+                self.sources.extend((first..first + lanes).map(LaneSource::Fragment));
+                for (c, kind) in self.chunk_sources.iter_mut().enumerate().take(self.chunks) {
+                    *kind = ChunkSource::Run(first + c * CHUNK);
+                }
+            }
+            Some((w, h)) => {
+                let (w, h) = (w as usize, h as usize);
+                // Quad (qx, qy) is inside when qx < w/2 and qy < h/2. A
+                // width of 4 or more keeps a quad's rows apart, so no chunk
+                // is a `Run` ([`ChunkSource::of`] tries that first).
+                let (qw, inside_w, inside_h) = (w.div_ceil(2), w / 2, h / 2);
+                let q0 = group * (lanes / 4);
+                let pairs_inside = (0..self.chunks).all(|c| {
+                    let q = q0 + 2 * c;
+                    q % qw + 1 < inside_w && q / qw < inside_h
+                });
+                if w < 4 || !pairs_inside {
+                    return false;
+                }
+                self.sources.clear();
+                for c in 0..self.chunks {
+                    let q = q0 + 2 * c;
+                    let top = 2 * (q / qw) * w + 2 * (q % qw);
+                    let bottom = top + w;
+                    self.chunk_sources[c] = ChunkSource::RowPair(top, bottom);
+                    for t in [top, top + 2] {
+                        self.sources.extend([t, t + 1, t + w, t + w + 1].map(LaneSource::Fragment));
+                    }
+                }
+            }
+        }
+        self.group_mask = if lanes == 64 { u64::MAX } else { (1u64 << lanes) - 1 };
+        true
     }
 
     /// The state every group starts from, once its lanes (`group_mask`) are
@@ -517,35 +577,42 @@ impl Context {
         let stride = self.chunks * CHUNK;
         let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
         let base = kernel.output_base() as usize;
-        for c in 0..self.chunks {
-            // Helper lanes write nothing: only chunks of fragments alone go whole.
-            let kind =
-                if (self.helper_mask >> (c * CHUNK)) & 0xff == 0 { self.chunk_sources[c] } else { ChunkSource::Lanes };
-            let dead = |l: usize| self.alive & (1 << (c * CHUNK + l)) == 0;
-            match kind {
-                ChunkSource::Run(i) => {
-                    let i = i - offset;
-                    for (k, &o) in kernel.outputs.iter().enumerate() {
-                        let at = (base + o as usize) * stride + c * CHUNK;
-                        for (d, &x) in values[k].as_mut()[i..i + CHUNK].iter_mut().zip(&regs[at..at + CHUNK]) {
-                            *d = canonical(x);
-                        }
+        // Helper lanes write nothing: only chunks of fragments alone go whole.
+        let mut kinds = self.chunk_sources;
+        for (c, kind) in kinds.iter_mut().enumerate().take(self.chunks) {
+            if (self.helper_mask >> (c * CHUNK)) & 0xff != 0 {
+                *kind = ChunkSource::Lanes;
+            }
+        }
+        let kinds = &kinds[..self.chunks];
+        // The whole chunks output by output, so that each output's registers
+        // and column are found once.
+        for (k, &o) in kernel.outputs.iter().enumerate() {
+            let at = (base + o as usize) * self.chunks;
+            let column = values[k].as_mut();
+            for (&x, kind) in self.regs[at..at + self.chunks].iter().zip(kinds) {
+                match *kind {
+                    ChunkSource::Run(i) => column[i - offset..][..CHUNK].copy_from_slice(&canonical8(x)),
+                    ChunkSource::RowPair(t, b) => {
+                        let x = canonical8(x);
+                        column[t - offset..][..4].copy_from_slice(&[x[0], x[1], x[4], x[5]]);
+                        column[b - offset..][..4].copy_from_slice(&[x[2], x[3], x[6], x[7]]);
                     }
-                    for (l, k) in killed[i..i + CHUNK].iter_mut().enumerate() {
+                    ChunkSource::Lanes => {}
+                }
+            }
+        }
+        for (c, kind) in kinds.iter().enumerate() {
+            let dead = |l: usize| self.alive & (1 << (c * CHUNK + l)) == 0;
+            match *kind {
+                ChunkSource::Run(i) => {
+                    for (l, k) in killed[i - offset..][..CHUNK].iter_mut().enumerate() {
                         *k = dead(l);
                     }
                 }
                 ChunkSource::RowPair(t, b) => {
-                    let (t, b) = (t - offset, b - offset);
-                    for (k, &o) in kernel.outputs.iter().enumerate() {
-                        let at = (base + o as usize) * stride + c * CHUNK;
-                        let x: &[f32] = &regs[at..at + CHUNK];
-                        let column = values[k].as_mut();
-                        column[t..t + 4].copy_from_slice(&[x[0], x[1], x[4], x[5]].map(canonical));
-                        column[b..b + 4].copy_from_slice(&[x[2], x[3], x[6], x[7]].map(canonical));
-                    }
-                    killed[t..t + 4].copy_from_slice(&[dead(0), dead(1), dead(4), dead(5)]);
-                    killed[b..b + 4].copy_from_slice(&[dead(2), dead(3), dead(6), dead(7)]);
+                    killed[t - offset..][..4].copy_from_slice(&[dead(0), dead(1), dead(4), dead(5)]);
+                    killed[b - offset..][..4].copy_from_slice(&[dead(2), dead(3), dead(6), dead(7)]);
                 }
                 ChunkSource::Lanes => {
                     let lanes = self.sources.iter().enumerate().skip(c * CHUNK).take(CHUNK);
