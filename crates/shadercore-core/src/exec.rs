@@ -450,20 +450,28 @@ impl Context {
                 // width of 4 or more keeps a quad's rows apart, so no chunk
                 // is a `Run` ([`ChunkSource::of`] tries that first).
                 let (qw, inside_w, inside_h) = (w.div_ceil(2), w / 2, h / 2);
-                let q0 = group * (lanes / 4);
-                let pairs_inside = (0..self.chunks).all(|c| {
-                    let q = q0 + 2 * c;
-                    q % qw + 1 < inside_w && q / qw < inside_h
-                });
-                if w < 4 || !pairs_inside {
+                if w < 4 {
                     return false;
                 }
+                // Each chunk's first quad, stepping two quads at a time (one
+                // division for the group, not two a chunk).
+                let q0 = group * (lanes / 4);
+                let mut pairs = [(0, 0); 8];
+                let (mut qx, mut qy) = (q0 % qw, q0 / qw);
+                for pair in pairs.iter_mut().take(self.chunks) {
+                    if qx + 1 >= inside_w || qy >= inside_h {
+                        return false;
+                    }
+                    *pair = (qx, qy);
+                    qx += 2;
+                    if qx >= qw {
+                        (qx, qy) = (qx - qw, qy + 1);
+                    }
+                }
                 self.sources.clear();
-                for c in 0..self.chunks {
-                    let q = q0 + 2 * c;
-                    let top = 2 * (q / qw) * w + 2 * (q % qw);
-                    let bottom = top + w;
-                    self.chunk_sources[c] = ChunkSource::RowPair(top, bottom);
+                for (kind, &(qx, qy)) in self.chunk_sources.iter_mut().zip(&pairs).take(self.chunks) {
+                    let top = 2 * qy * w + 2 * qx;
+                    *kind = ChunkSource::RowPair(top, top + w);
                     for t in [top, top + 2] {
                         self.sources.extend([t, t + 1, t + w, t + w + 1].map(LaneSource::Fragment));
                     }
