@@ -1,6 +1,7 @@
 //! A batch of fragments in memory: what the core runs a program on.
 //! (Reading one from a file is the batch crate's job; the core knows no files.)
 
+use crate::exec::CHUNK;
 use shadercore_isa::{CONSTANTS, INPUT_REGISTERS, SAMPLERS, TEXTURES};
 use shadercore_texture::{Sampler, Texture};
 
@@ -86,6 +87,42 @@ pub enum LaneSource {
     Empty,
 }
 
+/// Where a chunk's eight lanes come from in the batch, found once per group
+/// so that inputs and outputs move in runs instead of lane by lane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum ChunkSource {
+    /// Lanes 0..8 are fragments i..i + 8 (a list batch, or listed quads).
+    Run(usize),
+    /// Two side-by-side quads of an image: lanes 0 1 4 5 are fragments
+    /// top..top + 4 of one row, lanes 2 3 6 7 bottom..bottom + 4 of the next.
+    RowPair(usize, usize),
+    /// Anything else (image edges, helpers, a partial chunk): lane by lane.
+    Lanes,
+}
+
+impl ChunkSource {
+    /// The chunk whose eight lanes' sources are `lanes`, read lane by lane.
+    pub(crate) fn of(lanes: &[LaneSource]) -> ChunkSource {
+        let index = |l: usize| match lanes.get(l) {
+            Some(LaneSource::Fragment(i) | LaneSource::HelperFragment(i)) => Some(*i),
+            _ => None,
+        };
+        let (Some(first), true) = (index(0), lanes.len() == CHUNK) else {
+            return ChunkSource::Lanes;
+        };
+        if (1..CHUNK).all(|l| index(l) == Some(first + l)) {
+            return ChunkSource::Run(first);
+        }
+        if let Some(bottom) = index(2) {
+            let row_pair = [first, first + 1, bottom, bottom + 1, first + 2, first + 3, bottom + 2, bottom + 3];
+            if (bottom >= first + 4 || bottom + 4 <= first) && (0..CHUNK).all(|l| index(l) == Some(row_pair[l])) {
+                return ChunkSource::RowPair(first, bottom);
+            }
+        }
+        ChunkSource::Lanes
+    }
+}
+
 /// How fragments map to the lanes of groups.
 ///
 /// A plain list of fragments fills each group's lanes in order. A batch that
@@ -141,11 +178,6 @@ impl Layout {
     }
 
     /// Lanes holding fragments or helpers in a full group.
-    /// Fragments in the batch.
-    pub(crate) fn fragments(&self) -> usize {
-        self.fragments
-    }
-
     /// Whether lanes hold 2×2 quads (so derivatives exist).
     pub fn has_quads(&self) -> bool {
         self.quads.is_some() || self.quad_list
@@ -194,6 +226,62 @@ impl Layout {
             }
         }
         out.extend((per_group * 4..self.lanes).map(|_| LaneSource::Empty));
+    }
+
+    /// [`Layout::sources_into`] and each chunk's [`ChunkSource::of`] for the
+    /// common group whose every lane is a fragment and whose every chunk (of
+    /// `chunks`, one per eight lanes) is a run of a list batch or two
+    /// side-by-side quads inside an image: found per chunk, not per lane, and
+    /// true. False, with nothing written, for any other group.
+    pub(crate) fn whole_group_into(&self, group: usize, out: &mut Vec<LaneSource>, chunks: &mut [ChunkSource]) -> bool {
+        let lanes = self.lanes;
+        if lanes % CHUNK != 0 || lanes != chunks.len() * CHUNK || self.quad_list {
+            return false;
+        }
+        let Some((w, h)) = self.quads else {
+            let first = group * lanes;
+            if first + lanes > self.fragments {
+                return false;
+            }
+            out.clear();
+            out.extend((first..first + lanes).map(LaneSource::Fragment));
+            for (c, kind) in chunks.iter_mut().enumerate() {
+                *kind = ChunkSource::Run(first + c * CHUNK);
+            }
+            return true;
+        };
+        let (w, h) = (w as usize, h as usize);
+        // A width of 4 or more keeps a quad's rows apart, so no chunk is a
+        // `Run` ([`ChunkSource::of`] tries that first).
+        if w < 4 {
+            return false;
+        }
+        // Quad (qx, qy) is inside when qx < w/2 and qy < h/2.
+        let (qw, inside_w, inside_h) = (w.div_ceil(2), w / 2, h / 2);
+        // Each chunk's first quad, stepping two quads at a time as
+        // `sources_into` steps one (one division for the group).
+        let q0 = group * (lanes / 4);
+        let mut pairs = [(0, 0); 8];
+        let (mut qx, mut qy) = (q0 % qw, q0 / qw);
+        for pair in pairs.iter_mut().take(chunks.len()) {
+            if qx + 1 >= inside_w || qy >= inside_h {
+                return false;
+            }
+            *pair = (qx, qy);
+            qx += 2;
+            if qx >= qw {
+                (qx, qy) = (qx - qw, qy + 1);
+            }
+        }
+        out.clear();
+        for (kind, &(qx, qy)) in chunks.iter_mut().zip(&pairs) {
+            let top = 2 * qy * w + 2 * qx;
+            *kind = ChunkSource::RowPair(top, top + w);
+            for t in [top, top + 2] {
+                out.extend([t, t + 1, t + w, t + w + 1].map(LaneSource::Fragment));
+            }
+        }
+        true
     }
 
     /// [`Layout::source`] for a batch with `quad_helpers`.
@@ -272,5 +360,42 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `whole_group_into` finds per chunk what `source_with` and
+    /// [`ChunkSource::of`] find lane by lane, for every group it takes; it
+    /// takes the groups inside an image and the full groups of a list, and
+    /// writes nothing for a group it leaves.
+    #[test]
+    fn whole_group_into_matches_source_with_and_chunk_of() {
+        let (mut taken, mut left) = (0, 0);
+        // Lists one short of a whole group at 8, 16, 40 and 64 lanes, and one over.
+        let images = [(2, 6), (4, 4), (7, 5), (8, 8), (9, 3), (16, 9), (33, 17), (64, 3)];
+        let batches = images.map(|(w, h)| (Some((w, h)), (w * h) as usize)).into_iter();
+        for (image, fragments) in batches.chain([(None, 511), (None, 519), (None, 513)]) {
+            for lanes in [8, 12, 16, 24, 40, 64] {
+                let batch = Batch { image_size: image, ..Batch::new(fragments) };
+                let layout = Layout::new(&batch, lanes);
+                for group in 0..layout.groups + 1 {
+                    let mut out = vec![LaneSource::Empty; 3];
+                    let mut chunks = vec![ChunkSource::Lanes; lanes.div_ceil(CHUNK)];
+                    let what = format!("{image:?}, {lanes} lanes, group {group}");
+                    if !layout.whole_group_into(group, &mut out, &mut chunks) {
+                        assert_eq!(out, [LaneSource::Empty; 3], "{what}: written though left");
+                        assert!(chunks.iter().all(|c| *c == ChunkSource::Lanes), "{what}: written though left");
+                        left += 1;
+                        continue;
+                    }
+                    taken += 1;
+                    let want: Vec<LaneSource> = (0..lanes).map(|l| layout.source_with(group, l, None)).collect();
+                    assert_eq!(out, want, "{what}");
+                    assert!(want.iter().all(|s| matches!(s, LaneSource::Fragment(_))), "{what}: a lane not a fragment");
+                    for (c, kind) in chunks.iter().enumerate() {
+                        assert_eq!(*kind, ChunkSource::of(&want[c * CHUNK..(c + 1) * CHUNK]), "{what}: chunk {c}");
+                    }
+                }
+            }
+        }
+        assert!(taken > 100 && left > 100, "{taken} groups taken, {left} left");
     }
 }

@@ -8,7 +8,7 @@
 
 use std::cell::Cell;
 
-use crate::batch::{Batch, LaneSource, Layout};
+use crate::batch::{Batch, ChunkSource, LaneSource, Layout};
 use crate::kernel::{Kernel, MicroOp, SrcRef, ABS, NEG};
 use crate::math::vector as m;
 use crate::math::{f16, fast};
@@ -55,41 +55,6 @@ fn modifier_masks<const MODS: bool, const K: usize>(srcs: &[SrcRef; K]) -> ([f32
     (and, xor)
 }
 
-/// Where a chunk's eight lanes come from in the batch, found once per group
-/// so that inputs and outputs move in runs instead of lane by lane.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum ChunkSource {
-    /// Lanes 0..8 are fragments i..i + 8 (a list batch, or listed quads).
-    Run(usize),
-    /// Two side-by-side quads of an image: lanes 0 1 4 5 are fragments
-    /// top..top + 4 of one row, lanes 2 3 6 7 bottom..bottom + 4 of the next.
-    RowPair(usize, usize),
-    /// Anything else (image edges, helpers, a partial chunk): lane by lane.
-    Lanes,
-}
-
-impl ChunkSource {
-    fn of(lanes: &[LaneSource]) -> ChunkSource {
-        let index = |l: usize| match lanes.get(l) {
-            Some(LaneSource::Fragment(i) | LaneSource::HelperFragment(i)) => Some(*i),
-            _ => None,
-        };
-        let (Some(first), true) = (index(0), lanes.len() == CHUNK) else {
-            return ChunkSource::Lanes;
-        };
-        if (1..CHUNK).all(|l| index(l) == Some(first + l)) {
-            return ChunkSource::Run(first);
-        }
-        if let Some(bottom) = index(2) {
-            let row_pair = [first, first + 1, bottom, bottom + 1, first + 2, first + 3, bottom + 2, bottom + 3];
-            if (bottom >= first + 4 || bottom + 4 <= first) && (0..CHUNK).all(|l| index(l) == Some(row_pair[l])) {
-                return ChunkSource::RowPair(first, bottom);
-            }
-        }
-        ChunkSource::Lanes
-    }
-}
-
 /// Register `slot`'s `N` chunks. Slots come from a compiled [`Kernel`] whose
 /// register file the context was sized for, so this never fails on a valid
 /// kernel; the one check per operand is what lets the chunk loops unroll.
@@ -119,16 +84,19 @@ fn outside_the_register_file(slot: u16) -> ! {
 #[inline(always)]
 pub fn canonical(x: f32) -> f32 {
     if x.is_nan() {
-        f32::from_bits(0x7fc0_0000)
+        CANONICAL_NAN
     } else {
         x
     }
 }
 
+/// The quiet NaN every stored NaN becomes.
+const CANONICAL_NAN: f32 = f32::from_bits(0x7fc0_0000);
+
 /// [`canonical`] on a chunk of eight lanes.
 #[inline(always)]
 fn canonical8(x: f32x8) -> [f32; 8] {
-    x.simd_ne(x).select(f32x8::splat(f32::from_bits(0x7fc0_0000)), x).to_array()
+    x.simd_ne(x).select(f32x8::splat(CANONICAL_NAN), x).to_array()
 }
 
 const fn lane_mask_table() -> [[u32; 8]; 256] {
@@ -353,7 +321,9 @@ impl Context {
         self.issued_in_group = 0;
         self.quads = layout.has_quads();
         self.helper_mask = 0;
-        if !self.load_whole_group(layout, group) {
+        if layout.whole_group_into(group, &mut self.sources, &mut self.chunk_sources[..self.chunks]) {
+            self.group_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
+        } else {
             let mut mask = 0u64;
             layout.sources_into(group, batch.quad_helpers.as_deref(), &mut self.sources);
             for (lane, src) in self.sources.iter().enumerate() {
@@ -420,66 +390,6 @@ impl Context {
                 }
             }
         }
-    }
-
-    /// The general path of [`Context::load`] (sources lane by lane, then the
-    /// mask and each chunk's [`ChunkSource::of`]) with the same outcome, for
-    /// the common group whose every lane is a fragment and whose every chunk
-    /// is a run of a list batch or two side-by-side quads inside an image:
-    /// found per chunk, not per lane. False, with nothing changed, otherwise.
-    fn load_whole_group(&mut self, layout: &Layout, group: usize) -> bool {
-        let lanes = layout.lanes;
-        if lanes % CHUNK != 0 || lanes != self.chunks * CHUNK || layout.quad_list {
-            return false;
-        }
-        match layout.quads {
-            None => {
-                let first = group * lanes;
-                if first + lanes > layout.fragments() {
-                    return false;
-                }
-                self.sources.clear();
-                self.sources.extend((first..first + lanes).map(LaneSource::Fragment));
-                for (c, kind) in self.chunk_sources.iter_mut().enumerate().take(self.chunks) {
-                    *kind = ChunkSource::Run(first + c * CHUNK);
-                }
-            }
-            Some((w, h)) => {
-                let (w, h) = (w as usize, h as usize);
-                // Quad (qx, qy) is inside when qx < w/2 and qy < h/2. A
-                // width of 4 or more keeps a quad's rows apart, so no chunk
-                // is a `Run` ([`ChunkSource::of`] tries that first).
-                let (qw, inside_w, inside_h) = (w.div_ceil(2), w / 2, h / 2);
-                if w < 4 {
-                    return false;
-                }
-                // Each chunk's first quad, stepping two quads at a time (one
-                // division for the group, not two a chunk).
-                let q0 = group * (lanes / 4);
-                let mut pairs = [(0, 0); 8];
-                let (mut qx, mut qy) = (q0 % qw, q0 / qw);
-                for pair in pairs.iter_mut().take(self.chunks) {
-                    if qx + 1 >= inside_w || qy >= inside_h {
-                        return false;
-                    }
-                    *pair = (qx, qy);
-                    qx += 2;
-                    if qx >= qw {
-                        (qx, qy) = (qx - qw, qy + 1);
-                    }
-                }
-                self.sources.clear();
-                for (kind, &(qx, qy)) in self.chunk_sources.iter_mut().zip(&pairs).take(self.chunks) {
-                    let top = 2 * qy * w + 2 * qx;
-                    *kind = ChunkSource::RowPair(top, top + w);
-                    for t in [top, top + 2] {
-                        self.sources.extend([t, t + 1, t + w, t + w + 1].map(LaneSource::Fragment));
-                    }
-                }
-            }
-        }
-        self.group_mask = if lanes == 64 { u64::MAX } else { (1u64 << lanes) - 1 };
-        true
     }
 
     /// The state every group starts from, once its lanes (`group_mask`) are
