@@ -12,6 +12,9 @@
 //! Before timing, each native version is checked against the simulator's
 //! outputs (within 1e-5, or the branch side they pick must agree).
 //!
+//! The simulator runs into output columns allocated once
+//! ([`run_kernel_into`]), as the native version writes into buffers of its own.
+//!
 //! Run: `cargo bench --bench peer` (add `-- --quick` for a fast pass); the
 //! ratio interpreter/native is the fragments/s of `shadercore/W` over `native`.
 
@@ -20,7 +23,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use shadercore_core::math::vector as vm;
-use shadercore_core::{run_kernel, Batch, Kernel, RunConfig};
+use shadercore_core::{run_kernel, run_kernel_into, Batch, Kernel, Outputs, RunConfig};
 use shadercore_isa::assemble;
 use shadercore_reference::peer::{self, Shader};
 use shadercore_texture::{Footprint, Sampler, Texture, Wrap};
@@ -199,10 +202,12 @@ fn bench_shader(c: &mut Criterion, shader: Shader) {
     let mut group = c.benchmark_group(shader.name());
     group.throughput(Throughput::Elements(FRAGMENTS as u64));
     group.sample_size(10).warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(2));
+    // Into output columns allocated once, as the native version writes into `out`.
+    let mut outputs = Outputs { registers: Vec::new(), values: Vec::new(), killed: Vec::new() };
     for lanes in [8, 64] {
         let config = RunConfig::new(lanes).unwrap();
         group.bench_with_input(BenchmarkId::new("shadercore", lanes), &lanes, |bench, _| {
-            bench.iter(|| black_box(run_kernel(&kernel, &b, &config).unwrap()))
+            bench.iter(|| black_box(run_kernel_into(&kernel, &b, &config, &mut outputs).unwrap()))
         });
     }
     group.bench_function("native", |bench| bench.iter(|| native(shader, black_box(&b), tex.as_ref(), &mut out)));

@@ -100,7 +100,31 @@ pub(crate) enum ChunkSource {
     Lanes,
 }
 
+/// How a whole group's chunks lie in the batch ([`Layout::whole_group_into`]),
+/// so that a group's inputs and outputs move as one or two runs per column.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Span {
+    /// Chunk c is `Run(first + 8c)`: the group is fragments first..first + lanes.
+    Run(usize),
+    /// Chunk c is `RowPair(top + 4c, bottom + 4c)`: the group is a rectangle
+    /// two pixels high, its rows at top.. and bottom.., lanes/2 pixels each.
+    Rows(usize, usize),
+    /// Whole chunks that are not consecutive (a group that wraps a quad row).
+    Chunks,
+}
+
 impl ChunkSource {
+    /// The fragment of the batch in lane `lane` (0..8) of a `Run` or a
+    /// `RowPair` chunk: the one statement of their lane orders.
+    #[inline(always)]
+    pub(crate) fn fragment(self, lane: usize) -> Option<usize> {
+        match self {
+            ChunkSource::Run(i) => Some(i + lane),
+            ChunkSource::RowPair(t, b) => Some(if lane & 2 == 0 { t } else { b } + (lane & 1) + (lane >> 2) * 2),
+            ChunkSource::Lanes => None,
+        }
+    }
+
     /// The chunk whose eight lanes' sources are `lanes`, read lane by lane.
     pub(crate) fn of(lanes: &[LaneSource]) -> ChunkSource {
         let index = |l: usize| match lanes.get(l) {
@@ -228,33 +252,33 @@ impl Layout {
         out.extend((per_group * 4..self.lanes).map(|_| LaneSource::Empty));
     }
 
-    /// [`Layout::sources_into`] and each chunk's [`ChunkSource::of`] for the
-    /// common group whose every lane is a fragment and whose every chunk (of
-    /// `chunks`, one per eight lanes) is a run of a list batch or two
-    /// side-by-side quads inside an image: found per chunk, not per lane, and
-    /// true. False, with nothing written, for any other group.
-    pub(crate) fn whole_group_into(&self, group: usize, out: &mut Vec<LaneSource>, chunks: &mut [ChunkSource]) -> bool {
+    /// Each chunk's [`ChunkSource::of`], as [`Layout::sources_into`] would
+    /// give the lanes, for the common group whose every lane is a fragment
+    /// and whose every chunk (of `chunks`, one per eight lanes) is a run of a
+    /// list batch or two side-by-side quads inside an image: found per chunk,
+    /// not per lane, with how the chunks lie. None, with nothing written, for
+    /// any other group. The lanes' sources are not written: each chunk's
+    /// [`ChunkSource::fragment`] gives them.
+    pub(crate) fn whole_group_into(&self, group: usize, chunks: &mut [ChunkSource]) -> Option<Span> {
         let lanes = self.lanes;
         if lanes % CHUNK != 0 || lanes != chunks.len() * CHUNK || self.quad_list {
-            return false;
+            return None;
         }
         let Some((w, h)) = self.quads else {
             let first = group * lanes;
             if first + lanes > self.fragments {
-                return false;
+                return None;
             }
-            out.clear();
-            out.extend((first..first + lanes).map(LaneSource::Fragment));
             for (c, kind) in chunks.iter_mut().enumerate() {
                 *kind = ChunkSource::Run(first + c * CHUNK);
             }
-            return true;
+            return Some(Span::Run(first));
         };
         let (w, h) = (w as usize, h as usize);
         // A width of 4 or more keeps a quad's rows apart, so no chunk is a
         // `Run` ([`ChunkSource::of`] tries that first).
         if w < 4 {
-            return false;
+            return None;
         }
         // Quad (qx, qy) is inside when qx < w/2 and qy < h/2.
         let (qw, inside_w, inside_h) = (w.div_ceil(2), w / 2, h / 2);
@@ -265,7 +289,7 @@ impl Layout {
         let (mut qx, mut qy) = (q0 % qw, q0 / qw);
         for pair in pairs.iter_mut().take(chunks.len()) {
             if qx + 1 >= inside_w || qy >= inside_h {
-                return false;
+                return None;
             }
             *pair = (qx, qy);
             qx += 2;
@@ -273,15 +297,13 @@ impl Layout {
                 (qx, qy) = (qx - qw, qy + 1);
             }
         }
-        out.clear();
         for (kind, &(qx, qy)) in chunks.iter_mut().zip(&pairs) {
             let top = 2 * qy * w + 2 * qx;
             *kind = ChunkSource::RowPair(top, top + w);
-            for t in [top, top + 2] {
-                out.extend([t, t + 1, t + w, t + w + 1].map(LaneSource::Fragment));
-            }
         }
-        true
+        let one_row = pairs[..chunks.len()].iter().all(|&(_, y)| y == pairs[0].1);
+        let top = 2 * pairs[0].1 * w + 2 * pairs[0].0;
+        Some(if one_row { Span::Rows(top, top + w) } else { Span::Chunks })
     }
 
     /// [`Layout::source`] for a batch with `quad_helpers`.
@@ -363,39 +385,64 @@ mod tests {
     }
 
     /// `whole_group_into` finds per chunk what `source_with` and
-    /// [`ChunkSource::of`] find lane by lane, for every group it takes; it
-    /// takes the groups inside an image and the full groups of a list, and
-    /// writes nothing for a group it leaves.
+    /// [`ChunkSource::of`] find lane by lane, for every group it takes (each
+    /// chunk's `fragment` lane order too), and a span that matches its
+    /// chunks; it takes the groups inside an image and the full groups of a
+    /// list, and writes nothing for a group it leaves.
     #[test]
     fn whole_group_into_matches_source_with_and_chunk_of() {
-        let (mut taken, mut left) = (0, 0);
+        let (mut taken, mut left, mut rows, mut wrapped) = (0, 0, 0, 0);
         // Lists one short of a whole group at 8, 16, 40 and 64 lanes, and one over.
-        let images = [(2, 6), (4, 4), (7, 5), (8, 8), (9, 3), (16, 9), (33, 17), (64, 3)];
+        let images = [(2, 6), (4, 4), (7, 5), (8, 8), (9, 3), (16, 9), (33, 17), (64, 3), (40, 6)];
         let batches = images.map(|(w, h)| (Some((w, h)), (w * h) as usize)).into_iter();
         for (image, fragments) in batches.chain([(None, 511), (None, 519), (None, 513)]) {
             for lanes in [8, 12, 16, 24, 40, 64] {
                 let batch = Batch { image_size: image, ..Batch::new(fragments) };
                 let layout = Layout::new(&batch, lanes);
                 for group in 0..layout.groups + 1 {
-                    let mut out = vec![LaneSource::Empty; 3];
                     let mut chunks = vec![ChunkSource::Lanes; lanes.div_ceil(CHUNK)];
                     let what = format!("{image:?}, {lanes} lanes, group {group}");
-                    if !layout.whole_group_into(group, &mut out, &mut chunks) {
-                        assert_eq!(out, [LaneSource::Empty; 3], "{what}: written though left");
+                    let Some(span) = layout.whole_group_into(group, &mut chunks) else {
                         assert!(chunks.iter().all(|c| *c == ChunkSource::Lanes), "{what}: written though left");
                         left += 1;
                         continue;
-                    }
+                    };
                     taken += 1;
                     let want: Vec<LaneSource> = (0..lanes).map(|l| layout.source_with(group, l, None)).collect();
-                    assert_eq!(out, want, "{what}");
                     assert!(want.iter().all(|s| matches!(s, LaneSource::Fragment(_))), "{what}: a lane not a fragment");
                     for (c, kind) in chunks.iter().enumerate() {
-                        assert_eq!(*kind, ChunkSource::of(&want[c * CHUNK..(c + 1) * CHUNK]), "{what}: chunk {c}");
+                        let lanes = &want[c * CHUNK..(c + 1) * CHUNK];
+                        assert_eq!(*kind, ChunkSource::of(lanes), "{what}: chunk {c}");
+                        let order: Vec<LaneSource> =
+                            (0..CHUNK).map(|l| LaneSource::Fragment(kind.fragment(l).unwrap())).collect();
+                        assert_eq!(order, lanes, "{what}: chunk {c}'s lane order");
+                        let spanned = match span {
+                            Span::Run(first) => ChunkSource::Run(first + c * CHUNK),
+                            Span::Rows(t, b) => ChunkSource::RowPair(t + 4 * c, b + 4 * c),
+                            Span::Chunks => *kind,
+                        };
+                        assert_eq!(*kind, spanned, "{what}: chunk {c} of {span:?}");
+                    }
+                    // A group in one row of quads is a span of rows; one that wraps is not.
+                    if let Some((w, _)) = image {
+                        let qw = (w as usize).div_ceil(2);
+                        let q0 = group * lanes / 4;
+                        let one_row = q0 / qw == (q0 + lanes / 4 - 1) / qw;
+                        assert_eq!(matches!(span, Span::Rows(..)), one_row, "{what}: {span:?}");
+                        if one_row {
+                            rows += 1
+                        } else {
+                            wrapped += 1
+                        }
+                    } else {
+                        assert!(matches!(span, Span::Run(_)), "{what}: {span:?}");
                     }
                 }
             }
         }
-        assert!(taken > 100 && left > 100, "{taken} groups taken, {left} left");
+        assert!(
+            taken > 100 && left > 100 && rows > 50 && wrapped > 10,
+            "{taken} taken, {left} left, {rows} rows, {wrapped} wrapped"
+        );
     }
 }

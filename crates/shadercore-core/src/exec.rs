@@ -8,7 +8,7 @@
 
 use std::cell::Cell;
 
-use crate::batch::{Batch, ChunkSource, LaneSource, Layout};
+use crate::batch::{Batch, ChunkSource, LaneSource, Layout, Span};
 use crate::kernel::{Kernel, MicroOp, SrcRef, ABS, NEG};
 use crate::math::vector as m;
 use crate::math::{f16, fast};
@@ -97,6 +97,28 @@ const CANONICAL_NAN: f32 = f32::from_bits(0x7fc0_0000);
 #[inline(always)]
 fn canonical8(x: f32x8) -> [f32; 8] {
     x.simd_ne(x).select(f32x8::splat(CANONICAL_NAN), x).to_array()
+}
+
+/// For each byte of dead lanes, the kill flags of its eight lanes.
+const KILLED: [[bool; 8]; 256] = {
+    let mut t = [[false; 8]; 256];
+    let mut b = 0;
+    while b < 256 {
+        let mut l = 0;
+        while l < 8 {
+            t[b][l] = b & (1 << l) != 0;
+            l += 1;
+        }
+        b += 1;
+    }
+    t
+};
+
+/// The two rows of a span in `column`: `len` values from `top` and from
+/// `bottom`, which lie at least `len` apart (a whole group's two pixel rows).
+fn split_rows<T>(column: &mut [T], top: usize, bottom: usize, len: usize) -> (&mut [T], &mut [T]) {
+    let (upper, lower) = column.split_at_mut(bottom);
+    (&mut upper[top..top + len], &mut lower[..len])
 }
 
 const fn lane_mask_table() -> [[u32; 8]; 256] {
@@ -205,9 +227,14 @@ pub struct Context {
     /// Whether lanes hold 2×2 quads (derivatives and implicit LODs exist).
     quads: bool,
     helper_mask: u64,
+    /// Each lane's source, for a group loaded lane by lane; empty for a
+    /// whole group ([`Layout::whole_group_into`]: its chunks tell) and a
+    /// direct load.
     sources: Vec<LaneSource>,
     /// Per chunk, where its lanes come from (for the loaded batch group).
     chunk_sources: [ChunkSource; 8],
+    /// How a whole group's chunks lie (`Chunks` for any other group).
+    span: Span,
     /// Cache lines the last `sample` touched, when the environment asks.
     lines: Vec<Line>,
     precision: Precision,
@@ -264,6 +291,7 @@ impl Context {
             helper_mask: 0,
             sources: Vec::with_capacity(lanes),
             chunk_sources: [ChunkSource::Lanes; 8],
+            span: Span::Chunks,
             lines: Vec::new(),
             precision,
             group_masks: Vec::new(),
@@ -321,8 +349,11 @@ impl Context {
         self.issued_in_group = 0;
         self.quads = layout.has_quads();
         self.helper_mask = 0;
-        if layout.whole_group_into(group, &mut self.sources, &mut self.chunk_sources[..self.chunks]) {
+        if let Some(span) = layout.whole_group_into(group, &mut self.chunk_sources[..self.chunks]) {
             self.group_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
+            self.sources.clear();
+            self.span = span;
+            self.first = self.chunk_sources[0].fragment(0).unwrap_or(0);
         } else {
             let mut mask = 0u64;
             layout.sources_into(group, batch.quad_helpers.as_deref(), &mut self.sources);
@@ -340,11 +371,12 @@ impl Context {
                 *kind = ChunkSource::of(self.sources.get(c * CHUNK..(c + 1) * CHUNK).unwrap_or(&[]));
             }
             self.group_mask = mask;
+            self.span = Span::Chunks;
+            self.first = match self.sources.first() {
+                Some(LaneSource::Fragment(i)) => *i,
+                _ => 0,
+            };
         }
-        self.first = match self.sources.first() {
-            Some(LaneSource::Fragment(i)) => *i,
-            _ => 0,
-        };
         self.start_group(kernel);
         let stride = self.chunks * CHUNK;
         let regs: &mut [f32] = wide::bytemuck::cast_slice_mut(&mut self.regs);
@@ -354,6 +386,23 @@ impl Context {
                 dst.fill(0.0);
                 continue;
             };
+            // A whole group in one or two runs: one bounds check a run, none a chunk.
+            match self.span {
+                Span::Run(first) => {
+                    dst.copy_from_slice(&column[first..first + stride]);
+                    continue;
+                }
+                Span::Rows(top, bottom) => {
+                    let half = stride / 2;
+                    let rows =
+                        column[top..top + half].chunks_exact(4).zip(column[bottom..bottom + half].chunks_exact(4));
+                    for (d, (t, b)) in dst.chunks_exact_mut(CHUNK).zip(rows) {
+                        d.copy_from_slice(&[t[0], t[1], b[0], b[1], t[2], t[3], b[2], b[3]]);
+                    }
+                    continue;
+                }
+                Span::Chunks => {}
+            }
             for (c, (d, kind)) in dst.chunks_exact_mut(CHUNK).zip(&self.chunk_sources).enumerate() {
                 match *kind {
                     ChunkSource::Run(i) => d.copy_from_slice(&column[i..i + CHUNK]),
@@ -443,6 +492,7 @@ impl Context {
         self.quads = quads;
         self.sources.clear();
         self.chunk_sources = [ChunkSource::Lanes; 8];
+        self.span = Span::Chunks;
         let lanes_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
         self.group_mask = active & lanes_mask;
         self.helper_mask = helpers & self.group_mask;
@@ -495,6 +545,46 @@ impl Context {
         let stride = self.chunks * CHUNK;
         let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
         let base = kernel.output_base() as usize;
+        let outputs = |k: usize| {
+            let at = (base + kernel.outputs[k] as usize) * self.chunks;
+            &self.regs[at..at + self.chunks]
+        };
+        // Each chunk's kill flags, from its byte of the dead lanes.
+        let dead = |c: usize| &KILLED[((!self.alive >> (c * CHUNK)) & 0xff) as usize];
+        // A whole group (fragments only) in one or two runs: one bounds check a run, none a chunk.
+        match self.span {
+            Span::Run(first) => {
+                let at = first - offset;
+                for (k, column) in values.iter_mut().enumerate().take(kernel.outputs.len()) {
+                    for (d, &x) in column.as_mut()[at..at + stride].chunks_exact_mut(CHUNK).zip(outputs(k)) {
+                        d.copy_from_slice(&canonical8(x));
+                    }
+                }
+                for (c, d) in killed[at..at + stride].chunks_exact_mut(CHUNK).enumerate() {
+                    d.copy_from_slice(dead(c));
+                }
+                return;
+            }
+            Span::Rows(top, bottom) => {
+                let (top, bottom, half) = (top - offset, bottom - offset, stride / 2);
+                for (k, column) in values.iter_mut().enumerate().take(kernel.outputs.len()) {
+                    let (upper, lower) = split_rows(column.as_mut(), top, bottom, half);
+                    for ((t, b), &x) in upper.chunks_exact_mut(4).zip(lower.chunks_exact_mut(4)).zip(outputs(k)) {
+                        let x = canonical8(x);
+                        t.copy_from_slice(&[x[0], x[1], x[4], x[5]]);
+                        b.copy_from_slice(&[x[2], x[3], x[6], x[7]]);
+                    }
+                }
+                let (upper, lower) = split_rows(killed, top, bottom, half);
+                for (c, (t, b)) in upper.chunks_exact_mut(4).zip(lower.chunks_exact_mut(4)).enumerate() {
+                    let k = dead(c);
+                    t.copy_from_slice(&[k[0], k[1], k[4], k[5]]);
+                    b.copy_from_slice(&[k[2], k[3], k[6], k[7]]);
+                }
+                return;
+            }
+            Span::Chunks => {}
+        }
         // Helper lanes write nothing: only chunks of fragments alone go whole.
         let mut kinds = self.chunk_sources;
         for (c, kind) in kinds.iter_mut().enumerate().take(self.chunks) {
@@ -554,8 +644,17 @@ impl Context {
         let stride = self.chunks * CHUNK;
         let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
         let base = kernel.output_base() as usize;
-        for (lane, src) in self.sources.iter().enumerate() {
-            if let LaneSource::Fragment(i) = *src {
+        // A whole group keeps no lane sources: its chunks give them.
+        let whole = self.sources.is_empty().then_some(&self.chunk_sources[..self.chunks]);
+        let fragment = |lane: usize| match whole {
+            Some(chunks) => chunks[lane / CHUNK].fragment(lane % CHUNK),
+            None => match self.sources.get(lane) {
+                Some(LaneSource::Fragment(i)) => Some(*i),
+                _ => None,
+            },
+        };
+        for lane in 0..self.lanes {
+            if let Some(i) = fragment(lane) {
                 indices.push(i);
                 values.extend(kernel.outputs.iter().map(|&o| canonical(regs[(base + o as usize) * stride + lane])));
                 killed.push(self.alive & (1 << lane) == 0);

@@ -22,5 +22,5 @@ pub use cycle::{
 };
 pub use exec::{Context, Env, ExecError, Issue};
 pub use kernel::Kernel;
-pub use run::{run_functional, run_kernel, Outputs, Precision, RunConfig, RunError, RunResult, LANES};
+pub use run::{run_functional, run_kernel, run_kernel_into, Outputs, Precision, RunConfig, RunError, RunResult, LANES};
 pub use stats::{Counts, Stats};

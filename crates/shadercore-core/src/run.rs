@@ -237,6 +237,23 @@ pub fn functional_context(kernel: &Kernel, config: &RunConfig, exec_lanes: usize
 
 /// Runs an already compiled kernel.
 pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<RunResult, RunError> {
+    let mut outputs = Outputs { registers: Vec::new(), values: Vec::new(), killed: Vec::new() };
+    let stats = run_kernel_into(kernel, batch, config, &mut outputs)?;
+    Ok(RunResult { outputs, stats })
+}
+
+/// [`run_kernel`] into `outputs`, reusing its columns' memory: a caller that
+/// runs many batches (a sweep, a benchmark) allocates and zeroes them once.
+/// The results are [`run_kernel`]'s whatever `outputs` held before: every
+/// fragment's values and kill flag are written, and a batch with helper
+/// fragments (which write nothing) has its columns cleared first. On an
+/// error `outputs` holds no meaningful values.
+pub fn run_kernel_into(
+    kernel: &Kernel,
+    batch: &Batch,
+    config: &RunConfig,
+    outputs: &mut Outputs,
+) -> Result<Stats, RunError> {
     let prepared = prepare_textures(kernel, batch)?;
     let env = environment(batch, &prepared);
     let lanes = config.lanes;
@@ -245,11 +262,22 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
     let layout = Layout::new(batch, lanes);
     let exec_lanes = execution_lanes(kernel, config);
     let exec_layout = Layout::new(batch, exec_lanes);
-    let mut outputs = Outputs {
-        registers: kernel.outputs.clone(),
-        values: (0..kernel.outputs.len()).map(|_| vec![0.0; n]).collect(),
-        killed: vec![false; n],
-    };
+    outputs.registers.clone_from(&kernel.outputs);
+    outputs.values.resize_with(kernel.outputs.len(), Vec::new);
+    // Fresh columns come zeroed from the allocator; reused ones are written over.
+    let written_over = batch.quad_helpers.is_none();
+    for column in &mut outputs.values {
+        if column.len() != n {
+            *column = vec![0.0; n];
+        } else if !written_over {
+            column.fill(0.0);
+        }
+    }
+    if outputs.killed.len() != n {
+        outputs.killed = vec![false; n];
+    } else if !written_over {
+        outputs.killed.fill(false);
+    }
     let mut counts = Counts::new(lanes);
     let mut ctx = functional_context(kernel, config, exec_lanes);
     for g in 0..exec_layout.groups {
@@ -257,7 +285,7 @@ pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<
         ctx.run_group(kernel, &env, &mut counts).map_err(RunError::Exec)?;
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }
-    Ok(RunResult { outputs, stats: run_stats(&counts, batch, &layout) })
+    Ok(run_stats(&counts, batch, &layout))
 }
 
 /// [`run_kernel`] on `pool`'s threads (on this thread without one): runs of

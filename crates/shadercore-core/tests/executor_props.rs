@@ -19,7 +19,7 @@
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
-use shadercore_core::{run::execution_lanes, run_functional, Batch, Kernel, RunConfig};
+use shadercore_core::{run::execution_lanes, run_functional, run_kernel_into, Batch, Kernel, Outputs, RunConfig};
 use shadercore_isa::{validate, Opcode, Program};
 use shadercore_reference::interp::{Interpreter, DEFAULT_BUDGET};
 
@@ -27,7 +27,7 @@ use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 
 use crate::common;
 use common::{
-    batch, forward_program, program, quad_batch, straight_program, straight_program_with, with_blocky_inputs,
+    batch, batch_of, forward_program, program, quad_batch, straight_program, straight_program_with, with_blocky_inputs,
 };
 
 /// Runs `program` on the core at `lanes` and compares everything with the interpreter.
@@ -41,6 +41,14 @@ fn check(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseE
     let scalar = interp.run_batch(batch, DEFAULT_BUDGET).map_err(|e| TestCaseError::fail(format!("{e}")))?;
     let group = interp.group_run(batch, lanes, DEFAULT_BUDGET).map_err(|e| TestCaseError::fail(format!("{e}")))?;
     common::outputs_match_the_interpreter(&format!("W = {lanes}"), &run.outputs, &scalar, &group, batch, program)?;
+    // Into columns of the right length holding another run's leftovers: the
+    // same outputs and counts, as the interpreter has them.
+    let n = batch.fragments;
+    let mut dirty = Outputs { registers: vec![9], values: vec![vec![f32::NAN; n]; 5], killed: vec![true; n] };
+    let kernel = Kernel::compile(program, batch).unwrap();
+    let stats = run_kernel_into(&kernel, batch, &RunConfig::new(lanes).unwrap(), &mut dirty).unwrap();
+    common::outputs_match_the_interpreter(&format!("W = {lanes}, reused"), &dirty, &scalar, &group, batch, program)?;
+    prop_assert!(stats == run.stats, "W = {}: counts of the reused run differ", lanes);
     let diff = group.diff_stats(&run.stats);
     prop_assert!(
         diff.is_empty(),
@@ -62,7 +70,12 @@ fn check_bundled_against_the_cycle_core(program: &Program, batch: &Batch, lanes:
     let functional = run_functional(program, batch, &config).unwrap();
     let cycle = run_cycle(&kernel, batch, &config, &CycleConfig::default(), &mut NoObserver).unwrap();
     prop_assert_eq!(&functional.stats, &cycle.stats);
-    common::same_outputs("bundled functional against cycle", &functional.outputs, &cycle.outputs)
+    common::same_outputs("bundled functional against cycle", &functional.outputs, &cycle.outputs)?;
+    // Into columns holding another run's leftovers (helper fragments write none of theirs).
+    let n = batch.fragments;
+    let mut reused = Outputs { registers: Vec::new(), values: vec![vec![f32::NAN; n]; 5], killed: vec![true; n] };
+    run_kernel_into(&kernel, batch, &config, &mut reused).unwrap();
+    common::same_outputs("reused functional against cycle", &reused, &cycle.outputs)
 }
 
 proptest! {
@@ -97,6 +110,51 @@ proptest! {
         lanes in prop::sample::select(vec![8usize, 16, 32]),
     ) {
         check_bundled_against_the_cycle_core(&program, &batch, lanes)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 128, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Image batches, whose whole groups move in one or two runs a column
+    /// (a group in one quad row, or chunk by chunk where it wraps) and whose
+    /// edge groups lane by lane: every pixel's outputs and kill flag are the
+    /// interpreter's for the fragment alone, fresh and into another run's
+    /// leftovers. No `sample`: on an image its LOD comes from the quad.
+    #[test]
+    fn image_groups_store_every_pixel_as_the_interpreter_computes_it(
+        program in forward_program().prop_map(|mut p| {
+            p.instructions.retain(|i| i.opcode != Opcode::Sample);
+            p
+        }),
+        batch in (4u32..72, 1u32..9).prop_flat_map(|(w, h)| batch_of((w * h) as usize).prop_map(move |mut b| {
+            b.image_size = Some((w, h));
+            b
+        })),
+        lanes in prop::sample::select(vec![8usize, 16, 24, 32, 40, 64]),
+    ) {
+        prop_assume!(validate(&program).is_ok());
+        let config = RunConfig::new(lanes).unwrap();
+        let interp = Interpreter::new(&program).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+        let scalar = interp.run_batch(&batch, DEFAULT_BUDGET).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+        let kernel = Kernel::compile(&program, &batch).unwrap();
+        let fresh = run_functional(&program, &batch, &config).unwrap();
+        let n = batch.fragments;
+        let mut reused = Outputs { registers: Vec::new(), values: vec![vec![f32::NAN; n]; 4], killed: vec![true; n] };
+        run_kernel_into(&kernel, &batch, &config, &mut reused).unwrap();
+        for (label, outputs) in [("fresh", &fresh.outputs), ("reused", &reused)] {
+            prop_assert_eq!(&outputs.registers, &program.written_outputs());
+            for (f, want) in scalar.iter().enumerate() {
+                prop_assert_eq!(outputs.killed[f], want.killed, "{} W = {}, fragment {}: killed\n{}", label, lanes, f, program);
+                for (k, &o) in outputs.registers.iter().enumerate() {
+                    let (got, want) = (outputs.values[k][f], want.outputs[o as usize]);
+                    prop_assert!(
+                        got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                        "{} W = {}, fragment {}: o{} is {:?}, the interpreter's {:?}\n{}", label, lanes, f, o, got, want, program
+                    );
+                }
+            }
+        }
     }
 }
 

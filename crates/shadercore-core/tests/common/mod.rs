@@ -296,7 +296,7 @@ pub fn with_blocky_inputs(batches: impl Strategy<Value = Batch>) -> impl Strateg
     })
 }
 
-fn batch_of(n: usize) -> impl Strategy<Value = Batch> {
+pub fn batch_of(n: usize) -> impl Strategy<Value = Batch> {
     (
         prop::collection::vec(prop::option::weighted(0.8, prop::collection::vec(special_f32(), n)), 16),
         prop::collection::vec(special_f32(), 0..6),
