@@ -285,8 +285,16 @@ impl Layout {
         // Each chunk's first quad, stepping two quads at a time as
         // `sources_into` steps one (one division for the group).
         let q0 = group * (lanes / 4);
-        let mut pairs = [(0, 0); 8];
         let (mut qx, mut qy) = (q0 % qw, q0 / qw);
+        // The common group, inside one quad row: its chunks are consecutive.
+        if qx + lanes / 4 <= inside_w && qy < inside_h {
+            let top = 2 * qy * w + 2 * qx;
+            for (c, kind) in chunks.iter_mut().enumerate() {
+                *kind = ChunkSource::RowPair(top + 4 * c, top + w + 4 * c);
+            }
+            return Some(Span::Rows(top, top + w));
+        }
+        let mut pairs = [(0, 0); 8];
         for pair in pairs.iter_mut().take(chunks.len()) {
             if qx + 1 >= inside_w || qy >= inside_h {
                 return None;
