@@ -19,7 +19,8 @@
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
-use shadercore_core::{run::execution_lanes, run_functional, run_kernel_into, Batch, Kernel, Outputs, RunConfig};
+use shadercore_core::run::{execution_lanes, run_kernel_on};
+use shadercore_core::{run_functional, run_kernel_into, Batch, Kernel, Outputs, RunConfig};
 use shadercore_isa::{validate, Opcode, Program};
 use shadercore_reference::interp::{Interpreter, DEFAULT_BUDGET};
 
@@ -29,6 +30,12 @@ use crate::common;
 use common::{
     batch, batch_of, forward_program, program, quad_batch, straight_program, straight_program_with, with_blocky_inputs,
 };
+
+/// A pool of two threads, so that a run splits its groups between tasks.
+fn two_threads() -> &'static rayon::ThreadPool {
+    static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
+    POOL.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a thread pool"))
+}
 
 /// Runs `program` on the core at `lanes` and compares everything with the interpreter.
 fn check(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseError> {
@@ -49,6 +56,17 @@ fn check(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseE
     let stats = run_kernel_into(&kernel, batch, &RunConfig::new(lanes).unwrap(), &mut dirty).unwrap();
     common::outputs_match_the_interpreter(&format!("W = {lanes}, reused"), &dirty, &scalar, &group, batch, program)?;
     prop_assert!(stats == run.stats, "W = {}: counts of the reused run differ", lanes);
+    // On two threads, each writing its own slices of the output columns.
+    let pooled = run_kernel_on(&kernel, batch, &RunConfig::new(lanes).unwrap(), Some(two_threads())).unwrap();
+    common::outputs_match_the_interpreter(
+        &format!("W = {lanes}, two threads"),
+        &pooled.outputs,
+        &scalar,
+        &group,
+        batch,
+        program,
+    )?;
+    prop_assert!(pooled.stats == run.stats, "W = {}: counts on two threads differ", lanes);
     let diff = group.diff_stats(&run.stats);
     prop_assert!(
         diff.is_empty(),
@@ -142,7 +160,10 @@ proptest! {
         let n = batch.fragments;
         let mut reused = Outputs { registers: Vec::new(), values: vec![vec![f32::NAN; n]; 4], killed: vec![true; n] };
         run_kernel_into(&kernel, &batch, &config, &mut reused).unwrap();
-        for (label, outputs) in [("fresh", &fresh.outputs), ("reused", &reused)] {
+        // On two threads, each a run of groups whose fragments it lists.
+        let pooled = run_kernel_on(&kernel, &batch, &config, Some(two_threads())).unwrap();
+        prop_assert!(pooled.stats == fresh.stats, "W = {}: counts on two threads differ", lanes);
+        for (label, outputs) in [("fresh", &fresh.outputs), ("reused", &reused), ("two threads", &pooled.outputs)] {
             prop_assert_eq!(&outputs.registers, &program.written_outputs());
             for (f, want) in scalar.iter().enumerate() {
                 prop_assert_eq!(outputs.killed[f], want.killed, "{} W = {}, fragment {}: killed\n{}", label, lanes, f, program);
