@@ -216,6 +216,11 @@ pub struct Context {
     alive: u64,
     exec: u64,
     full: bool,
+    /// Every chunk of the group has a running lane, so the ALU tests no
+    /// chunk (as on a branch mixed in every chunk). Only work depends on
+    /// it: a chunk with no running lane may be computed too, since a whole
+    /// write there is dead and a blend keeps its old values.
+    every_chunk_runs: bool,
     lane_masks: [f32x8; 8],
     cond_stack: Vec<u64>,
     /// (the enclosing loop mask, the lanes that entered this loop)
@@ -280,6 +285,7 @@ impl Context {
             alive: 0,
             exec: 0,
             full: false,
+            every_chunk_runs: false,
             lane_masks: [f32x8::splat(0.0); 8],
             cond_stack: Vec::with_capacity(kernel.max_depth + 1),
             loop_stack: Vec::with_capacity(kernel.max_depth + 1),
@@ -672,9 +678,12 @@ impl Context {
         self.exec = self.cond & self.loop_mask & self.alive;
         self.full = self.exec == self.group_mask;
         if !self.full {
+            let mut every = true;
             for c in 0..self.chunks {
                 self.lane_masks[c] = chunk_mask(self.exec, c);
+                every &= (self.exec >> (c * CHUNK)) & 0xff != 0;
             }
+            self.every_chunk_runs = every;
         }
     }
 
@@ -799,9 +808,14 @@ impl Context {
             }
             finish::<P>(f(x))
         };
-        if F {
+        if F || (whole && self.every_chunk_runs) {
+            // Every lane's value may be written, and no chunk is skipped.
             for (c, out) in d.iter().enumerate() {
                 out.set(compute(c));
+            }
+        } else if self.every_chunk_runs {
+            for (c, out) in d.iter().enumerate() {
+                out.set(self.lane_masks[c].select(compute(c), out.get()));
             }
         } else if whole {
             for (c, out) in d.iter().enumerate() {
