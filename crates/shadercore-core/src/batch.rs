@@ -54,6 +54,16 @@ impl Batch {
                 }
             }
         }
+        // An image's groups cover its pixels, each exactly once.
+        if let (Some((w, h)), None) = (self.image_size, &self.quad_helpers) {
+            let pixels = w as u64 * h as u64;
+            if pixels != self.fragments as u64 {
+                return Err(format!(
+                    "a {w}x{h} image has {pixels} pixels, but the batch has {} fragments",
+                    self.fragments
+                ));
+            }
+        }
         if let Some(h) = &self.quad_helpers {
             if h.len() != self.fragments || self.fragments % 4 != 0 {
                 return Err(format!(
@@ -100,6 +110,22 @@ pub(crate) enum ChunkSource {
     Lanes,
 }
 
+/// A chunk of two side-by-side quads from its two rows of four pixels:
+/// lanes 0 1 4 5 are the top row, 2 3 6 7 the bottom one (each quad's
+/// top-left, top-right, bottom-left, bottom-right). The one statement of
+/// that order, with [`split_row_pair`].
+#[inline(always)]
+pub fn interleave_rows<T: Copy>(top: &[T], bottom: &[T]) -> [T; 8] {
+    [top[0], top[1], bottom[0], bottom[1], top[2], top[3], bottom[2], bottom[3]]
+}
+
+/// A chunk of two side-by-side quads as its top row and its bottom row of
+/// four pixels (the inverse of [`interleave_rows`]).
+#[inline(always)]
+pub fn split_row_pair<T: Copy>(lanes: [T; 8]) -> ([T; 4], [T; 4]) {
+    ([lanes[0], lanes[1], lanes[4], lanes[5]], [lanes[2], lanes[3], lanes[6], lanes[7]])
+}
+
 /// How a whole group's chunks lie in the batch ([`Layout::whole_group_into`]),
 /// so that a group's inputs and outputs move as one or two runs per column.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -114,13 +140,13 @@ pub(crate) enum Span {
 }
 
 impl ChunkSource {
-    /// The fragment of the batch in lane `lane` (0..8) of a `Run` or a
-    /// `RowPair` chunk: the one statement of their lane orders.
+    /// The fragments of the batch in the eight lanes of a `Run` or a
+    /// `RowPair` chunk.
     #[inline(always)]
-    pub(crate) fn fragment(self, lane: usize) -> Option<usize> {
+    pub(crate) fn fragments(self) -> Option<[usize; 8]> {
         match self {
-            ChunkSource::Run(i) => Some(i + lane),
-            ChunkSource::RowPair(t, b) => Some(if lane & 2 == 0 { t } else { b } + (lane & 1) + (lane >> 2) * 2),
+            ChunkSource::Run(i) => Some(std::array::from_fn(|l| i + l)),
+            ChunkSource::RowPair(t, b) => Some(interleave_rows(&[t, t + 1, t + 2, t + 3], &[b, b + 1, b + 2, b + 3])),
             ChunkSource::Lanes => None,
         }
     }
@@ -138,7 +164,7 @@ impl ChunkSource {
             return ChunkSource::Run(first);
         }
         if let Some(bottom) = index(2) {
-            let row_pair = [first, first + 1, bottom, bottom + 1, first + 2, first + 3, bottom + 2, bottom + 3];
+            let row_pair = ChunkSource::RowPair(first, bottom).fragments().unwrap_or_default();
             if (bottom >= first + 4 || bottom + 4 <= first) && (0..CHUNK).all(|l| index(l) == Some(row_pair[l])) {
                 return ChunkSource::RowPair(first, bottom);
             }
@@ -258,7 +284,7 @@ impl Layout {
     /// list batch or two side-by-side quads inside an image: found per chunk,
     /// not per lane, with how the chunks lie. None, with nothing written, for
     /// any other group. The lanes' sources are not written: each chunk's
-    /// [`ChunkSource::fragment`] gives them.
+    /// [`ChunkSource::fragments`] gives them.
     pub(crate) fn whole_group_into(&self, group: usize, chunks: &mut [ChunkSource]) -> Option<Span> {
         let lanes = self.lanes;
         if lanes % CHUNK != 0 || lanes != chunks.len() * CHUNK || self.quad_list {
@@ -309,9 +335,8 @@ impl Layout {
             let top = 2 * qy * w + 2 * qx;
             *kind = ChunkSource::RowPair(top, top + w);
         }
-        let one_row = pairs[..chunks.len()].iter().all(|&(_, y)| y == pairs[0].1);
-        let top = 2 * pairs[0].1 * w + 2 * pairs[0].0;
-        Some(if one_row { Span::Rows(top, top + w) } else { Span::Chunks })
+        // Not inside one quad row (that is the case above): the group wraps one.
+        Some(Span::Chunks)
     }
 
     /// [`Layout::source`] for a batch with `quad_helpers`.
@@ -373,6 +398,19 @@ impl Layout {
 mod tests {
     use super::*;
 
+    /// An image's size must give the batch's fragment count: its groups
+    /// cover exactly its pixels, so a run writes every fragment.
+    #[test]
+    fn check_rejects_an_image_of_another_size() {
+        for (w, h, n) in [(4, 4, 17), (4, 4, 15), (1, 1, 0), (70_000, 70_000, 64)] {
+            let batch = Batch { image_size: Some((w, h)), ..Batch::new(n) };
+            let err = batch.check().expect_err("the sizes differ");
+            let pixels = w as u64 * h as u64;
+            assert_eq!(err, format!("a {w}x{h} image has {pixels} pixels, but the batch has {n} fragments"));
+        }
+        assert_eq!(Batch { image_size: Some((3, 5)), ..Batch::new(15) }.check(), Ok(()));
+    }
+
     /// `sources_into` steps along the quad rows; `source_with` divides for
     /// each lane. They agree on every lane of every group, at image sizes
     /// with odd edges and quad rows that end inside a group, at every width.
@@ -421,8 +459,7 @@ mod tests {
                     for (c, kind) in chunks.iter().enumerate() {
                         let lanes = &want[c * CHUNK..(c + 1) * CHUNK];
                         assert_eq!(*kind, ChunkSource::of(lanes), "{what}: chunk {c}");
-                        let order: Vec<LaneSource> =
-                            (0..CHUNK).map(|l| LaneSource::Fragment(kind.fragment(l).unwrap())).collect();
+                        let order: Vec<LaneSource> = kind.fragments().unwrap().map(LaneSource::Fragment).to_vec();
                         assert_eq!(order, lanes, "{what}: chunk {c}'s lane order");
                         let spanned = match span {
                             Span::Run(first) => ChunkSource::Run(first + c * CHUNK),

@@ -8,7 +8,7 @@
 
 use std::cell::Cell;
 
-use crate::batch::{Batch, ChunkSource, LaneSource, Layout, Span};
+use crate::batch::{interleave_rows, split_row_pair, Batch, ChunkSource, LaneSource, Layout, Span};
 use crate::kernel::{Kernel, MicroOp, SrcRef, ABS, NEG};
 use crate::math::vector as m;
 use crate::math::{f16, fast};
@@ -99,20 +99,25 @@ fn canonical8(x: f32x8) -> [f32; 8] {
     x.simd_ne(x).select(f32x8::splat(CANONICAL_NAN), x).to_array()
 }
 
-/// For each byte of dead lanes, the kill flags of its eight lanes.
-const KILLED: [[bool; 8]; 256] = {
-    let mut t = [[false; 8]; 256];
+/// For each byte of lanes, `on` for the lanes whose bit is set, `off` for the rest.
+const fn bit_table<T: Copy>(on: T, off: T) -> [[T; 8]; 256] {
+    let mut t = [[off; 8]; 256];
     let mut b = 0;
     while b < 256 {
         let mut l = 0;
         while l < 8 {
-            t[b][l] = b & (1 << l) != 0;
+            if b & (1 << l) != 0 {
+                t[b][l] = on;
+            }
             l += 1;
         }
         b += 1;
     }
     t
-};
+}
+
+/// For each byte of dead lanes, the kill flags of its eight lanes.
+const KILLED: [[bool; 8]; 256] = bit_table(true, false);
 
 /// The two rows of a span in `column`: `len` values from `top` and from
 /// `bottom`, which lie at least `len` apart (a whole group's two pixel rows).
@@ -121,22 +126,8 @@ fn split_rows<T>(column: &mut [T], top: usize, bottom: usize, len: usize) -> (&m
     (&mut upper[top..top + len], &mut lower[..len])
 }
 
-const fn lane_mask_table() -> [[u32; 8]; 256] {
-    let mut t = [[0u32; 8]; 256];
-    let mut b = 0;
-    while b < 256 {
-        let mut l = 0;
-        while l < 8 {
-            if b & (1 << l) != 0 {
-                t[b][l] = u32::MAX;
-            }
-            l += 1;
-        }
-        b += 1;
-    }
-    t
-}
-static LANE_MASKS: [[u32; 8]; 256] = lane_mask_table();
+/// For each byte of lanes, the select mask of its eight lanes.
+static LANE_MASKS: [[u32; 8]; 256] = bit_table(u32::MAX, 0);
 
 #[inline(always)]
 fn chunk_mask(bits: u64, chunk: usize) -> f32x8 {
@@ -216,8 +207,9 @@ pub struct Context {
     alive: u64,
     exec: u64,
     full: bool,
-    /// Every chunk of the group has a running lane, so the ALU tests no
-    /// chunk (as on a branch mixed in every chunk). Only work depends on
+    /// Under a partial mask (not `full`; unused otherwise): every chunk of
+    /// the group has a running lane, so the ALU tests no chunk (as on a
+    /// branch mixed in every chunk). Only work depends on
     /// it: a chunk with no running lane may be computed too, since a whole
     /// write there is dead and a blend keeps its old values.
     every_chunk_runs: bool,
@@ -359,7 +351,7 @@ impl Context {
             self.group_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
             self.sources.clear();
             self.span = span;
-            self.first = self.chunk_sources[0].fragment(0).unwrap_or(0);
+            self.first = self.chunk_sources[0].fragments().map_or(0, |f| f[0]);
         } else {
             let mut mask = 0u64;
             layout.sources_into(group, batch.quad_helpers.as_deref(), &mut self.sources);
@@ -403,7 +395,7 @@ impl Context {
                     let rows =
                         column[top..top + half].chunks_exact(4).zip(column[bottom..bottom + half].chunks_exact(4));
                     for (d, (t, b)) in dst.chunks_exact_mut(CHUNK).zip(rows) {
-                        d.copy_from_slice(&[t[0], t[1], b[0], b[1], t[2], t[3], b[2], b[3]]);
+                        d.copy_from_slice(&interleave_rows(t, b));
                     }
                     continue;
                 }
@@ -414,7 +406,7 @@ impl Context {
                     ChunkSource::Run(i) => d.copy_from_slice(&column[i..i + CHUNK]),
                     ChunkSource::RowPair(t, b) => {
                         let (t, b) = (&column[t..t + 4], &column[b..b + 4]);
-                        d.copy_from_slice(&[t[0], t[1], b[0], b[1], t[2], t[3], b[2], b[3]]);
+                        d.copy_from_slice(&interleave_rows(t, b));
                     }
                     ChunkSource::Lanes => {
                         let lanes = self.sources.get(c * CHUNK..).unwrap_or(&[]);
@@ -576,16 +568,16 @@ impl Context {
                 for (k, column) in values.iter_mut().enumerate().take(kernel.outputs.len()) {
                     let (upper, lower) = split_rows(column.as_mut(), top, bottom, half);
                     for ((t, b), &x) in upper.chunks_exact_mut(4).zip(lower.chunks_exact_mut(4)).zip(outputs(k)) {
-                        let x = canonical8(x);
-                        t.copy_from_slice(&[x[0], x[1], x[4], x[5]]);
-                        b.copy_from_slice(&[x[2], x[3], x[6], x[7]]);
+                        let (top, bottom) = split_row_pair(canonical8(x));
+                        t.copy_from_slice(&top);
+                        b.copy_from_slice(&bottom);
                     }
                 }
                 let (upper, lower) = split_rows(killed, top, bottom, half);
                 for (c, (t, b)) in upper.chunks_exact_mut(4).zip(lower.chunks_exact_mut(4)).enumerate() {
-                    let k = dead(c);
-                    t.copy_from_slice(&[k[0], k[1], k[4], k[5]]);
-                    b.copy_from_slice(&[k[2], k[3], k[6], k[7]]);
+                    let (top, bottom) = split_row_pair(*dead(c));
+                    t.copy_from_slice(&top);
+                    b.copy_from_slice(&bottom);
                 }
                 return;
             }
@@ -608,25 +600,21 @@ impl Context {
                 match *kind {
                     ChunkSource::Run(i) => column[i - offset..][..CHUNK].copy_from_slice(&canonical8(x)),
                     ChunkSource::RowPair(t, b) => {
-                        let x = canonical8(x);
-                        column[t - offset..][..4].copy_from_slice(&[x[0], x[1], x[4], x[5]]);
-                        column[b - offset..][..4].copy_from_slice(&[x[2], x[3], x[6], x[7]]);
+                        let (top, bottom) = split_row_pair(canonical8(x));
+                        column[t - offset..][..4].copy_from_slice(&top);
+                        column[b - offset..][..4].copy_from_slice(&bottom);
                     }
                     ChunkSource::Lanes => {}
                 }
             }
         }
         for (c, kind) in kinds.iter().enumerate() {
-            let dead = |l: usize| self.alive & (1 << (c * CHUNK + l)) == 0;
             match *kind {
-                ChunkSource::Run(i) => {
-                    for (l, k) in killed[i - offset..][..CHUNK].iter_mut().enumerate() {
-                        *k = dead(l);
-                    }
-                }
+                ChunkSource::Run(i) => killed[i - offset..][..CHUNK].copy_from_slice(dead(c)),
                 ChunkSource::RowPair(t, b) => {
-                    killed[t - offset..][..4].copy_from_slice(&[dead(0), dead(1), dead(4), dead(5)]);
-                    killed[b - offset..][..4].copy_from_slice(&[dead(2), dead(3), dead(6), dead(7)]);
+                    let (top, bottom) = split_row_pair(*dead(c));
+                    killed[t - offset..][..4].copy_from_slice(&top);
+                    killed[b - offset..][..4].copy_from_slice(&bottom);
                 }
                 ChunkSource::Lanes => {
                     let lanes = self.sources.iter().enumerate().skip(c * CHUNK).take(CHUNK);
@@ -650,20 +638,23 @@ impl Context {
         let stride = self.chunks * CHUNK;
         let regs: &[f32] = wide::bytemuck::cast_slice(&self.regs);
         let base = kernel.output_base() as usize;
-        // A whole group keeps no lane sources: its chunks give them.
-        let whole = self.sources.is_empty().then_some(&self.chunk_sources[..self.chunks]);
-        let fragment = |lane: usize| match whole {
-            Some(chunks) => chunks[lane / CHUNK].fragment(lane % CHUNK),
-            None => match self.sources.get(lane) {
-                Some(LaneSource::Fragment(i)) => Some(*i),
-                _ => None,
-            },
+        let mut push = |lane: usize, i: usize| {
+            indices.push(i);
+            values.extend(kernel.outputs.iter().map(|&o| canonical(regs[(base + o as usize) * stride + lane])));
+            killed.push(self.alive & (1 << lane) == 0);
         };
-        for lane in 0..self.lanes {
-            if let Some(i) = fragment(lane) {
-                indices.push(i);
-                values.extend(kernel.outputs.iter().map(|&o| canonical(regs[(base + o as usize) * stride + lane])));
-                killed.push(self.alive & (1 << lane) == 0);
+        // A whole group keeps no lane sources ([`Context::load`]): its chunks give them.
+        if self.sources.is_empty() {
+            for (c, kind) in self.chunk_sources.iter().enumerate().take(self.chunks) {
+                for (l, i) in kind.fragments().into_iter().flatten().enumerate() {
+                    push(c * CHUNK + l, i);
+                }
+            }
+            return;
+        }
+        for (lane, src) in self.sources.iter().enumerate() {
+            if let LaneSource::Fragment(i) = *src {
+                push(lane, i);
             }
         }
     }

@@ -31,6 +31,30 @@ use common::{
     batch, batch_of, forward_program, program, quad_batch, straight_program, straight_program_with, with_blocky_inputs,
 };
 
+/// A NaN whose payload the core never stores (it stores one canonical NaN).
+const LEFTOVER: u32 = 0x7fa5_a5a5;
+
+/// Another run's outputs for `n` fragments: all eight output columns, every
+/// value [`LEFTOVER`], and kill flags alternating from `killed_first`.
+fn leftovers(n: usize, killed_first: bool) -> Outputs {
+    Outputs {
+        registers: vec![9],
+        values: vec![vec![f32::from_bits(LEFTOVER); n]; 8],
+        killed: (0..n).map(|f| (f % 2 == 0) == killed_first).collect(),
+    }
+}
+
+/// No value of another run's was left in `outputs` (the interpreter check
+/// takes any NaN for any NaN, so it cannot tell).
+fn no_leftovers(outputs: &Outputs) -> Result<(), TestCaseError> {
+    for (k, column) in outputs.values.iter().enumerate() {
+        if let Some(f) = column.iter().position(|v| v.to_bits() == LEFTOVER) {
+            return Err(TestCaseError::fail(format!("output column {k}, fragment {f}: another run's value was left")));
+        }
+    }
+    Ok(())
+}
+
 /// A pool of two threads, so that a run splits its groups between tasks.
 fn two_threads() -> &'static rayon::ThreadPool {
     static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
@@ -51,10 +75,11 @@ fn check(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseE
     // Into columns of the right length holding another run's leftovers: the
     // same outputs and counts, as the interpreter has them.
     let n = batch.fragments;
-    let mut dirty = Outputs { registers: vec![9], values: vec![vec![f32::NAN; n]; 5], killed: vec![true; n] };
+    let mut dirty = leftovers(n, false);
     let kernel = Kernel::compile(program, batch).unwrap();
     let stats = run_kernel_into(&kernel, batch, &RunConfig::new(lanes).unwrap(), &mut dirty).unwrap();
     common::outputs_match_the_interpreter(&format!("W = {lanes}, reused"), &dirty, &scalar, &group, batch, program)?;
+    no_leftovers(&dirty)?;
     prop_assert!(stats == run.stats, "W = {}: counts of the reused run differ", lanes);
     // On two threads, each writing its own slices of the output columns.
     let pooled = run_kernel_on(&kernel, batch, &RunConfig::new(lanes).unwrap(), Some(two_threads())).unwrap();
@@ -91,8 +116,9 @@ fn check_bundled_against_the_cycle_core(program: &Program, batch: &Batch, lanes:
     common::same_outputs("bundled functional against cycle", &functional.outputs, &cycle.outputs)?;
     // Into columns holding another run's leftovers (helper fragments write none of theirs).
     let n = batch.fragments;
-    let mut reused = Outputs { registers: Vec::new(), values: vec![vec![f32::NAN; n]; 5], killed: vec![true; n] };
+    let mut reused = leftovers(n, true);
     run_kernel_into(&kernel, batch, &config, &mut reused).unwrap();
+    no_leftovers(&reused)?;
     common::same_outputs("reused functional against cycle", &reused, &cycle.outputs)
 }
 
@@ -158,8 +184,9 @@ proptest! {
         let kernel = Kernel::compile(&program, &batch).unwrap();
         let fresh = run_functional(&program, &batch, &config).unwrap();
         let n = batch.fragments;
-        let mut reused = Outputs { registers: Vec::new(), values: vec![vec![f32::NAN; n]; 4], killed: vec![true; n] };
+        let mut reused = leftovers(n, lanes % 16 == 0);
         run_kernel_into(&kernel, &batch, &config, &mut reused).unwrap();
+        no_leftovers(&reused)?;
         // On two threads, each a run of groups whose fragments it lists.
         let pooled = run_kernel_on(&kernel, &batch, &config, Some(two_threads())).unwrap();
         prop_assert!(pooled.stats == fresh.stats, "W = {}: counts on two threads differ", lanes);

@@ -764,10 +764,11 @@ fn write_pixels(
         let at = |dx: u32, dy: u32| (y0 + cy + dy) as usize * width + (x0 + cx + dx) as usize;
         if m == 0xff && grid.row_pairs {
             // Two side-by-side quads: lanes 0 1 4 5 are the top row, 2 3 6 7 the bottom.
+            let (upper, lower) = shadercore_core::batch::split_row_pair(px);
             let top = at(0, 0);
-            rows[top..top + 4].copy_from_slice(&[px[0], px[1], px[4], px[5]]);
+            rows[top..top + 4].copy_from_slice(&upper);
             let bottom = at(0, 1);
-            rows[bottom..bottom + 4].copy_from_slice(&[px[2], px[3], px[6], px[7]]);
+            rows[bottom..bottom + 4].copy_from_slice(&lower);
         } else {
             let mut bits = m;
             while bits != 0 {
