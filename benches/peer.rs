@@ -203,7 +203,7 @@ fn bench_shader(c: &mut Criterion, shader: Shader) {
     group.throughput(Throughput::Elements(FRAGMENTS as u64));
     group.sample_size(10).warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(2));
     // Into output columns allocated once, as the native version writes into `out`.
-    let mut outputs = Outputs { registers: Vec::new(), values: Vec::new(), killed: Vec::new() };
+    let mut outputs = Outputs::default();
     for lanes in [8, 64] {
         let config = RunConfig::new(lanes).unwrap();
         group.bench_with_input(BenchmarkId::new("shadercore", lanes), &lanes, |bench, _| {

@@ -126,17 +126,26 @@ pub fn split_row_pair<T: Copy>(lanes: [T; 8]) -> ([T; 4], [T; 4]) {
     ([lanes[0], lanes[1], lanes[4], lanes[5]], [lanes[2], lanes[3], lanes[6], lanes[7]])
 }
 
-/// How a whole group's chunks lie in the batch ([`Layout::whole_group_into`]),
-/// so that a group's inputs and outputs move as one or two runs per column.
+/// How a whole group lies in the batch ([`Layout::whole_group_span`]), so
+/// that its inputs and outputs move as one or two runs per column.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Span {
-    /// Chunk c is `Run(first + 8c)`: the group is fragments first..first + lanes.
+    /// The group is fragments first..first + lanes.
     Run(usize),
-    /// Chunk c is `RowPair(top + 4c, bottom + 4c)`: the group is a rectangle
-    /// two pixels high, its rows at top.. and bottom.., lanes/2 pixels each.
+    /// The group is a rectangle two pixels high, its rows at top.. and
+    /// bottom.., lanes/2 pixels each: chunk c is two side-by-side quads.
     Rows(usize, usize),
-    /// Whole chunks that are not consecutive (a group that wraps a quad row).
-    Chunks,
+}
+
+impl Span {
+    /// Chunk `c`'s place in the batch.
+    #[inline(always)]
+    pub(crate) fn chunk(self, c: usize) -> ChunkSource {
+        match self {
+            Span::Run(first) => ChunkSource::Run(first + c * CHUNK),
+            Span::Rows(top, bottom) => ChunkSource::RowPair(top + 4 * c, bottom + 4 * c),
+        }
+    }
 }
 
 impl ChunkSource {
@@ -278,65 +287,31 @@ impl Layout {
         out.extend((per_group * 4..self.lanes).map(|_| LaneSource::Empty));
     }
 
-    /// Each chunk's [`ChunkSource::of`], as [`Layout::sources_into`] would
-    /// give the lanes, for the common group whose every lane is a fragment
-    /// and whose every chunk (of `chunks`, one per eight lanes) is a run of a
-    /// list batch or two side-by-side quads inside an image: found per chunk,
-    /// not per lane, with how the chunks lie. None, with nothing written, for
-    /// any other group. The lanes' sources are not written: each chunk's
-    /// [`ChunkSource::fragments`] gives them.
-    pub(crate) fn whole_group_into(&self, group: usize, chunks: &mut [ChunkSource]) -> Option<Span> {
+    /// The span of the common group whose every lane is a fragment: a full
+    /// group of a list, or a group of an image inside one quad row, away
+    /// from the odd edges (lanes a multiple of 8, so every chunk is whole).
+    /// None for any other group, which [`Layout::sources_into`] lays out
+    /// lane by lane (a group that wraps a quad row among them: its chunks are
+    /// still runs and row pairs, found by [`ChunkSource::of`]).
+    pub(crate) fn whole_group_span(&self, group: usize) -> Option<Span> {
         let lanes = self.lanes;
-        if lanes % CHUNK != 0 || lanes != chunks.len() * CHUNK || self.quad_list {
+        if lanes % CHUNK != 0 || self.quad_list {
             return None;
         }
         let Some((w, h)) = self.quads else {
             let first = group * lanes;
-            if first + lanes > self.fragments {
-                return None;
-            }
-            for (c, kind) in chunks.iter_mut().enumerate() {
-                *kind = ChunkSource::Run(first + c * CHUNK);
-            }
-            return Some(Span::Run(first));
+            return (first + lanes <= self.fragments).then_some(Span::Run(first));
         };
         let (w, h) = (w as usize, h as usize);
-        // A width of 4 or more keeps a quad's rows apart, so no chunk is a
-        // `Run` ([`ChunkSource::of`] tries that first).
-        if w < 4 {
+        // Quad (qx, qy) is inside when qx < w/2 and qy < h/2; the group's
+        // lanes/4 quads start at quad q0.
+        let q0 = group * (lanes / 4);
+        let (qx, qy) = (q0 % w.div_ceil(2), q0 / w.div_ceil(2));
+        if qx + lanes / 4 > w / 2 || qy >= h / 2 {
             return None;
         }
-        // Quad (qx, qy) is inside when qx < w/2 and qy < h/2.
-        let (qw, inside_w, inside_h) = (w.div_ceil(2), w / 2, h / 2);
-        // Each chunk's first quad, stepping two quads at a time as
-        // `sources_into` steps one (one division for the group).
-        let q0 = group * (lanes / 4);
-        let (mut qx, mut qy) = (q0 % qw, q0 / qw);
-        // The common group, inside one quad row: its chunks are consecutive.
-        if qx + lanes / 4 <= inside_w && qy < inside_h {
-            let top = 2 * qy * w + 2 * qx;
-            for (c, kind) in chunks.iter_mut().enumerate() {
-                *kind = ChunkSource::RowPair(top + 4 * c, top + w + 4 * c);
-            }
-            return Some(Span::Rows(top, top + w));
-        }
-        let mut pairs = [(0, 0); 8];
-        for pair in pairs.iter_mut().take(chunks.len()) {
-            if qx + 1 >= inside_w || qy >= inside_h {
-                return None;
-            }
-            *pair = (qx, qy);
-            qx += 2;
-            if qx >= qw {
-                (qx, qy) = (qx - qw, qy + 1);
-            }
-        }
-        for (kind, &(qx, qy)) in chunks.iter_mut().zip(&pairs) {
-            let top = 2 * qy * w + 2 * qx;
-            *kind = ChunkSource::RowPair(top, top + w);
-        }
-        // Not inside one quad row (that is the case above): the group wraps one.
-        Some(Span::Chunks)
+        let top = 2 * qy * w + 2 * qx;
+        Some(Span::Rows(top, top + w))
     }
 
     /// [`Layout::source`] for a batch with `quad_helpers`.
@@ -430,14 +405,13 @@ mod tests {
         }
     }
 
-    /// `whole_group_into` finds per chunk what `source_with` and
-    /// [`ChunkSource::of`] find lane by lane, for every group it takes (each
-    /// chunk's `fragment` lane order too), and a span that matches its
-    /// chunks; it takes the groups inside an image and the full groups of a
-    /// list, and writes nothing for a group it leaves.
+    /// `whole_group_span` gives per chunk what `source_with` and
+    /// [`ChunkSource::of`] find lane by lane, in each chunk's lane order
+    /// ([`ChunkSource::fragments`]), for every group it takes: the full
+    /// groups of a list and the groups of an image inside one quad row.
     #[test]
-    fn whole_group_into_matches_source_with_and_chunk_of() {
-        let (mut taken, mut left, mut rows, mut wrapped) = (0, 0, 0, 0);
+    fn whole_group_span_matches_source_with_and_chunk_of() {
+        let (mut taken, mut left, mut wrapped) = (0, 0, 0);
         // Lists one short of a whole group at 8, 16, 40 and 64 lanes, and one over.
         let images = [(2, 6), (4, 4), (7, 5), (8, 8), (9, 3), (16, 9), (33, 17), (64, 3), (40, 6)];
         let batches = images.map(|(w, h)| (Some((w, h)), (w * h) as usize)).into_iter();
@@ -446,48 +420,32 @@ mod tests {
                 let batch = Batch { image_size: image, ..Batch::new(fragments) };
                 let layout = Layout::new(&batch, lanes);
                 for group in 0..layout.groups + 1 {
-                    let mut chunks = vec![ChunkSource::Lanes; lanes.div_ceil(CHUNK)];
                     let what = format!("{image:?}, {lanes} lanes, group {group}");
-                    let Some(span) = layout.whole_group_into(group, &mut chunks) else {
-                        assert!(chunks.iter().all(|c| *c == ChunkSource::Lanes), "{what}: written though left");
+                    let want: Vec<LaneSource> = (0..lanes).map(|l| layout.source_with(group, l, None)).collect();
+                    let whole = lanes % CHUNK == 0 && want.iter().all(|s| matches!(s, LaneSource::Fragment(_)));
+                    // A group of an image that wraps a quad row is whole but not a span.
+                    let one_row = image.is_none_or(|(w, _)| {
+                        let qw = (w as usize).div_ceil(2);
+                        group * lanes / 4 / qw == ((group + 1) * lanes / 4 - 1) / qw
+                    });
+                    let Some(span) = layout.whole_group_span(group) else {
+                        assert!(!(whole && one_row), "{what}: a whole group in one row left");
+                        wrapped += (whole && !one_row) as usize;
                         left += 1;
                         continue;
                     };
                     taken += 1;
-                    let want: Vec<LaneSource> = (0..lanes).map(|l| layout.source_with(group, l, None)).collect();
-                    assert!(want.iter().all(|s| matches!(s, LaneSource::Fragment(_))), "{what}: a lane not a fragment");
-                    for (c, kind) in chunks.iter().enumerate() {
+                    assert!(whole && one_row, "{what}: {span:?} taken");
+                    for c in 0..lanes / CHUNK {
                         let lanes = &want[c * CHUNK..(c + 1) * CHUNK];
-                        assert_eq!(*kind, ChunkSource::of(lanes), "{what}: chunk {c}");
-                        let order: Vec<LaneSource> = kind.fragments().unwrap().map(LaneSource::Fragment).to_vec();
+                        assert_eq!(span.chunk(c), ChunkSource::of(lanes), "{what}: chunk {c}");
+                        let order: Vec<LaneSource> =
+                            span.chunk(c).fragments().unwrap().map(LaneSource::Fragment).to_vec();
                         assert_eq!(order, lanes, "{what}: chunk {c}'s lane order");
-                        let spanned = match span {
-                            Span::Run(first) => ChunkSource::Run(first + c * CHUNK),
-                            Span::Rows(t, b) => ChunkSource::RowPair(t + 4 * c, b + 4 * c),
-                            Span::Chunks => *kind,
-                        };
-                        assert_eq!(*kind, spanned, "{what}: chunk {c} of {span:?}");
-                    }
-                    // A group in one row of quads is a span of rows; one that wraps is not.
-                    if let Some((w, _)) = image {
-                        let qw = (w as usize).div_ceil(2);
-                        let q0 = group * lanes / 4;
-                        let one_row = q0 / qw == (q0 + lanes / 4 - 1) / qw;
-                        assert_eq!(matches!(span, Span::Rows(..)), one_row, "{what}: {span:?}");
-                        if one_row {
-                            rows += 1
-                        } else {
-                            wrapped += 1
-                        }
-                    } else {
-                        assert!(matches!(span, Span::Run(_)), "{what}: {span:?}");
                     }
                 }
             }
         }
-        assert!(
-            taken > 100 && left > 100 && rows > 50 && wrapped > 10,
-            "{taken} taken, {left} left, {rows} rows, {wrapped} wrapped"
-        );
+        assert!(taken > 100 && left > 100 && wrapped > 10, "{taken} taken, {left} left, {wrapped} wrapped");
     }
 }

@@ -225,13 +225,12 @@ pub struct Context {
     quads: bool,
     helper_mask: u64,
     /// Each lane's source, for a group loaded lane by lane; empty for a
-    /// whole group ([`Layout::whole_group_into`]: its chunks tell) and a
-    /// direct load.
+    /// whole group (its span tells) and a direct load.
     sources: Vec<LaneSource>,
-    /// Per chunk, where its lanes come from (for the loaded batch group).
+    /// Per chunk, where its lanes come from, for a group loaded lane by lane.
     chunk_sources: [ChunkSource; 8],
-    /// How a whole group's chunks lie (`Chunks` for any other group).
-    span: Span,
+    /// How a whole group lies in the batch ([`Layout::whole_group_span`]).
+    span: Option<Span>,
     /// Cache lines the last `sample` touched, when the environment asks.
     lines: Vec<Line>,
     precision: Precision,
@@ -289,7 +288,7 @@ impl Context {
             helper_mask: 0,
             sources: Vec::with_capacity(lanes),
             chunk_sources: [ChunkSource::Lanes; 8],
-            span: Span::Chunks,
+            span: None,
             lines: Vec::new(),
             precision,
             group_masks: Vec::new(),
@@ -347,11 +346,13 @@ impl Context {
         self.issued_in_group = 0;
         self.quads = layout.has_quads();
         self.helper_mask = 0;
-        if let Some(span) = layout.whole_group_into(group, &mut self.chunk_sources[..self.chunks]) {
-            self.group_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
+        self.span = layout.whole_group_span(group);
+        if let Some(span) = self.span {
+            self.group_mask = self.all_lanes();
             self.sources.clear();
-            self.span = span;
-            self.first = self.chunk_sources[0].fragments().map_or(0, |f| f[0]);
+            self.first = match span {
+                Span::Run(first) | Span::Rows(first, _) => first,
+            };
         } else {
             let mut mask = 0u64;
             layout.sources_into(group, batch.quad_helpers.as_deref(), &mut self.sources);
@@ -369,7 +370,6 @@ impl Context {
                 *kind = ChunkSource::of(self.sources.get(c * CHUNK..(c + 1) * CHUNK).unwrap_or(&[]));
             }
             self.group_mask = mask;
-            self.span = Span::Chunks;
             self.first = match self.sources.first() {
                 Some(LaneSource::Fragment(i)) => *i,
                 _ => 0,
@@ -386,11 +386,11 @@ impl Context {
             };
             // A whole group in one or two runs: one bounds check a run, none a chunk.
             match self.span {
-                Span::Run(first) => {
+                Some(Span::Run(first)) => {
                     dst.copy_from_slice(&column[first..first + stride]);
                     continue;
                 }
-                Span::Rows(top, bottom) => {
+                Some(Span::Rows(top, bottom)) => {
                     let half = stride / 2;
                     let rows =
                         column[top..top + half].chunks_exact(4).zip(column[bottom..bottom + half].chunks_exact(4));
@@ -399,7 +399,7 @@ impl Context {
                     }
                     continue;
                 }
-                Span::Chunks => {}
+                None => {}
             }
             for (c, (d, kind)) in dst.chunks_exact_mut(CHUNK).zip(&self.chunk_sources).enumerate() {
                 match *kind {
@@ -490,9 +490,8 @@ impl Context {
         self.quads = quads;
         self.sources.clear();
         self.chunk_sources = [ChunkSource::Lanes; 8];
-        self.span = Span::Chunks;
-        let lanes_mask = if self.lanes == 64 { u64::MAX } else { (1u64 << self.lanes) - 1 };
-        self.group_mask = active & lanes_mask;
+        self.span = None;
+        self.group_mask = active & self.all_lanes();
         self.helper_mask = helpers & self.group_mask;
         self.start_group(kernel);
         let n = self.chunks;
@@ -526,6 +525,15 @@ impl Context {
         &regs[slot * stride..(slot + 1) * stride]
     }
 
+    /// Every lane of the context.
+    fn all_lanes(&self) -> u64 {
+        if self.lanes == 64 {
+            u64::MAX
+        } else {
+            (1u64 << self.lanes) - 1
+        }
+    }
+
     /// The lanes not killed (helper lanes included).
     pub fn alive_mask(&self) -> u64 {
         self.alive
@@ -551,7 +559,7 @@ impl Context {
         let dead = |c: usize| &KILLED[((!self.alive >> (c * CHUNK)) & 0xff) as usize];
         // A whole group (fragments only) in one or two runs: one bounds check a run, none a chunk.
         match self.span {
-            Span::Run(first) => {
+            Some(Span::Run(first)) => {
                 let at = first - offset;
                 for (k, column) in values.iter_mut().enumerate().take(kernel.outputs.len()) {
                     for (d, &x) in column.as_mut()[at..at + stride].chunks_exact_mut(CHUNK).zip(outputs(k)) {
@@ -563,7 +571,7 @@ impl Context {
                 }
                 return;
             }
-            Span::Rows(top, bottom) => {
+            Some(Span::Rows(top, bottom)) => {
                 let (top, bottom, half) = (top - offset, bottom - offset, stride / 2);
                 for (k, column) in values.iter_mut().enumerate().take(kernel.outputs.len()) {
                     let (upper, lower) = split_rows(column.as_mut(), top, bottom, half);
@@ -581,7 +589,7 @@ impl Context {
                 }
                 return;
             }
-            Span::Chunks => {}
+            None => {}
         }
         // Helper lanes write nothing: only chunks of fragments alone go whole.
         let mut kinds = self.chunk_sources;
@@ -593,10 +601,9 @@ impl Context {
         let kinds = &kinds[..self.chunks];
         // The whole chunks output by output, so that each output's registers
         // and column are found once.
-        for (k, &o) in kernel.outputs.iter().enumerate() {
-            let at = (base + o as usize) * self.chunks;
-            let column = values[k].as_mut();
-            for (&x, kind) in self.regs[at..at + self.chunks].iter().zip(kinds) {
+        for (k, column) in values.iter_mut().enumerate().take(kernel.outputs.len()) {
+            let column = column.as_mut();
+            for (&x, kind) in outputs(k).iter().zip(kinds) {
                 match *kind {
                     ChunkSource::Run(i) => column[i - offset..][..CHUNK].copy_from_slice(&canonical8(x)),
                     ChunkSource::RowPair(t, b) => {
@@ -643,10 +650,10 @@ impl Context {
             values.extend(kernel.outputs.iter().map(|&o| canonical(regs[(base + o as usize) * stride + lane])));
             killed.push(self.alive & (1 << lane) == 0);
         };
-        // A whole group keeps no lane sources ([`Context::load`]): its chunks give them.
-        if self.sources.is_empty() {
-            for (c, kind) in self.chunk_sources.iter().enumerate().take(self.chunks) {
-                for (l, i) in kind.fragments().into_iter().flatten().enumerate() {
+        // A whole group keeps no lane sources: its span gives them.
+        if let Some(span) = self.span {
+            for c in 0..self.chunks {
+                for (l, i) in span.chunk(c).fragments().into_iter().flatten().enumerate() {
                     push(c * CHUNK + l, i);
                 }
             }

@@ -57,7 +57,7 @@ impl RunConfig {
 }
 
 /// Per-fragment results.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Outputs {
     /// The output registers written, such as `[0, 1, 2, 3]` for o0..o3.
     pub registers: Vec<u8>,
@@ -237,7 +237,7 @@ pub fn functional_context(kernel: &Kernel, config: &RunConfig, exec_lanes: usize
 
 /// Runs an already compiled kernel.
 pub fn run_kernel(kernel: &Kernel, batch: &Batch, config: &RunConfig) -> Result<RunResult, RunError> {
-    let mut outputs = Outputs { registers: Vec::new(), values: Vec::new(), killed: Vec::new() };
+    let mut outputs = Outputs::default();
     let stats = run_kernel_into(kernel, batch, config, &mut outputs)?;
     Ok(RunResult { outputs, stats })
 }
@@ -264,20 +264,12 @@ pub fn run_kernel_into(
     let exec_layout = Layout::new(batch, exec_lanes);
     outputs.registers.clone_from(&kernel.outputs);
     outputs.values.resize_with(kernel.outputs.len(), Vec::new);
-    // Fresh columns come zeroed from the allocator; reused ones are written over.
+    // Helper fragments write nothing; every other fragment is written over.
     let written_over = batch.quad_helpers.is_none();
     for column in &mut outputs.values {
-        if column.len() != n {
-            *column = vec![0.0; n];
-        } else if !written_over {
-            column.fill(0.0);
-        }
+        reuse_column(column, n, written_over);
     }
-    if outputs.killed.len() != n {
-        outputs.killed = vec![false; n];
-    } else if !written_over {
-        outputs.killed.fill(false);
-    }
+    reuse_column(&mut outputs.killed, n, written_over);
     let mut counts = Counts::new(lanes);
     let mut ctx = functional_context(kernel, config, exec_lanes);
     for g in 0..exec_layout.groups {
@@ -286,6 +278,17 @@ pub fn run_kernel_into(
         ctx.store(kernel, &mut outputs.values, &mut outputs.killed);
     }
     Ok(run_stats(&counts, batch, &layout))
+}
+
+/// `column` as `n` values for a run to write: fresh columns come zeroed from
+/// the allocator; a reused one keeps its values when `written_over` (the
+/// run writes every one) and is zeroed otherwise.
+fn reuse_column<T: Copy + Default>(column: &mut Vec<T>, n: usize, written_over: bool) {
+    if column.len() != n {
+        *column = vec![T::default(); n];
+    } else if !written_over {
+        column.fill(T::default());
+    }
 }
 
 /// [`run_kernel`] on `pool`'s threads (on this thread without one): runs of
