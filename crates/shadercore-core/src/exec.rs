@@ -309,6 +309,11 @@ impl Context {
     /// every lane off.
     pub fn bundling(kernel: &Kernel, lanes: usize, group_masks: &[u64], budget: u64, precision: Precision) -> Context {
         debug_assert!(kernel.bundles(budget) && group_masks.len() <= 8);
+        // The counts sum lanes over the groups' union (`Counts::issue_grouped`).
+        debug_assert!(
+            group_masks.iter().enumerate().all(|(i, &g)| group_masks[..i].iter().all(|&h| g & h == 0)),
+            "a bundle's groups share no lane"
+        );
         Context { group_masks: group_masks.to_vec(), ..Context::with_precision(kernel, lanes, budget, precision) }
     }
 

@@ -87,13 +87,7 @@ impl Counts {
     /// alone is a group with a lane running ([`crate::exec::Context::bundling`]).
     #[inline]
     pub fn issue_run_grouped(&mut self, opcodes: &[(Opcode, u32)], len: u64, mask: u64, helpers: u64, groups: &[u64]) {
-        let mut issuing = 0;
-        for &g in groups {
-            if mask & g != 0 {
-                self.lanes_of(len, mask & g, helpers & g);
-                issuing += 1;
-            }
-        }
+        let issuing = self.lanes_of_groups(len, mask, helpers, groups, mask);
         self.issued += len * issuing;
         self.opcodes_of(opcodes, issuing);
     }
@@ -114,13 +108,7 @@ impl Counts {
     /// a group reaches after its lanes were killed).
     #[inline]
     pub fn issue_grouped(&mut self, opcode: Opcode, mask: u64, helpers: u64, groups: &[u64], present: u64) {
-        let mut issuing = 0;
-        for &g in groups {
-            if present & g != 0 {
-                self.lanes_of(1, mask & g, helpers & g);
-                issuing += 1;
-            }
-        }
+        let issuing = self.lanes_of_groups(1, mask, helpers, groups, present);
         self.issued += issuing;
         self.opcodes[opcode as usize] += issuing;
     }
@@ -132,6 +120,27 @@ impl Counts {
         self.lane_ops += len * active as u64;
         self.helper_lane_ops += len * (mask & helpers).count_ones() as u64;
         self.active_lanes_histogram[active as usize] += len;
+    }
+
+    /// [`Counts::lanes_of`] for each of `groups` (disjoint lane masks) with
+    /// a lane in `present`, `len` issues under `mask`; returns how many
+    /// groups that is. The lane sums are taken once over those groups'
+    /// union; only the histogram needs each group's count.
+    #[inline(always)]
+    fn lanes_of_groups(&mut self, len: u64, mask: u64, helpers: u64, groups: &[u64], present: u64) -> u64 {
+        let mut issuing = 0;
+        let mut lanes = 0;
+        for &g in groups {
+            if present & g != 0 {
+                self.active_lanes_histogram[(mask & g).count_ones() as usize] += len;
+                lanes |= g;
+                issuing += 1;
+            }
+        }
+        let active = mask & lanes;
+        self.lane_ops += len * active.count_ones() as u64;
+        self.helper_lane_ops += len * (active & helpers).count_ones() as u64;
+        issuing
     }
 
     /// The opcode counts of `times` issues of the run `opcodes`.
