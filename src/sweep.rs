@@ -1,8 +1,8 @@
 //! `shadercore sweep` and `shadercore merge`: every point of a grid of core
 //! parameters, run in parallel (rayon), one CSV row per point with all its
 //! parameters and all its statistics, in a fixed order whatever the thread
-//! count; rows are written as soon as every earlier point is done, so an
-//! interrupted sweep leaves complete rows that `--resume` keeps. `--shard K/N`
+//! count; rows are written within milliseconds of every earlier point being
+//! done, so an interrupted sweep leaves complete rows that `--resume` keeps. `--shard K/N`
 //! runs every N-th point for a batch scheduler, `merge` puts shards together.
 
 use crate::tradeoff::FilterChoice;
@@ -19,6 +19,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The largest grid a sweep accepts, in points (before `--shard`).
 pub const MAX_POINTS: usize = 100_000;
+
+/// How often the writing thread takes the finished rows: rows finished in
+/// the last interval before an interruption are run again by `--resume`.
+const ROW_POLL: std::time::Duration = std::time::Duration::from_millis(5);
 
 /// The columns that identify a point, after `point`, `points` and `grid`.
 pub const PARAM_COLUMNS: [&str; 24] = [
@@ -1070,19 +1074,32 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
         });
         let mut waiting: BTreeMap<usize, Result<Vec<String>, String>> = BTreeMap::new();
         let mut next = 0;
-        for (k, r) in rx {
-            bar.inc(1);
-            waiting.insert(k, r);
+        let mut lines = String::new();
+        // This thread looks at the channel every ROW_POLL instead of waiting
+        // on it: a worker's send then wakes nobody (a wake-up per point was
+        // a tenth of a sweep's CPU time on a 2-core VM), and what arrived is
+        // written in one go.
+        let mut open = true;
+        while open {
+            loop {
+                match rx.try_recv() {
+                    Ok((k, r)) => {
+                        bar.inc(1);
+                        waiting.insert(k, r);
+                    }
+                    Err(std::sync::mpsc::TryRecvError::Empty) => break,
+                    Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                        open = false;
+                        break;
+                    }
+                }
+            }
             while failure.is_none() {
                 let Some(r) = waiting.remove(&next) else { break };
                 let p = todo[next];
                 match r {
                     Ok(stats) => {
-                        let line = csv_line(&row_of(p, &stats));
-                        if let Err(e) = file.write_all(line.as_bytes()).and_then(|_| file.flush()) {
-                            failure = Some(Failure(format!("{}: cannot write: {e}", a.out.display())));
-                            first_fail.store(0, Ordering::Relaxed);
-                        }
+                        lines.push_str(&csv_line(&row_of(p, &stats)));
                         done.insert(todo_pos[next], stats);
                     }
                     Err(e) => {
@@ -1090,6 +1107,18 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
                     }
                 }
                 next += 1;
+            }
+            if !lines.is_empty() {
+                if let Err(e) = file.write_all(lines.as_bytes()).and_then(|_| file.flush()) {
+                    if failure.is_none() {
+                        failure = Some(Failure(format!("{}: cannot write: {e}", a.out.display())));
+                    }
+                    first_fail.store(0, Ordering::Relaxed);
+                }
+                lines.clear();
+            }
+            if open {
+                std::thread::sleep(ROW_POLL);
             }
         }
     });
