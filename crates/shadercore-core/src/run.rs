@@ -343,6 +343,7 @@ pub fn run_kernel_on(
         let parts: Vec<Result<Counts, RunError>> = pool.install(|| {
             shares
                 .into_par_iter()
+                .with_max_len(1)
                 .map(|(t, mut values, killed)| {
                     let mut ctx = functional_context(kernel, config, exec_lanes);
                     let mut counts = Counts::new(lanes);
@@ -371,6 +372,7 @@ pub fn run_kernel_on(
     let parts: Vec<Result<Part, RunError>> = pool.install(|| {
         (0..tasks)
             .into_par_iter()
+            .with_max_len(1)
             .map(|t| {
                 let mut ctx = functional_context(kernel, config, exec_lanes);
                 let mut part =

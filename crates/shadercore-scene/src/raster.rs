@@ -840,7 +840,11 @@ pub(crate) fn map_bands<T: Send, R: Send>(
     match pool {
         Some(pool) if items.len() > 1 => {
             use rayon::prelude::*;
-            pool.install(|| items.into_par_iter().map(f).collect())
+            // Every item a task a thread can steal: rayon's adaptive split
+            // otherwise stops after a few halvings, and a thread whose half
+            // was empty rows idled while the other ran the busy half's bands
+            // one after another (a draw of a ball: 1.0x on two threads).
+            pool.install(|| items.into_par_iter().with_max_len(1).map(f).collect())
         }
         _ => items.into_iter().map(f).collect(),
     }

@@ -573,7 +573,8 @@ pub fn render_screen(
     let bands: Vec<Result<BandCounts, RunError>> = match pool {
         Some(pool) => pool.install(|| {
             use rayon::prelude::*;
-            pixels.par_chunks_mut(band_rows * w).enumerate().map(band).collect()
+            // Each band a task of its own (see `raster::map_bands`).
+            pixels.par_chunks_mut(band_rows * w).enumerate().with_max_len(1).map(band).collect()
         }),
         None => pixels.chunks_mut(band_rows * w).enumerate().map(band).collect(),
     };
