@@ -6,7 +6,9 @@
 # rasterize, interpolate, shade, write the RGBA8 framebuffer. Ours runs
 # `shadercore screen programs/peer/<shader>.sasm programs/peer/<shader>.screen.json`
 # and reports the rate measured inside (parsing and PNG encoding excluded); the
-# peer's `bench` times glDrawArrays + glFinish per frame (see its README).
+# peer's `bench` times glDrawArrays + glFinish per frame (see its README). Both
+# render one untimed warm-up frame first (ours: --warmup 1) and keep one
+# framebuffer for every frame.
 # Configurations, interleaved per shader and round to spread the machine's drift:
 #   llvmpipe LP_NUM_THREADS=1 and default threads (1024x1024), softpipe (SP_SIZE,
 #   256x256 as run.sh), ours functional at --lanes 8 and 64 with --threads 1 and
@@ -90,7 +92,8 @@ peer_run() {
 # ours: mode lanes threads frames label shader [fb.png]
 ours_run() {
   local mode=$1 lanes=$2 threads=$3 frames=$4 label=$5 s=$6 png=${7:-} args
-  args=(screen "$ROOT/programs/peer/$s.sasm" "$ROOT/programs/peer/$s.screen.json" --frames "$frames"
+  # One untimed warm-up frame, as bench.c renders one before its timed windows.
+  args=(screen "$ROOT/programs/peer/$s.sasm" "$ROOT/programs/peer/$s.screen.json" --frames "$frames" --warmup 1
         --threads "$threads" --lanes "$lanes" --mode "$mode" --stats "$TMP/stats.json")
   [ -n "$png" ] && args+=(--image "$png")
   if ! "$SC" "${args[@]}" >"$TMP/ours.txt" 2>&1; then

@@ -180,6 +180,10 @@ enum Command {
         /// Frames to render (for timing); every frame is the same.
         #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=100_000))]
         frames: u64,
+        /// Frames rendered first and left out of the timing, as a benchmark's warm-up frame
+        /// (the Mesa peer's bench.c renders one): the framebuffer's first touch, the threads' start.
+        #[arg(long, default_value_t = 0, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=100_000))]
+        warmup: u64,
         /// Threads that shade bands of the screen in parallel [default: all cores]
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
         threads: Option<u64>,
@@ -391,8 +395,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Asm { program, json } => cmd_asm(&program, json.as_deref()),
-        Command::Screen { program, screen, core, image, stats, frames, threads } => {
-            cmd_screen(&program, &screen, &core, image.as_deref(), stats.as_deref(), frames, threads)
+        Command::Screen { program, screen, core, image, stats, frames, warmup, threads } => {
+            cmd_screen(&program, &screen, &core, image.as_deref(), stats.as_deref(), (warmup, frames), threads)
         }
         Command::Disasm { program } => cmd_disasm(&program),
         Command::Run { program, batch, core, out, image, trace, trace_window } => cmd_run(
@@ -792,7 +796,7 @@ fn cmd_screen(
     core: &CoreArgs,
     image: Option<&Path>,
     stats_path: Option<&Path>,
-    frames: u64,
+    (warmup, frames): (u64, u64),
     threads: Option<u64>,
 ) -> Result<(), Failure> {
     let s = settings(core)?;
@@ -818,7 +822,9 @@ fn cmd_screen(
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let pool = (threads > 1).then_some(&pool);
-    let frame = || -> Result<(Vec<u32>, Stats, Option<CycleStats>), Failure> {
+    // One framebuffer for every frame, as a GPU keeps its render target.
+    let mut framebuffer = Vec::new();
+    let frame = |framebuffer: &mut Vec<u32>| -> Result<(Stats, Option<CycleStats>), Failure> {
         if s.mode == Mode::Cycle {
             let mut observer = shadercore_core::cycle::NoObserver;
             let r = shadercore_scene::screen::render_screen_cycle(
@@ -830,19 +836,25 @@ fn cmd_screen(
                 &mut observer,
             )
             .map_err(fail)?;
-            Ok((r.pixels, r.stats, Some(r.cycle)))
+            *framebuffer = r.pixels;
+            Ok((r.stats, Some(r.cycle)))
         } else {
-            let r = shadercore_scene::screen::render_screen(&kernel, &screen, &prepared, &s.run, pool).map_err(fail)?;
-            Ok((r.pixels, r.stats, None))
+            let stats =
+                shadercore_scene::screen::render_screen_into(&kernel, &screen, &prepared, &s.run, pool, framebuffer)
+                    .map_err(fail)?;
+            Ok((stats, None))
         }
     };
+    for _ in 0..warmup {
+        frame(&mut framebuffer)?;
+    }
     let start = std::time::Instant::now();
-    let mut run = frame()?;
+    let mut run = frame(&mut framebuffer)?;
     for _ in 1..frames {
-        run = frame()?;
+        run = frame(&mut framebuffer)?;
     }
     let seconds = start.elapsed().as_secs_f64();
-    let (framebuffer, stats, cycle) = run;
+    let (stats, cycle) = run;
     let pixels = screen.width as f64 * screen.height as f64;
     let per_second = stats.fragments as f64 * frames as f64 / seconds;
     let png = match image {
@@ -861,6 +873,7 @@ fn cmd_screen(
             }
             doc["timing"] = serde_json::json!({
                 "frames": frames,
+                "warmup_frames": warmup,
                 "seconds": seconds,
                 "threads": threads,
                 "fragments_per_frame": stats.fragments,
@@ -879,11 +892,12 @@ fn cmd_screen(
     }
     print!("{}", stats_table(&program_path.display().to_string(), &stats, cycle.as_ref()));
     println!(
-        "  {}x{}: {} fragments ({:.1}% of the pixels) per frame, {frames} frame(s) in {seconds:.3} s on {threads} thread(s)",
+        "  {}x{}: {} fragments ({:.1}% of the pixels) per frame, {frames} frame(s) in {seconds:.3} s on {threads} thread(s){}",
         screen.width,
         screen.height,
         stats.fragments,
-        100.0 * stats.fragments as f64 / pixels
+        100.0 * stats.fragments as f64 / pixels,
+        if warmup > 0 { format!(", after {warmup} untimed warm-up frame(s)") } else { String::new() }
     );
     println!("fragments/s: {per_second:.0}");
     Ok(())

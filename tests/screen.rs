@@ -113,6 +113,30 @@ fn same_framebuffer_and_counts_at_every_lane_count_thread_count_and_mode() {
     }
 }
 
+/// Warm-up frames are rendered but not timed: the framebuffer and the
+/// counts are those of a single frame, and the timing says how many there were.
+#[test]
+fn warm_up_frames_change_nothing_but_the_timing() {
+    let dir = scratch("warmup");
+    let program = dir.join("show_xy.sasm");
+    std::fs::write(&program, SHOW_XY).unwrap();
+    let path = dir.join("tri.screen.json");
+    write_screen(&path, 33, 21, &[[-1.0, -1.0], [1.0, -1.0], [-0.5, 1.0]], &[[0, 1, 2]]);
+    let (png1, stats1) = screen(&program, &path, &["--mode", "functional", "--threads", "2"], &dir, "one");
+    let (png3, stats3) = screen(
+        &program,
+        &path,
+        &["--mode", "functional", "--threads", "2", "--frames", "3", "--warmup", "2"],
+        &dir,
+        "three",
+    );
+    assert!(png1 == png3, "the framebuffer differs after warm-up frames and a reused framebuffer");
+    assert_eq!(stats1, stats3, "counts are per frame");
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("three.json")).unwrap()).unwrap();
+    assert_eq!(doc["timing"]["frames"], 3);
+    assert_eq!(doc["timing"]["warmup_frames"], 2);
+}
+
 /// Inputs are bit-identical whatever block a pixel falls in: scaled by 2^20
 /// before `fract`, a last-bit difference in an input would show.
 #[test]

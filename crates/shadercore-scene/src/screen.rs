@@ -542,6 +542,24 @@ pub fn render_screen(
     config: &RunConfig,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<ScreenRun, RunError> {
+    let mut pixels = Vec::new();
+    let stats = render_screen_into(kernel, screen, prepared, config, pool, &mut pixels)?;
+    Ok(ScreenRun { pixels, stats })
+}
+
+/// [`render_screen`] into a framebuffer kept from frame to frame, as a GPU's
+/// (and the Mesa peer's) is: `pixels` is cleared band by band, or allocated
+/// (as zeroed pages) when it is not the screen's size. A new framebuffer a
+/// frame faulted in its 4 MB again at 1024x1024, about a quarter of a
+/// frame's time on the project's VM while glibc still returned it.
+pub fn render_screen_into(
+    kernel: &Kernel,
+    screen: &Screen,
+    prepared: &[Option<Texture>],
+    config: &RunConfig,
+    pool: Option<&rayon::ThreadPool>,
+    pixels: &mut Vec<u32>,
+) -> Result<Stats, RunError> {
     let lanes = config.lanes;
     // The blocks run: the modelled ones, or 8×8 blocks that bundle the
     // modelled blocks inside them (`run::execution_lanes`), each counted as
@@ -553,8 +571,15 @@ pub fn render_screen(
     let w = screen.width as usize;
     let env = shadercore_core::run::environment(&screen.uniforms, prepared);
     let band_rows = raster.block.height() as usize;
-    let mut pixels = vec![0u32; w * screen.height as usize];
+    let n = w * screen.height as usize;
+    let fresh = pixels.len() != n;
+    if fresh {
+        *pixels = vec![0u32; n];
+    }
     let band = |(b, rows): (usize, &mut [u32])| -> Result<BandCounts, RunError> {
+        if !fresh {
+            rows.fill(0);
+        }
         let mut ctx = match &group_masks {
             Some(masks) => Context::bundling(kernel, exec_lanes, masks, config.max_issues, config.precision),
             None => Context::with_precision(kernel, lanes, config.max_issues, config.precision),
@@ -582,8 +607,7 @@ pub fn render_screen(
     for b in bands {
         total.add(&b?);
     }
-    let stats = Stats::from_counts(&total.counts, total.fragments as usize, lanes, total.groups, total.helpers);
-    Ok(ScreenRun { pixels, stats })
+    Ok(Stats::from_counts(&total.counts, total.fragments as usize, lanes, total.groups, total.helpers))
 }
 
 /// Renders `screen` on one cycle-level core: the rasterizer hands the core
@@ -790,6 +814,41 @@ mod tests {
     fn screen(width: u32, height: u32, positions: Vec<[f32; 2]>) -> Screen {
         let triangles = vec![[0, 1, 2]];
         Screen { width, height, positions, triangles, inputs: Vec::new(), uniforms: Batch::new(0) }
+    }
+
+    /// A framebuffer kept from frame to frame ([`render_screen_into`]) ends
+    /// as a fresh one does, whatever it held: the pixels no triangle covers
+    /// and the killed ones are 0 again, at every lane count, on one thread
+    /// and on a pool.
+    #[test]
+    fn a_reused_framebuffer_ends_as_a_fresh_one() {
+        let source = "<kill_some>:\n.in v0..v1 xy\n.out o0..o3 color\nslt r0, v0, l(-0.25)\nif r0\nkill\nendif\n\
+                      madd o0, v0, l(0.5), l(0.5)\nmadd o1, v1, l(0.5), l(0.5)\nmov o2, l(0.25)\nmov o3, l(1.0)\n";
+        let program = shadercore_isa::assemble("kill_some.sasm", source).expect("assembles").program;
+        // Two triangles leave the top-right corner uncovered.
+        let positions = vec![[-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0], [0.5, 0.5]];
+        let xs: Vec<f32> = positions.iter().map(|p| p[0]).collect();
+        let ys: Vec<f32> = positions.iter().map(|p| p[1]).collect();
+        let s = Screen {
+            triangles: vec![[0, 1, 2], [1, 3, 2]],
+            inputs: vec![(0, xs), (1, ys)],
+            ..screen(37, 29, positions)
+        };
+        let kernel = Kernel::compile(&program, &s.uniforms).expect("compiles");
+        let prepared = shadercore_core::run::prepare_textures(&kernel, &s.uniforms).expect("no textures");
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("a pool");
+        for lanes in [8, 16, 24, 64] {
+            let config = RunConfig::new(lanes).expect("a lane count");
+            let fresh = render_screen(&kernel, &s, &prepared, &config, None).expect("renders");
+            assert!(fresh.pixels.contains(&0), "some pixels are uncovered or killed");
+            assert!(fresh.pixels.iter().any(|&p| p != 0), "some are shaded");
+            for pool in [None, Some(&pool)] {
+                let mut reused = vec![0xdead_beef_u32; fresh.pixels.len()];
+                let stats = render_screen_into(&kernel, &s, &prepared, &config, pool, &mut reused).expect("renders");
+                assert!(reused == fresh.pixels, "{lanes} lanes, pool {}: pixels differ", pool.is_some());
+                assert_eq!(format!("{stats:?}"), format!("{:?}", fresh.stats), "{lanes} lanes");
+            }
+        }
     }
 
     /// The framebuffer's eight-lane conversion gives the bytes of the scalar
