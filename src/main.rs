@@ -823,38 +823,45 @@ fn cmd_screen(
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let pool = (threads > 1).then_some(&pool);
     // One framebuffer for every frame, as a GPU keeps its render target.
-    let mut framebuffer = Vec::new();
-    let frame = |framebuffer: &mut Vec<u32>| -> Result<(Stats, Option<CycleStats>), Failure> {
+    let mut target = shadercore_scene::screen::CycleTarget::default();
+    let frame = |target: &mut shadercore_scene::screen::CycleTarget| -> Result<(Stats, Option<CycleStats>), Failure> {
         if s.mode == Mode::Cycle {
             let mut observer = shadercore_core::cycle::NoObserver;
-            let r = shadercore_scene::screen::render_screen_cycle(
+            let (stats, cycle) = shadercore_scene::screen::render_screen_cycle_into(
                 &kernel,
                 &screen,
                 &prepared,
                 &s.run,
                 &s.cycle,
                 &mut observer,
+                target,
             )
             .map_err(fail)?;
-            *framebuffer = r.pixels;
-            Ok((r.stats, Some(r.cycle)))
+            Ok((stats, Some(cycle)))
         } else {
-            let stats =
-                shadercore_scene::screen::render_screen_into(&kernel, &screen, &prepared, &s.run, pool, framebuffer)
-                    .map_err(fail)?;
+            let stats = shadercore_scene::screen::render_screen_into(
+                &kernel,
+                &screen,
+                &prepared,
+                &s.run,
+                pool,
+                &mut target.pixels,
+            )
+            .map_err(fail)?;
             Ok((stats, None))
         }
     };
     for _ in 0..warmup {
-        frame(&mut framebuffer)?;
+        frame(&mut target)?;
     }
     let start = std::time::Instant::now();
-    let mut run = frame(&mut framebuffer)?;
+    let mut run = frame(&mut target)?;
     for _ in 1..frames {
-        run = frame(&mut framebuffer)?;
+        run = frame(&mut target)?;
     }
     let seconds = start.elapsed().as_secs_f64();
     let (stats, cycle) = run;
+    let framebuffer = target.pixels;
     let pixels = screen.width as f64 * screen.height as f64;
     let per_second = stats.fragments as f64 * frames as f64 / seconds;
     let png = match image {

@@ -622,6 +622,38 @@ pub fn render_screen_cycle(
     config: &CycleConfig,
     observer: &mut impl Observer,
 ) -> Result<ScreenCycleRun, RunError> {
+    let mut target = CycleTarget::default();
+    let (stats, cycle) = render_screen_cycle_into(kernel, screen, prepared, run, config, observer, &mut target)?;
+    Ok(ScreenCycleRun { pixels: target.pixels, stats, cycle })
+}
+
+/// What [`render_screen_cycle_into`] keeps from frame to frame: the
+/// framebuffer and the per-pixel draw-order stamps.
+#[derive(Clone, Debug, Default)]
+pub struct CycleTarget {
+    /// As [`ScreenRun::pixels`].
+    pub pixels: Vec<u32>,
+    stamps: Vec<u64>,
+}
+
+/// [`render_screen_cycle`] into buffers kept from frame to frame (see
+/// [`render_screen_into`]): cleared, or allocated when not the screen's size.
+pub fn render_screen_cycle_into(
+    kernel: &Kernel,
+    screen: &Screen,
+    prepared: &[Option<Texture>],
+    run: &RunConfig,
+    config: &CycleConfig,
+    observer: &mut impl Observer,
+    target: &mut CycleTarget,
+) -> Result<(Stats, CycleStats), RunError> {
+    let n = screen.width as usize * screen.height as usize;
+    if target.pixels.len() == n && target.stamps.len() == n {
+        target.pixels.fill(0);
+        target.stamps.fill(0);
+    } else {
+        *target = CycleTarget { pixels: vec![0; n], stamps: vec![0; n] };
+    }
     let raster = Raster::new(screen, run.lanes);
     let mut env = shadercore_core::run::environment(&screen.uniforms, prepared);
     if let Some(c) = &config.cache {
@@ -633,18 +665,17 @@ pub fn render_screen_cycle(
         raster: &raster,
         pending: Vec::new(),
         next_group: 0,
-        written_by: vec![0u64; screen.width as usize * screen.height as usize],
-        pixels: vec![0u32; screen.width as usize * screen.height as usize],
+        written_by: &mut target.stamps,
+        pixels: &mut target.pixels,
         counts: BandCounts::new(run.lanes),
     };
     let (counts, cycle) = shadercore_core::cycle::simulate(kernel, &env, run, config, observer, &mut stream)?;
     let t = &stream.counts;
-    let stats = Stats::from_counts(&counts, t.fragments as usize, run.lanes, t.groups, t.helpers);
-    Ok(ScreenCycleRun { pixels: stream.pixels, stats, cycle })
+    Ok((Stats::from_counts(&counts, t.fragments as usize, run.lanes, t.groups, t.helpers), cycle))
 }
 
 /// The rasterizer as the cycle-level core's group source.
-struct ScreenStream<'a> {
+struct ScreenStream<'a, 'b> {
     raster: &'a Raster<'a>,
     cursor: Cursor,
     /// The jobs resident in a context, by the group number they were given.
@@ -655,12 +686,12 @@ struct ScreenStream<'a> {
     /// triangles cover a pixel the later one wins, in whatever order the
     /// contexts finish (a greedy scheduler may leave the first groups it
     /// loaded until the very end).
-    written_by: Vec<u64>,
-    pixels: Vec<u32>,
+    written_by: &'b mut [u64],
+    pixels: &'b mut [u32],
     counts: BandCounts,
 }
 
-impl GroupStream for ScreenStream<'_> {
+impl GroupStream for ScreenStream<'_, '_> {
     fn load_next(&mut self, ctx: &mut Context, kernel: &Kernel) -> Option<usize> {
         let job = self.raster.next(&mut self.cursor)?;
         // Groups are numbered in issue order: a block two triangles share is two groups.
@@ -848,6 +879,16 @@ mod tests {
                 assert!(reused == fresh.pixels, "{lanes} lanes, pool {}: pixels differ", pool.is_some());
                 assert_eq!(format!("{stats:?}"), format!("{:?}", fresh.stats), "{lanes} lanes");
             }
+            // Cycle mode: stale stamps would keep every pixel from being written.
+            let n = fresh.pixels.len();
+            let mut target = CycleTarget { pixels: vec![0xdead_beef; n], stamps: vec![u64::MAX; n] };
+            let cycle = CycleConfig::default();
+            let mut observer = shadercore_core::cycle::NoObserver;
+            let (stats, _) =
+                render_screen_cycle_into(&kernel, &s, &prepared, &config, &cycle, &mut observer, &mut target)
+                    .expect("renders");
+            assert!(target.pixels == fresh.pixels, "{lanes} lanes, cycle mode: pixels differ");
+            assert_eq!(stats.fragments, fresh.stats.fragments, "{lanes} lanes, cycle mode");
         }
     }
 
