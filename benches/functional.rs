@@ -1,7 +1,9 @@
 //! Functional-mode throughput (fragments/s) of the shipped programs at
 //! W = 8, 16, 32, 64, beside a hand-written native Rust version of the same
 //! math measured in the same run. Compare the ratios, not the absolute
-//! numbers: these machines are shared and noisy.
+//! numbers: these machines are shared and noisy. The simulator runs into
+//! output columns allocated once ([`run_kernel_into`]), as the native
+//! version writes into buffers of its own.
 //!
 //! Run: `cargo bench --bench functional` (add `-- --quick` for a fast pass).
 
@@ -10,7 +12,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use shadercore_core::math::vector as vm;
-use shadercore_core::{run_kernel, Batch, Kernel, RunConfig};
+use shadercore_core::{run_kernel, run_kernel_into, Batch, Kernel, Outputs, RunConfig};
 use shadercore_isa::assemble;
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
 use std::hint::black_box;
@@ -136,10 +138,11 @@ fn bench_program(c: &mut Criterion, name: &str, file: &str, b: &Batch, native: f
     group.throughput(Throughput::Elements(FRAGMENTS as u64));
     group.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
     let kernel = Kernel::compile(&program(file), b).unwrap();
+    let mut outputs = Outputs::default();
     for lanes in [8, 16, 32, 64] {
         let config = RunConfig::new(lanes).unwrap();
         group.bench_with_input(BenchmarkId::new("shadercore", lanes), &lanes, |bench, _| {
-            bench.iter(|| black_box(run_kernel(&kernel, b, &config).unwrap()))
+            bench.iter(|| black_box(run_kernel_into(&kernel, b, &config, &mut outputs).unwrap()))
         });
     }
     let mut out: [Vec<f32>; 4] = std::array::from_fn(|_| vec![0.0; FRAGMENTS]);
