@@ -1002,7 +1002,7 @@ impl Context {
                 let (u, v) = (lanes8(c_at), lanes8(c_at + stride));
                 let mut lam = [0.0f32; 8];
                 lam.copy_from_slice(&lambda[base..base + CHUNK]);
-                let Some(r) = shadercore_texture::sample8_bilinear(tex, &sampler, &u, &v, &lam, mask) else {
+                let Some(r) = shadercore_texture::sample8(tex, &sampler, &u, &v, &lam, mask) else {
                     continue;
                 };
                 // Written as the ALU writes: whole under a full mask, else

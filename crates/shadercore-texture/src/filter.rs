@@ -301,13 +301,128 @@ pub struct Samples8 {
     pub shared: bool,
 }
 
-/// Whether [`sample8_bilinear`] can serve `sampler` on `tex`: a colour
-/// texture, bilinear within levels, no depth comparison.
+/// Whether [`sample8`] can serve `sampler` on `tex`: a colour texture, no
+/// depth comparison, and one filter within levels, bilinear
+/// ([`sample8_bilinear`]) or nearest ([`sample8_nearest`]) both ways.
 pub fn sample8_applies(tex: &Texture, sampler: &Sampler) -> bool {
-    tex.kind() == TextureKind::Color
-        && sampler.compare.is_none()
-        && sampler.min == Filter::Bilinear
-        && sampler.mag == Filter::Bilinear
+    tex.kind() == TextureKind::Color && sampler.compare.is_none() && sampler.min == sampler.mag
+}
+
+/// [`sample8_bilinear`] or [`sample8_nearest`], as the sampler filters, when
+/// [`sample8_applies`].
+#[inline]
+pub fn sample8(
+    tex: &Texture,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    lambda: &[f32; 8],
+    mask: u8,
+) -> Option<Samples8> {
+    match sampler.min {
+        Filter::Bilinear => sample8_bilinear(tex, sampler, u, v, lambda, mask),
+        Filter::Nearest => sample8_nearest(tex, sampler, u, v, lambda, mask),
+    }
+}
+
+/// [`sample_texture`] for the lanes `mask` of eight at once with nearest
+/// filtering within levels (min and mag), when [`sample8_applies`]: the same
+/// f32 operations in the same order, so every lane's result is
+/// bit-identical. The texel positions are computed as vectors; each lane
+/// then reads its one texel a level. `None` as [`sample8_bilinear`] gives it.
+pub fn sample8_nearest(
+    tex: &Texture,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    lambda: &[f32; 8],
+    mask: u8,
+) -> Option<Samples8> {
+    let last = tex.levels() - 1;
+    let lod = final_lod8(sampler, lambda).to_array();
+    let mut out = Samples8 { rgba: [[0.0; 8]; 4], taps: [0; 8], lod: [0.0; 8], minified: [false; 8], shared: false };
+    if mask == 0 {
+        return Some(out);
+    }
+    let mut first = [0usize; 8];
+    let mut second = [0usize; 8];
+    let mut blend = [0.0f32; 8];
+    let mut two = 0u8;
+    for l in lanes8(mask) {
+        out.lod[l] = lod[l];
+        out.taps[l] = 1;
+        if lod[l] <= 0.0 {
+            continue;
+        }
+        out.minified[l] = true;
+        let (level, next) = mip_levels(sampler.mip, lod[l], last);
+        first[l] = level;
+        if let Some((level, f)) = next {
+            second[l] = level;
+            blend[l] = f;
+            two |= 1 << l;
+            out.taps[l] = 2;
+        }
+    }
+    let a = nearest_per_lane(tex, sampler, &first, u, v, mask)?;
+    let b = if two == 0 { [[0.0; 4]; 8] } else { nearest_per_lane(tex, sampler, &second, u, v, two)? };
+    for l in lanes8(mask) {
+        let rgba = if two >> l & 1 != 0 {
+            // `sample_face`'s blend, channel by channel.
+            let f = blend[l];
+            std::array::from_fn(|c| (1.0 - f) * a[l][c] + f * b[l][c])
+        } else {
+            a[l]
+        };
+        for (channel, value) in out.rgba.iter_mut().zip(rgba) {
+            channel[l] = value;
+        }
+    }
+    // The same LOD gives the same levels, taps, minification and LOD bucket.
+    let lead = lod[mask.trailing_zeros() as usize].to_bits();
+    out.shared = lanes8(mask).all(|l| lod[l].to_bits() == lead);
+    Some(out)
+}
+
+/// The lanes `mask` of (u, v), each read with nearest filtering on its own
+/// level `level[l]`, as [`nearest`] reads them.
+fn nearest_per_lane(
+    tex: &Texture,
+    sampler: &Sampler,
+    level: &[usize; 8],
+    u: &[f32; 8],
+    v: &[f32; 8],
+    mask: u8,
+) -> Option<[[f32; 4]; 8]> {
+    use shadercore_math::vector::floor;
+    use wide::{f32x8, i32x8};
+    let (mut w, mut h) = ([1i32; 8], [1i32; 8]);
+    for l in lanes8(mask) {
+        let img = tex.level(0, level[l]);
+        if !is_pow2(img) {
+            return None;
+        }
+        (w[l], h[l]) = (img.width() as i32, img.height() as i32);
+    }
+    let zero = f32x8::splat(0.0);
+    let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
+    let fx = floor(sanitize8(f32x8::new(*u)) * i32x8::new(w).round_float());
+    let fy = floor(sanitize8(f32x8::new(*v)) * i32x8::new(h).round_float());
+    // Within ±2^30 texels the i32 index is exact and `wrap_pow2` agrees with `wrap_index`.
+    let limit = f32x8::splat(1_073_741_824.0);
+    let inside = (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8;
+    if inside & mask != mask {
+        return None;
+    }
+    let (x, y) = (fx.trunc_int().to_array(), fy.trunc_int().to_array());
+    let mut out = [[0.0f32; 4]; 8];
+    for l in lanes8(mask) {
+        let img = tex.level(0, level[l]);
+        let xi = wrap_pow2(x[l], w[l], sampler.wrap_u) as u32;
+        let yi = wrap_pow2(y[l], h[l], sampler.wrap_v) as u32;
+        out[l] = img.texel(xi, yi);
+    }
+    Some(out)
 }
 
 /// Bit-identical wrap of [`wrap_index`] for a power-of-two `size` and |i| < 2^30.

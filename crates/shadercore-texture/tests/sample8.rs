@@ -1,13 +1,13 @@
-//! The eight-lane bilinear/trilinear fast path against the lane-by-lane
-//! sampler it stands in for: every lane's colour, taps, LOD and
+//! The eight-lane fast paths (bilinear or nearest within levels, any mip
+//! mode) against the lane-by-lane sampler they stand in for: every lane's colour, taps, LOD and
 //! minification bit-identical, on power-of-two textures of any shape, every
 //! wrap and mip mode, and coordinates well past the texture (including NaN,
 //! ±Inf and values beyond the ±2^30-texel window, where it must decline).
 
 use proptest::prelude::*;
 use shadercore_texture::{
-    lod_from_derivatives, lod_from_derivatives8, sample8_applies, sample8_bilinear, sample_texture, Filter, Footprint,
-    Footprints8, MipMode, Sampler, Texture, Wrap,
+    lod_from_derivatives, lod_from_derivatives8, sample8, sample8_applies, sample8_bilinear, sample_texture, Filter,
+    Footprint, Footprints8, MipMode, Sampler, Texture, Wrap,
 };
 
 fn texture(log_w: u32, log_h: u32, seed: u32) -> Texture {
@@ -44,6 +44,7 @@ proptest! {
     #[test]
     fn eight_lanes_equal_lane_by_lane(
         log_w in 0u32..7, log_h in 0u32..7, seed in any::<u32>(),
+        filter in prop_oneof![Just(Filter::Bilinear), Just(Filter::Nearest)],
         wrap_u in wrap(), wrap_v in wrap(), mip in mip(),
         bias in prop_oneof![Just(0.0f32), -2.0f32..2.0],
         u in prop::array::uniform8(coordinate()), v in prop::array::uniform8(coordinate()),
@@ -67,13 +68,13 @@ proptest! {
             None => (Sampler::default().min_lod, Sampler::default().max_lod),
         };
         let sampler = Sampler {
-            mag: Filter::Bilinear, min: Filter::Bilinear, mip, wrap_u, wrap_v, lod_bias: bias, min_lod, max_lod,
+            mag: filter, min: filter, mip, wrap_u, wrap_v, lod_bias: bias, min_lod, max_lod,
             ..Sampler::default()
         };
         prop_assert!(sample8_applies(&tex, &sampler));
         let in_window = |x: f32| x.is_nan() || x.abs() < 1e5;
         let expect_some = (0..8).filter(|l| mask >> l & 1 != 0).all(|l| in_window(u[l]) && in_window(v[l]));
-        match sample8_bilinear(&tex, &sampler, &u, &v, &lambda, mask) {
+        match sample8(&tex, &sampler, &u, &v, &lambda, mask) {
             None => prop_assert!(!expect_some, "declined lanes inside the window"),
             Some(r) => {
                 for l in (0..8).filter(|l| mask >> l & 1 != 0) {
@@ -101,14 +102,16 @@ proptest! {
     }
 }
 
-/// Sides that are not powers of two, and filters other than bilinear, take
-/// the lane-by-lane path.
+/// Sides that are not powers of two, and different filters within and
+/// between levels, take the lane-by-lane path.
 #[test]
 fn declines_what_it_does_not_cover() {
     let mut odd = Texture::new(3, 4, vec![[0.5; 4]; 12]).unwrap();
     odd.build_mips();
     let s = Sampler { mag: Filter::Bilinear, min: Filter::Bilinear, ..Sampler::default() };
     assert!(sample8_bilinear(&odd, &s, &[0.3; 8], &[0.3; 8], &[0.0; 8], 0xff).is_none());
+    let n = Sampler { mag: Filter::Nearest, min: Filter::Nearest, ..s };
+    assert!(sample8(&odd, &n, &[0.3; 8], &[0.3; 8], &[0.0; 8], 0xff).is_none());
     let tex = texture(2, 2, 1);
     assert!(!sample8_applies(&tex, &Sampler { min: Filter::Nearest, ..s }));
     assert!(!sample8_applies(&tex, &Sampler { mag: Filter::Nearest, ..s }));
