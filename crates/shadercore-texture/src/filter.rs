@@ -338,10 +338,42 @@ pub fn sample8_nearest(
     lambda: &[f32; 8],
     mask: u8,
 ) -> Option<Samples8> {
+    use wide::f32x8;
     let last = tex.levels() - 1;
-    let lod = final_lod8(sampler, lambda).to_array();
+    let lod8 = final_lod8(sampler, lambda);
+    let lod = lod8.to_array();
     let mut out = Samples8 { rgba: [[0.0; 8]; 4], taps: [0; 8], lod: [0.0; 8], minified: [false; 8], shared: false };
     if mask == 0 {
+        return Some(out);
+    }
+    let floor8 = shadercore_math::vector::floor(lod8);
+    let minified = lod8.simd_gt(f32x8::splat(0.0)).to_bitmask() as u8 & mask;
+    let lead = mask.trailing_zeros() as usize;
+    let one_floor = floor8.simd_eq(f32x8::splat(floor8.to_array()[lead])).to_bitmask() as u8 & mask == mask;
+    // As in `sample8_bilinear`: every lane reads the lowest lane's levels.
+    let same_levels = minified == 0
+        || (minified == mask && (sampler.mip == MipMode::None || (sampler.mip == MipMode::Linear && one_floor)));
+    if same_levels {
+        let (level, next) = if minified == 0 { (0, None) } else { mip_levels(sampler.mip, lod[lead], last) };
+        let a = nearest8(tex.level(0, level), sampler, u, v, mask)?;
+        let b = match next {
+            Some((n, _)) => Some(nearest8(tex.level(0, n), sampler, u, v, mask)?),
+            None => None,
+        };
+        let blend = (lod8 - floor8).to_array();
+        for l in 0..8 {
+            let rgba = match &b {
+                Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l]).to_array(),
+                None => a[l],
+            };
+            for (channel, value) in out.rgba.iter_mut().zip(rgba) {
+                channel[l] = value;
+            }
+        }
+        out.shared = minified == 0 || one_floor;
+        out.taps = [if b.is_some() { 2 } else { 1 }; 8];
+        out.lod = lod;
+        out.minified = [minified != 0; 8];
         return Some(out);
     }
     let mut first = [0usize; 8];
@@ -382,6 +414,36 @@ pub fn sample8_nearest(
     let lead = lod[mask.trailing_zeros() as usize].to_bits();
     out.shared = lanes8(mask).all(|l| lod[l].to_bits() == lead);
     Some(out)
+}
+
+/// Eight lanes of (u, v) read with nearest filtering on one power-of-two
+/// level `img`, as [`nearest`] reads them; `None` when `img` is not a power
+/// of two or a lane of `mask` is outside the ±2^30-texel window. Lanes
+/// outside `mask` read some texel of the level.
+#[inline(always)]
+fn nearest8(img: &Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask: u8) -> Option<[[f32; 4]; 8]> {
+    use shadercore_math::vector::floor;
+    use wide::{f32x8, i32x8};
+    if !is_pow2(img) {
+        return None;
+    }
+    let (w, h) = (img.width() as i32, img.height() as i32);
+    let zero = f32x8::splat(0.0);
+    let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
+    let fx = floor(sanitize8(f32x8::new(*u)) * f32x8::splat(w as f32));
+    let fy = floor(sanitize8(f32x8::new(*v)) * f32x8::splat(h as f32));
+    let limit = f32x8::splat(1_073_741_824.0);
+    let inside = (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8;
+    if inside & mask != mask {
+        return None;
+    }
+    let x = wrap8(fx.trunc_int(), w, sampler.wrap_u);
+    let y = wrap8(fy.trunc_int(), h, sampler.wrap_v);
+    let at = (y * i32x8::splat(w) + x).to_array();
+    // Every index is wrapped into the level; `& last` lets the bounds check go.
+    let texels = img.texels();
+    let last = texels.len().wrapping_sub(1);
+    Some(std::array::from_fn(|l| texels.get(at[l] as usize & last).copied().unwrap_or([0.0; 4])))
 }
 
 /// The lanes `mask` of (u, v), each read with nearest filtering on its own
