@@ -301,6 +301,12 @@ pub struct Samples8 {
     pub shared: bool,
 }
 
+impl Samples8 {
+    /// No lane sampled yet.
+    const EMPTY: Samples8 =
+        Samples8 { rgba: [[0.0; 8]; 4], taps: [0; 8], lod: [0.0; 8], minified: [false; 8], shared: false };
+}
+
 /// Whether [`sample8`] can serve `sampler` on `tex`: a colour texture, no
 /// depth comparison, and one filter within levels, bilinear
 /// ([`sample8_bilinear`]) or nearest ([`sample8_nearest`]) both ways.
@@ -338,51 +344,101 @@ pub fn sample8_nearest(
     lambda: &[f32; 8],
     mask: u8,
 ) -> Option<Samples8> {
-    use wide::f32x8;
-    let last = tex.levels() - 1;
-    let lod8 = final_lod8(sampler, lambda);
-    let lod = lod8.to_array();
-    let mut out = Samples8 { rgba: [[0.0; 8]; 4], taps: [0; 8], lod: [0.0; 8], minified: [false; 8], shared: false };
+    let mut out = Samples8::EMPTY;
     if mask == 0 {
         return Some(out);
     }
+    let lod8 = final_lod8(sampler, lambda);
+    match levels8(tex, sampler, lod8, mask, 1, &mut out) {
+        Levels8::Same { level, next } => {
+            let blend = (lod8 - shadercore_math::vector::floor(lod8)).to_array();
+            let a = nearest8(tex.level(0, level), sampler, u, v, mask)?;
+            let b = match next {
+                Some(n) => Some(nearest8(tex.level(0, n), sampler, u, v, mask)?),
+                None => None,
+            };
+            // All eight lanes without a branch per lane, as in `sample8_bilinear`.
+            for l in 0..8 {
+                let rgba = match &b {
+                    Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l]).to_array(),
+                    None => a[l],
+                };
+                for (channel, value) in out.rgba.iter_mut().zip(rgba) {
+                    channel[l] = value;
+                }
+            }
+        }
+        Levels8::PerLane { first, second, blend, two } => {
+            let a = nearest_per_lane(tex, sampler, &first, u, v, mask)?;
+            let b = if two == 0 { a } else { nearest_per_lane(tex, sampler, &second, u, v, two)? };
+            blend_lanes(&mut out.rgba, &a, &b, &blend, two, mask);
+        }
+    }
+    Some(out)
+}
+
+/// The lanes `mask` of `rgba`: lane l's `a[l]`, blended with `b[l]` by
+/// `blend[l]` as [`sample_face`] blends two levels where `two` has lane l.
+#[inline(always)]
+fn blend_lanes(rgba: &mut [[f32; 8]; 4], a: &[[f32; 4]; 8], b: &[[f32; 4]; 8], blend: &[f32; 8], two: u8, mask: u8) {
+    use wide::f32x4;
+    for l in lanes8(mask) {
+        let value = if two >> l & 1 != 0 {
+            blend_levels(f32x4::new(a[l]), f32x4::new(b[l]), blend[l]).to_array()
+        } else {
+            a[l]
+        };
+        for (channel, value) in rgba.iter_mut().zip(value) {
+            channel[l] = value;
+        }
+    }
+}
+
+/// The levels eight lanes read, as `sample_face` chooses each lane's.
+enum Levels8 {
+    /// Every lane of the mask reads `level`, and `next` blended by the
+    /// fraction of its LOD.
+    Same { level: usize, next: Option<usize> },
+    /// Lane l reads `first[l]`, and where `two` has it `second[l]` blended
+    /// by `blend[l]`.
+    PerLane { first: [usize; 8], second: [usize; 8], blend: [f32; 8], two: u8 },
+}
+
+/// Chooses the levels the lanes `mask` (not empty) read at final LODs
+/// `lod8`, and fills in `out`'s LODs, minification, taps (`per` a level)
+/// and `shared`, as [`sample_face`] gives them lane by lane.
+#[inline(always)]
+fn levels8(tex: &Texture, sampler: &Sampler, lod8: wide::f32x8, mask: u8, per: u32, out: &mut Samples8) -> Levels8 {
+    use wide::f32x8;
+    let last = tex.levels() - 1;
+    let lod = lod8.to_array();
     let floor8 = shadercore_math::vector::floor(lod8);
     let minified = lod8.simd_gt(f32x8::splat(0.0)).to_bitmask() as u8 & mask;
     let lead = mask.trailing_zeros() as usize;
     let one_floor = floor8.simd_eq(f32x8::splat(floor8.to_array()[lead])).to_bitmask() as u8 & mask == mask;
-    // As in `sample8_bilinear`: every lane reads the lowest lane's levels.
+    // Every lane reads the levels the lowest lane reads when all are
+    // magnified, or all minified with no mips or, trilinear, on one ⌊LOD⌋.
     let same_levels = minified == 0
         || (minified == mask && (sampler.mip == MipMode::None || (sampler.mip == MipMode::Linear && one_floor)));
     if same_levels {
         let (level, next) = if minified == 0 { (0, None) } else { mip_levels(sampler.mip, lod[lead], last) };
-        let a = nearest8(tex.level(0, level), sampler, u, v, mask)?;
-        let b = match next {
-            Some((n, _)) => Some(nearest8(tex.level(0, n), sampler, u, v, mask)?),
-            None => None,
-        };
-        let blend = (lod8 - floor8).to_array();
-        for l in 0..8 {
-            let rgba = match &b {
-                Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l]).to_array(),
-                None => a[l],
-            };
-            for (channel, value) in out.rgba.iter_mut().zip(rgba) {
-                channel[l] = value;
-            }
-        }
+        // Every lane magnified, or all on one floor: one LOD bucket.
         out.shared = minified == 0 || one_floor;
-        out.taps = [if b.is_some() { 2 } else { 1 }; 8];
+        out.taps = [if next.is_some() { 2 * per } else { per }; 8];
         out.lod = lod;
         out.minified = [minified != 0; 8];
-        return Some(out);
+        return Levels8::Same { level, next: next.map(|(n, _)| n) };
     }
-    let mut first = [0usize; 8];
-    let mut second = [0usize; 8];
-    let mut blend = [0.0f32; 8];
-    let mut two = 0u8;
+    levels_per_lane(sampler, &lod, last, mask, per, out)
+}
+
+/// [`levels8`] where the lanes' levels differ: each lane's own.
+#[inline(never)]
+fn levels_per_lane(sampler: &Sampler, lod: &[f32; 8], last: usize, mask: u8, per: u32, out: &mut Samples8) -> Levels8 {
+    let (mut first, mut second, mut blend, mut two) = ([0usize; 8], [0usize; 8], [0.0f32; 8], 0u8);
     for l in lanes8(mask) {
         out.lod[l] = lod[l];
-        out.taps[l] = 1;
+        out.taps[l] = per;
         if lod[l] <= 0.0 {
             continue;
         }
@@ -393,27 +449,13 @@ pub fn sample8_nearest(
             second[l] = level;
             blend[l] = f;
             two |= 1 << l;
-            out.taps[l] = 2;
-        }
-    }
-    let a = nearest_per_lane(tex, sampler, &first, u, v, mask)?;
-    let b = if two == 0 { [[0.0; 4]; 8] } else { nearest_per_lane(tex, sampler, &second, u, v, two)? };
-    for l in lanes8(mask) {
-        let rgba = if two >> l & 1 != 0 {
-            // `sample_face`'s blend, channel by channel.
-            let f = blend[l];
-            std::array::from_fn(|c| (1.0 - f) * a[l][c] + f * b[l][c])
-        } else {
-            a[l]
-        };
-        for (channel, value) in out.rgba.iter_mut().zip(rgba) {
-            channel[l] = value;
+            out.taps[l] = 2 * per;
         }
     }
     // The same LOD gives the same levels, taps, minification and LOD bucket.
     let lead = lod[mask.trailing_zeros() as usize].to_bits();
     out.shared = lanes8(mask).all(|l| lod[l].to_bits() == lead);
-    Some(out)
+    Levels8::PerLane { first, second, blend, two }
 }
 
 /// Eight lanes of (u, v) read with nearest filtering on one power-of-two
@@ -458,14 +500,7 @@ fn nearest_per_lane(
 ) -> Option<[[f32; 4]; 8]> {
     use shadercore_math::vector::floor;
     use wide::{f32x8, i32x8};
-    let (mut w, mut h) = ([1i32; 8], [1i32; 8]);
-    for l in lanes8(mask) {
-        let img = tex.level(0, level[l]);
-        if !is_pow2(img) {
-            return None;
-        }
-        (w[l], h[l]) = (img.width() as i32, img.height() as i32);
-    }
+    let (w, h) = level_sizes(tex, level, mask)?;
     let zero = f32x8::splat(0.0);
     let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
     let fx = floor(sanitize8(f32x8::new(*u)) * i32x8::new(w).round_float());
@@ -614,6 +649,20 @@ fn is_pow2(img: &Image) -> bool {
     img.width().is_power_of_two() && img.height().is_power_of_two()
 }
 
+/// The width and height of lane l's level `level[l]`, for the lanes `mask`
+/// (1 elsewhere); `None` if one is not a power of two.
+fn level_sizes(tex: &Texture, level: &[usize; 8], mask: u8) -> Option<([i32; 8], [i32; 8])> {
+    let (mut w, mut h) = ([1i32; 8], [1i32; 8]);
+    for l in lanes8(mask) {
+        let img = tex.level(0, level[l]);
+        if !is_pow2(img) {
+            return None;
+        }
+        (w[l], h[l]) = (img.width() as i32, img.height() as i32);
+    }
+    Some((w, h))
+}
+
 /// The lanes `mask` of (u, v) bilinearly filtered, each on its own level
 /// `level[l]`, in [`bilinear`]'s operations and order.
 fn bilinear_per_lane(
@@ -625,14 +674,7 @@ fn bilinear_per_lane(
     mask: u8,
 ) -> Option<[[f32; 4]; 8]> {
     use wide::{f32x4, i32x8};
-    let (mut w, mut h) = ([1i32; 8], [1i32; 8]);
-    for l in lanes8(mask) {
-        let img = tex.level(0, level[l]);
-        if !is_pow2(img) {
-            return None;
-        }
-        (w[l], h[l]) = (img.width() as i32, img.height() as i32);
-    }
+    let (w, h) = level_sizes(tex, level, mask)?;
     let Positions8 { x, y, fx, fy, inside } = positions8(u, v, i32x8::new(w), i32x8::new(h));
     if inside & mask != mask {
         return None;
@@ -694,86 +736,43 @@ pub fn sample8_bilinear(
     lambda: &[f32; 8],
     mask: u8,
 ) -> Option<Samples8> {
-    use wide::{f32x4, f32x8};
-    let last = tex.levels() - 1;
-    let lod8 = final_lod8(sampler, lambda);
-    let floor8 = shadercore_math::vector::floor(lod8);
-    let minified = lod8.simd_gt(f32x8::splat(0.0)).to_bitmask() as u8 & mask;
-    let mut out = Samples8 { rgba: [[0.0; 8]; 4], taps: [0; 8], lod: [0.0; 8], minified: [false; 8], shared: false };
+    let mut out = Samples8::EMPTY;
     if mask == 0 {
         return Some(out);
     }
-    let lod = lod8.to_array();
-    let lead = mask.trailing_zeros() as usize;
-    let one_floor = floor8.simd_eq(f32x8::splat(floor8.to_array()[lead])).to_bitmask() as u8 & mask == mask;
-    // Every lane reads the levels the lowest lane reads when all are
-    // magnified, or all minified with no mips or, trilinear, on one ⌊LOD⌋.
-    let same_levels = minified == 0
-        || (minified == mask && (sampler.mip == MipMode::None || (sampler.mip == MipMode::Linear && one_floor)));
-    if same_levels {
-        let (level, next) = if minified == 0 { (0, None) } else { mip_levels(sampler.mip, lod[lead], last) };
-        let (a, b) = (tex.level(0, level), next.map(|(n, _)| tex.level(0, n)));
-        if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
-            return None;
-        }
-        let a = taps8(a, sampler, u, v, mask)?;
-        let b = match b {
-            Some(b) => Some(taps8(b, sampler, u, v, mask)?),
-            None => None,
-        };
-        // Every lane magnified, or all on one floor: one LOD bucket.
-        out.shared = minified == 0 || one_floor;
-        let blend = (lod8 - floor8).to_array();
-        // All eight lanes, without a branch per lane: an inactive lane's
-        // addresses are wrapped into the level too (and `filtered` reads
-        // through `get`), so it reads some texel, and the caller drops it.
-        for l in 0..8 {
-            let near = a.filtered(l);
-            let rgba = match &b {
-                Some(b) => blend_levels(near, b.filtered(l), blend[l]),
-                None => near,
-            };
-            for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
-                channel[l] = value;
+    let lod8 = final_lod8(sampler, lambda);
+    match levels8(tex, sampler, lod8, mask, 4, &mut out) {
+        Levels8::Same { level, next } => {
+            let blend = (lod8 - shadercore_math::vector::floor(lod8)).to_array();
+            let (a, b) = (tex.level(0, level), next.map(|n| tex.level(0, n)));
+            if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
+                return None;
             }
+            let a = taps8(a, sampler, u, v, mask)?;
+            let b = match b {
+                Some(b) => Some(taps8(b, sampler, u, v, mask)?),
+                None => None,
+            };
+            // All eight lanes, without a branch per lane: an inactive lane's
+            // addresses are wrapped into the level too (and `filtered` reads
+            // through `get`), so it reads some texel, and the caller drops it.
+            for l in 0..8 {
+                let near = a.filtered(l);
+                let rgba = match &b {
+                    Some(b) => blend_levels(near, b.filtered(l), blend[l]),
+                    None => near,
+                };
+                for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
+                    channel[l] = value;
+                }
+            }
+            Some(out)
         }
-        out.taps = [if b.is_some() { 8 } else { 4 }; 8];
-        out.lod = lod;
-        out.minified = [minified != 0; 8];
-        return Some(out);
-    }
-    let mut first = [0usize; 8];
-    let mut second = [0usize; 8];
-    let mut blend = [0.0f32; 8];
-    let mut two = 0u8;
-    for l in lanes8(mask) {
-        let lod = lod[l];
-        out.lod[l] = lod;
-        out.taps[l] = 4;
-        if lod <= 0.0 {
-            continue;
-        }
-        out.minified[l] = true;
-        let (level, next) = mip_levels(sampler.mip, lod, last);
-        first[l] = level;
-        if let Some((level, f)) = next {
-            second[l] = level;
-            blend[l] = f;
-            two |= 1 << l;
-            out.taps[l] = 8;
-        }
-    }
-    let a = bilinear_per_lane(tex, sampler, &first, u, v, mask)?;
-    let b = if two == 0 { [[0.0; 4]; 8] } else { bilinear_per_lane(tex, sampler, &second, u, v, two)? };
-    for l in lanes8(mask) {
-        let rgba = if two >> l & 1 != 0 {
-            blend_levels(f32x4::new(a[l]), f32x4::new(b[l]), blend[l]).to_array()
-        } else {
-            a[l]
-        };
-        for (channel, value) in out.rgba.iter_mut().zip(rgba) {
-            channel[l] = value;
+        Levels8::PerLane { first, second, blend, two } => {
+            let a = bilinear_per_lane(tex, sampler, &first, u, v, mask)?;
+            let b = if two == 0 { a } else { bilinear_per_lane(tex, sampler, &second, u, v, two)? };
+            blend_lanes(&mut out.rgba, &a, &b, &blend, two, mask);
+            Some(out)
         }
     }
-    Some(out)
 }
