@@ -358,15 +358,14 @@ pub fn sample8_nearest(
                 None => None,
             };
             // All eight lanes without a branch per lane, as in `sample8_bilinear`.
-            for l in 0..8 {
-                let rgba = match &b {
-                    Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l]).to_array(),
-                    None => a[l],
+            let mut px = [wide::f32x4::ZERO; 8];
+            for (l, px) in px.iter_mut().enumerate() {
+                *px = match &b {
+                    Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l]),
+                    None => wide::f32x4::new(a[l]),
                 };
-                for (channel, value) in out.rgba.iter_mut().zip(rgba) {
-                    channel[l] = value;
-                }
             }
+            out.rgba = channels8(px);
         }
         Levels8::PerLane { first, second, blend, two } => {
             let a = nearest_per_lane(tex, sampler, &first, u, v, mask)?;
@@ -375,6 +374,20 @@ pub fn sample8_nearest(
         }
     }
     Some(out)
+}
+
+/// Eight lanes' RGBA as four channel vectors, by a transpose in registers
+/// rather than 32 scalar stores, which the loads of the channels as vectors
+/// had to wait for (store forwarding fails on a load that spans stores).
+#[inline(always)]
+fn channels8(lanes: [wide::f32x4; 8]) -> [[f32; 8]; 4] {
+    use wide::{f32x4, f32x8};
+    let mut rows = [f32x8::ZERO; 8];
+    for (row, rgba) in rows.iter_mut().zip(lanes) {
+        *row = wide::bytemuck::cast::<[f32x4; 2], f32x8>([rgba, f32x4::ZERO]);
+    }
+    let t = f32x8::transpose(rows);
+    [t[0].to_array(), t[1].to_array(), t[2].to_array(), t[3].to_array()]
 }
 
 /// The lanes `mask` of `rgba`: lane l's `a[l]`, blended with `b[l]` by
