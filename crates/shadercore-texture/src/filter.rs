@@ -291,6 +291,7 @@ pub fn sample(tex: &Texture, sampler: Sampler, u: f32, v: f32) -> [f32; 4] {
 
 /// Eight lanes' samples, as [`sample_texture`] gives them.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
 pub struct Samples8 {
     pub rgba: [[f32; 8]; 4],
     pub taps: [u32; 8],
@@ -379,6 +380,7 @@ pub fn sample8_nearest(
 /// Eight lanes' RGBA as four channel vectors, by a transpose in registers
 /// rather than 32 scalar stores, which the loads of the channels as vectors
 /// had to wait for (store forwarding fails on a load that spans stores).
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
 #[inline(always)]
 fn channels8(lanes: [wide::f32x4; 8]) -> [[f32; 8]; 4] {
     use wide::{f32x4, f32x8};
@@ -388,6 +390,27 @@ fn channels8(lanes: [wide::f32x4; 8]) -> [[f32; 8]; 4] {
     }
     let t = f32x8::transpose(rows);
     [t[0].to_array(), t[1].to_array(), t[2].to_array(), t[3].to_array()]
+}
+
+/// [`channels8`] on AVX: lanes k and k + 4 side by side in one register,
+/// then a 4×4 transpose within each half, so that every channel is one
+/// whole register and one whole store.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+#[inline(always)]
+fn channels8(lanes: [wide::f32x4; 8]) -> [[f32; 8]; 4] {
+    use safe_arch::{m256, shuffle_m256, unpack_hi_m256, unpack_lo_m256};
+    use wide::bytemuck::cast;
+    use wide::f32x4;
+    let pair = |k: usize| cast::<[f32x4; 2], m256>([lanes[k], lanes[k + 4]]);
+    let (p0, p1, p2, p3) = (pair(0), pair(1), pair(2), pair(3));
+    let (rg01, rg23) = (unpack_lo_m256(p0, p1), unpack_lo_m256(p2, p3));
+    let (ba01, ba23) = (unpack_hi_m256(p0, p1), unpack_hi_m256(p2, p3));
+    [
+        cast(shuffle_m256::<0x44>(rg01, rg23)),
+        cast(shuffle_m256::<0xEE>(rg01, rg23)),
+        cast(shuffle_m256::<0x44>(ba01, ba23)),
+        cast(shuffle_m256::<0xEE>(ba01, ba23)),
+    ]
 }
 
 /// The lanes `mask` of `rgba`: lane l's `a[l]`, blended with `b[l]` by
