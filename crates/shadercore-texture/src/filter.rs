@@ -290,6 +290,10 @@ pub fn sample(tex: &Texture, sampler: Sampler, u: f32, v: f32) -> [f32; 4] {
 }
 
 /// Eight lanes' samples, as [`sample_texture`] gives them.
+///
+/// Aligned to 32 bytes with `rgba` first, so that returning it in an
+/// `Option` copies each channel as the one whole vector it was stored as
+/// (a load spanning two stores waits for them to complete).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(32))]
 pub struct Samples8 {
@@ -349,10 +353,8 @@ pub fn sample8_nearest(
     if mask == 0 {
         return Some(out);
     }
-    let lod8 = final_lod8(sampler, lambda);
-    match levels8(tex, sampler, lod8, mask, 1, &mut out) {
-        Levels8::Same { level, next } => {
-            let blend = (lod8 - shadercore_math::vector::floor(lod8)).to_array();
+    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, 1, &mut out) {
+        Levels8::Same { level, next, blend } => {
             let a = nearest8(tex.level(0, level), sampler, u, v, mask)?;
             let b = match next {
                 Some(n) => Some(nearest8(tex.level(0, n), sampler, u, v, mask)?),
@@ -432,9 +434,9 @@ fn blend_lanes(rgba: &mut [[f32; 8]; 4], a: &[[f32; 4]; 8], b: &[[f32; 4]; 8], b
 
 /// The levels eight lanes read, as `sample_face` chooses each lane's.
 enum Levels8 {
-    /// Every lane of the mask reads `level`, and `next` blended by the
-    /// fraction of its LOD.
-    Same { level: usize, next: Option<usize> },
+    /// Every lane of the mask reads `level`, and `next` blended by
+    /// `blend[l]`, the fraction of its LOD.
+    Same { level: usize, next: Option<usize>, blend: [f32; 8] },
     /// Lane l reads `first[l]`, and where `two` has it `second[l]` blended
     /// by `blend[l]`.
     PerLane { first: [usize; 8], second: [usize; 8], blend: [f32; 8], two: u8 },
@@ -463,7 +465,7 @@ fn levels8(tex: &Texture, sampler: &Sampler, lod8: wide::f32x8, mask: u8, per: u
         out.taps = [if next.is_some() { 2 * per } else { per }; 8];
         out.lod = lod;
         out.minified = [minified != 0; 8];
-        return Levels8::Same { level, next: next.map(|(n, _)| n) };
+        return Levels8::Same { level, next: next.map(|(n, _)| n), blend: (lod8 - floor8).to_array() };
     }
     levels_per_lane(sampler, &lod, last, mask, per, out)
 }
@@ -500,23 +502,16 @@ fn levels_per_lane(sampler: &Sampler, lod: &[f32; 8], last: usize, mask: u8, per
 /// outside `mask` read some texel of the level.
 #[inline(always)]
 fn nearest8(img: &Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask: u8) -> Option<[[f32; 4]; 8]> {
-    use shadercore_math::vector::floor;
-    use wide::{f32x8, i32x8};
+    use wide::i32x8;
     if !is_pow2(img) {
         return None;
     }
     let (w, h) = (img.width() as i32, img.height() as i32);
-    let zero = f32x8::splat(0.0);
-    let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
-    let fx = floor(sanitize8(f32x8::new(*u)) * f32x8::splat(w as f32));
-    let fy = floor(sanitize8(f32x8::new(*v)) * f32x8::splat(h as f32));
-    let limit = f32x8::splat(1_073_741_824.0);
-    let inside = (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8;
+    let (x, y, inside) = nearest_positions8(u, v, i32x8::splat(w), i32x8::splat(h));
     if inside & mask != mask {
         return None;
     }
-    let x = wrap8(fx.trunc_int(), w, sampler.wrap_u);
-    let y = wrap8(fy.trunc_int(), h, sampler.wrap_v);
+    let (x, y) = (wrap8(x, w, sampler.wrap_u), wrap8(y, h, sampler.wrap_v));
     let at = (y * i32x8::splat(w) + x).to_array();
     // Every index is wrapped into the level; `& last` lets the bounds check go.
     let texels = img.texels();
@@ -534,20 +529,13 @@ fn nearest_per_lane(
     v: &[f32; 8],
     mask: u8,
 ) -> Option<[[f32; 4]; 8]> {
-    use shadercore_math::vector::floor;
-    use wide::{f32x8, i32x8};
+    use wide::i32x8;
     let (w, h) = level_sizes(tex, level, mask)?;
-    let zero = f32x8::splat(0.0);
-    let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
-    let fx = floor(sanitize8(f32x8::new(*u)) * i32x8::new(w).round_float());
-    let fy = floor(sanitize8(f32x8::new(*v)) * i32x8::new(h).round_float());
-    // Within ±2^30 texels the i32 index is exact and `wrap_pow2` agrees with `wrap_index`.
-    let limit = f32x8::splat(1_073_741_824.0);
-    let inside = (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8;
+    let (x, y, inside) = nearest_positions8(u, v, i32x8::new(w), i32x8::new(h));
     if inside & mask != mask {
         return None;
     }
-    let (x, y) = (fx.trunc_int().to_array(), fy.trunc_int().to_array());
+    let (x, y) = (x.to_array(), y.to_array());
     let mut out = [[0.0f32; 4]; 8];
     for l in lanes8(mask) {
         let img = tex.level(0, level[l]);
@@ -647,14 +635,35 @@ struct Positions8 {
 fn positions8(u: &[f32; 8], v: &[f32; 8], w: wide::i32x8, h: wide::i32x8) -> Positions8 {
     use shadercore_math::vector::floor;
     use wide::f32x8;
-    let zero = f32x8::splat(0.0);
-    let sanitize8 = |x: f32x8| x.simd_ne(x).select(zero, x);
     let x = sanitize8(f32x8::new(*u)) * w.round_float() - f32x8::splat(0.5);
     let y = sanitize8(f32x8::new(*v)) * h.round_float() - f32x8::splat(0.5);
     let (fx, fy) = (floor(x), floor(y));
-    let limit = f32x8::splat(1_073_741_824.0);
-    let inside = (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8;
-    Positions8 { x, y, fx, fy, inside }
+    Positions8 { x, y, fx, fy, inside: inside8(fx, fy) }
+}
+
+/// [`nearest`]'s texel positions ⌊u·w⌋ and ⌊v·h⌋ on eight lanes, as i32,
+/// with the lanes inside the ±2^30 window (see [`inside8`]).
+#[inline(always)]
+fn nearest_positions8(u: &[f32; 8], v: &[f32; 8], w: wide::i32x8, h: wide::i32x8) -> (wide::i32x8, wide::i32x8, u8) {
+    use shadercore_math::vector::floor;
+    use wide::f32x8;
+    let fx = floor(sanitize8(f32x8::new(*u)) * w.round_float());
+    let fy = floor(sanitize8(f32x8::new(*v)) * h.round_float());
+    (fx.trunc_int(), fy.trunc_int(), inside8(fx, fy))
+}
+
+/// [`sanitize`] on eight lanes.
+#[inline(always)]
+fn sanitize8(x: wide::f32x8) -> wide::f32x8 {
+    x.simd_ne(x).select(wide::f32x8::splat(0.0), x)
+}
+
+/// The lanes whose floored positions are within ±2^30 texels, where the i32
+/// index is exact and [`wrap_pow2`] agrees with [`wrap_index`].
+#[inline(always)]
+fn inside8(fx: wide::f32x8, fy: wide::f32x8) -> u8 {
+    let limit = wide::f32x8::splat(1_073_741_824.0);
+    (fx.abs().simd_lt(limit) & fy.abs().simd_lt(limit)).to_bitmask() as u8
 }
 
 /// Every lane of `mask` addressed on one level `img` (a power-of-two level):
@@ -776,10 +785,8 @@ pub fn sample8_bilinear(
     if mask == 0 {
         return Some(out);
     }
-    let lod8 = final_lod8(sampler, lambda);
-    match levels8(tex, sampler, lod8, mask, 4, &mut out) {
-        Levels8::Same { level, next } => {
-            let blend = (lod8 - shadercore_math::vector::floor(lod8)).to_array();
+    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, 4, &mut out) {
+        Levels8::Same { level, next, blend } => {
             let (a, b) = (tex.level(0, level), next.map(|n| tex.level(0, n)));
             if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
                 return None;
