@@ -988,6 +988,7 @@ impl Context {
         if !collect && shadercore_texture::sample8_applies(tex, &sampler) {
             // Eight lanes at a time where the texture allows it; bit-identical
             // to the lane-by-lane loop below, which takes any lane left over.
+            let mut r = shadercore_texture::Samples8::default();
             for chunk in 0..self.chunks {
                 let base = chunk * CHUNK;
                 let mask = ((exec >> base) & 0xff) as u8;
@@ -1002,9 +1003,9 @@ impl Context {
                 let (u, v) = (lanes8(c_at), lanes8(c_at + stride));
                 let mut lam = [0.0f32; 8];
                 lam.copy_from_slice(&lambda[base..base + CHUNK]);
-                let Some(r) = shadercore_texture::sample8(tex, &sampler, &u, &v, &lam, mask) else {
+                if !shadercore_texture::sample8_into(tex, &sampler, &u, &v, &lam, mask, &mut r) {
                     continue;
-                };
+                }
                 // Written as the ALU writes: whole under a full mask, else
                 // through the chunk's lane mask.
                 let regs8: &mut [f32x8] = wide::bytemuck::cast_slice_mut(regs);

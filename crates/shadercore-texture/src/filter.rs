@@ -306,6 +306,12 @@ pub struct Samples8 {
     pub shared: bool,
 }
 
+impl Default for Samples8 {
+    fn default() -> Self {
+        Samples8::EMPTY
+    }
+}
+
 impl Samples8 {
     /// No lane sampled yet.
     const EMPTY: Samples8 =
@@ -330,9 +336,26 @@ pub fn sample8(
     lambda: &[f32; 8],
     mask: u8,
 ) -> Option<Samples8> {
+    let mut out = Samples8::EMPTY;
+    sample8_into(tex, sampler, u, v, lambda, mask, &mut out).then_some(out)
+}
+
+/// [`sample8`] into `out`, for a caller that keeps one: false where
+/// [`sample8`] gives `None` (then `out` holds nothing useful). Returning the
+/// samples in an `Option` copied them twice on the way to the registers.
+#[inline]
+pub fn sample8_into(
+    tex: &Texture,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    lambda: &[f32; 8],
+    mask: u8,
+    out: &mut Samples8,
+) -> bool {
     match sampler.min {
-        Filter::Bilinear => sample8_bilinear(tex, sampler, u, v, lambda, mask),
-        Filter::Nearest => sample8_nearest(tex, sampler, u, v, lambda, mask),
+        Filter::Bilinear => bilinear8_into(tex, sampler, u, v, lambda, mask, out).is_some(),
+        Filter::Nearest => nearest8_into(tex, sampler, u, v, lambda, mask, out).is_some(),
     }
 }
 
@@ -350,11 +373,27 @@ pub fn sample8_nearest(
     mask: u8,
 ) -> Option<Samples8> {
     let mut out = Samples8::EMPTY;
+    nearest8_into(tex, sampler, u, v, lambda, mask, &mut out)?;
+    Some(out)
+}
+
+/// [`sample8_nearest`] into `out`.
+#[inline(never)]
+fn nearest8_into(
+    tex: &Texture,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    lambda: &[f32; 8],
+    mask: u8,
+    out: &mut Samples8,
+) -> Option<()> {
     if mask == 0 {
-        return Some(out);
+        *out = Samples8::EMPTY;
+        return Some(());
     }
-    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, 1, &mut out) {
-        Levels8::Same { level, next, blend } => {
+    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, 1, out) {
+        Levels8::Same { level, next, blend, blend1 } => {
             let a = nearest8(tex.level(0, level), sampler, u, v, mask)?;
             let b = match next {
                 Some(n) => Some(nearest8(tex.level(0, n), sampler, u, v, mask)?),
@@ -364,7 +403,7 @@ pub fn sample8_nearest(
             let mut px = [wide::f32x4::ZERO; 8];
             for (l, px) in px.iter_mut().enumerate() {
                 *px = match &b {
-                    Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l]),
+                    Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l], blend1[l]),
                     None => wide::f32x4::new(a[l]),
                 };
             }
@@ -376,7 +415,7 @@ pub fn sample8_nearest(
             blend_lanes(&mut out.rgba, &a, &b, &blend, two, mask);
         }
     }
-    Some(out)
+    Some(())
 }
 
 /// Eight lanes' RGBA as four channel vectors, by a transpose in registers
@@ -422,7 +461,7 @@ fn blend_lanes(rgba: &mut [[f32; 8]; 4], a: &[[f32; 4]; 8], b: &[[f32; 4]; 8], b
     use wide::f32x4;
     for l in lanes8(mask) {
         let value = if two >> l & 1 != 0 {
-            blend_levels(f32x4::new(a[l]), f32x4::new(b[l]), blend[l]).to_array()
+            blend_levels(f32x4::new(a[l]), f32x4::new(b[l]), blend[l], 1.0 - blend[l]).to_array()
         } else {
             a[l]
         };
@@ -435,8 +474,8 @@ fn blend_lanes(rgba: &mut [[f32; 8]; 4], a: &[[f32; 4]; 8], b: &[[f32; 4]; 8], b
 /// The levels eight lanes read, as `sample_face` chooses each lane's.
 enum Levels8 {
     /// Every lane of the mask reads `level`, and `next` blended by
-    /// `blend[l]`, the fraction of its LOD.
-    Same { level: usize, next: Option<usize>, blend: [f32; 8] },
+    /// `blend[l]`, the fraction of its LOD (`blend1[l]` = 1 − that).
+    Same { level: usize, next: Option<usize>, blend: [f32; 8], blend1: [f32; 8] },
     /// Lane l reads `first[l]`, and where `two` has it `second[l]` blended
     /// by `blend[l]`.
     PerLane { first: [usize; 8], second: [usize; 8], blend: [f32; 8], two: u8 },
@@ -465,7 +504,9 @@ fn levels8(tex: &Texture, sampler: &Sampler, lod8: wide::f32x8, mask: u8, per: u
         out.taps = [if next.is_some() { 2 * per } else { per }; 8];
         out.lod = lod;
         out.minified = [minified != 0; 8];
-        return Levels8::Same { level, next: next.map(|(n, _)| n), blend: (lod8 - floor8).to_array() };
+        let blend = lod8 - floor8;
+        let blend1 = (f32x8::splat(1.0) - blend).to_array();
+        return Levels8::Same { level, next: next.map(|(n, _)| n), blend: blend.to_array(), blend1 };
     }
     levels_per_lane(sampler, &lod, last, mask, per, out)
 }
@@ -474,6 +515,8 @@ fn levels8(tex: &Texture, sampler: &Sampler, lod8: wide::f32x8, mask: u8, per: u
 #[inline(never)]
 fn levels_per_lane(sampler: &Sampler, lod: &[f32; 8], last: usize, mask: u8, per: u32, out: &mut Samples8) -> Levels8 {
     let (mut first, mut second, mut blend, mut two) = ([0usize; 8], [0usize; 8], [0.0f32; 8], 0u8);
+    // `out` may hold another call's samples (see `sample8_into`).
+    (out.taps, out.lod, out.minified) = ([0; 8], [0.0; 8], [false; 8]);
     for l in lanes8(mask) {
         out.lod[l] = lod[l];
         out.taps[l] = per;
@@ -586,6 +629,9 @@ struct Taps8<'a> {
     at: [[i32; 8]; 4],
     s: [f32; 8],
     t: [f32; 8],
+    /// 1 − s and 1 − t, taken once for the eight lanes.
+    s1: [f32; 8],
+    t1: [f32; 8],
 }
 
 impl Taps8<'_> {
@@ -599,25 +645,27 @@ impl Taps8<'_> {
         let last = self.texels.len().wrapping_sub(1);
         let fetch = |i: i32| f32x4::new(self.texels.get(i as usize & last).copied().unwrap_or([0.0; 4]));
         let (p1, p3, p2, p4) = (fetch(self.at[0][l]), fetch(self.at[1][l]), fetch(self.at[2][l]), fetch(self.at[3][l]));
-        lerp2(p1, p3, p2, p4, self.s[l], self.t[l])
+        lerp2(p1, p3, p2, p4, [self.s[l], self.s1[l], self.t[l], self.t1[l]])
     }
 }
 
-/// [`bilinear`]'s weighting of one lane's four taps, the channels side by side.
+/// [`bilinear`]'s weighting of one lane's four taps, the channels side by
+/// side, with weights `[s, 1 − s, t, 1 − t]`.
 #[inline(always)]
-fn lerp2(p1: wide::f32x4, p3: wide::f32x4, p2: wide::f32x4, p4: wide::f32x4, s: f32, t: f32) -> wide::f32x4 {
+fn lerp2(p1: wide::f32x4, p3: wide::f32x4, p2: wide::f32x4, p4: wide::f32x4, w: [f32; 4]) -> wide::f32x4 {
     use wide::f32x4;
-    let (s, t, one) = (f32x4::splat(s), f32x4::splat(t), f32x4::splat(1.0));
-    let top = (one - s) * p1 + s * p3;
-    let bottom = (one - s) * p2 + s * p4;
-    (one - t) * top + t * bottom
+    let [s, s1, t, t1] = w.map(f32x4::splat);
+    let top = s1 * p1 + s * p3;
+    let bottom = s1 * p2 + s * p4;
+    t1 * top + t * bottom
 }
 
-/// [`sample_face`]'s blend of two levels, weight `f` on the second.
+/// [`sample_face`]'s blend of two levels, weight `f` on the second and
+/// `f1` = 1 − f on the first.
 #[inline(always)]
-fn blend_levels(a: wide::f32x4, b: wide::f32x4, f: f32) -> wide::f32x4 {
-    let (f, one) = (wide::f32x4::splat(f), wide::f32x4::splat(1.0));
-    (one - f) * a + f * b
+fn blend_levels(a: wide::f32x4, b: wide::f32x4, f: f32, f1: f32) -> wide::f32x4 {
+    let (f, f1) = (wide::f32x4::splat(f), wide::f32x4::splat(f1));
+    f1 * a + f * b
 }
 
 /// Eight lanes' texel positions on a level: x = u·w − ½ and its floor (y
@@ -682,11 +730,14 @@ fn taps8<'a>(img: &'a Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask
     let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one, h, sampler.wrap_v));
     let wv = i32x8::splat(w);
     let (row0, row1) = (yi0 * wv, yi1 * wv);
+    let (s, t, one) = (x - fx, y - fy, wide::f32x8::splat(1.0));
     Some(Taps8 {
         texels: img.texels(),
         at: [(row0 + xi0).to_array(), (row0 + xi1).to_array(), (row1 + xi0).to_array(), (row1 + xi1).to_array()],
-        s: (x - fx).to_array(),
-        t: (y - fy).to_array(),
+        s: s.to_array(),
+        t: t.to_array(),
+        s1: (one - s).to_array(),
+        t1: (one - t).to_array(),
     })
 }
 
@@ -734,7 +785,8 @@ fn bilinear_per_lane(
         let yi0 = wrap_pow2(y0[l], h[l], sampler.wrap_v) as u32;
         let yi1 = wrap_pow2(y0[l] + 1, h[l], sampler.wrap_v) as u32;
         let texel = |x: u32, y: u32| f32x4::new(img.texel(x, y));
-        out[l] = lerp2(texel(xi0, yi0), texel(xi1, yi0), texel(xi0, yi1), texel(xi1, yi1), s[l], t[l]).to_array();
+        let w = [s[l], 1.0 - s[l], t[l], 1.0 - t[l]];
+        out[l] = lerp2(texel(xi0, yi0), texel(xi1, yi0), texel(xi0, yi1), texel(xi1, yi1), w).to_array();
     }
     Some(out)
 }
@@ -782,11 +834,28 @@ pub fn sample8_bilinear(
     mask: u8,
 ) -> Option<Samples8> {
     let mut out = Samples8::EMPTY;
+    bilinear8_into(tex, sampler, u, v, lambda, mask, &mut out)?;
+    Some(out)
+}
+
+/// [`sample8_bilinear`] into `out`. Out of line: inlined into the core's
+/// `sample` with the nearest sampler, it ran diffuse_tex 0.84x as fast.
+#[inline(never)]
+fn bilinear8_into(
+    tex: &Texture,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    lambda: &[f32; 8],
+    mask: u8,
+    out: &mut Samples8,
+) -> Option<()> {
     if mask == 0 {
-        return Some(out);
+        *out = Samples8::EMPTY;
+        return Some(());
     }
-    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, 4, &mut out) {
-        Levels8::Same { level, next, blend } => {
+    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, 4, out) {
+        Levels8::Same { level, next, blend, blend1 } => {
             let (a, b) = (tex.level(0, level), next.map(|n| tex.level(0, n)));
             if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
                 return None;
@@ -802,20 +871,19 @@ pub fn sample8_bilinear(
             for l in 0..8 {
                 let near = a.filtered(l);
                 let rgba = match &b {
-                    Some(b) => blend_levels(near, b.filtered(l), blend[l]),
+                    Some(b) => blend_levels(near, b.filtered(l), blend[l], blend1[l]),
                     None => near,
                 };
                 for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
                     channel[l] = value;
                 }
             }
-            Some(out)
         }
         Levels8::PerLane { first, second, blend, two } => {
             let a = bilinear_per_lane(tex, sampler, &first, u, v, mask)?;
             let b = if two == 0 { a } else { bilinear_per_lane(tex, sampler, &second, u, v, two)? };
             blend_lanes(&mut out.rgba, &a, &b, &blend, two, mask);
-            Some(out)
         }
     }
+    Some(())
 }
