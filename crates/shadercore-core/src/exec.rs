@@ -129,6 +129,27 @@ fn split_rows<T>(column: &mut [T], top: usize, bottom: usize, len: usize) -> (&m
 /// For each byte of lanes, the select mask of its eight lanes.
 static LANE_MASKS: [[u32; 8]; 256] = bit_table(u32::MAX, 0);
 
+/// The LODs of eight quads (coarse derivatives: each quad's top-left lane
+/// against its right and lower neighbours) for a `w` × `h` texture, each
+/// filled into its quad's four lanes. On fixed-size arrays, so that the loops
+/// unroll with no bounds checks: a third of the core's own work in `sample`
+/// when they ran on slices.
+#[inline(always)]
+fn quad_lods(u: &[f32; 32], v: &[f32; 32], lambda: &mut [f32; 32], w: u32, h: u32) {
+    let mut f = Footprints8::default();
+    for q in 0..8 {
+        let b = 4 * q;
+        f.dudx[q] = u[b + 1] - u[b];
+        f.dvdx[q] = v[b + 1] - v[b];
+        f.dudy[q] = u[b + 2] - u[b];
+        f.dvdy[q] = v[b + 2] - v[b];
+    }
+    let lod = shadercore_texture::lod_from_derivatives8(&f, w, h);
+    for q in 0..8 {
+        lambda[4 * q..4 * q + 4].copy_from_slice(&[lod[q]; 4]);
+    }
+}
+
 #[inline(always)]
 fn chunk_mask(bits: u64, chunk: usize) -> f32x8 {
     let byte = ((bits >> (chunk * CHUNK)) & 0xff) as usize;
@@ -930,19 +951,22 @@ impl Context {
                 // Coarse derivatives, one per quad, like most GPUs; eight
                 // quads' LODs at a time.
                 let (u, v) = (&regs[c_at..c_at + lanes], &regs[c_at + stride..c_at + stride + lanes]);
-                for (group, lambda) in lambda[..lanes].chunks_mut(32).enumerate() {
-                    let mut f = Footprints8::default();
-                    let quads_here = lambda.len() / 4;
-                    for q in 0..quads_here {
-                        let b = 32 * group + 4 * q;
-                        f.dudx[q] = u[b + 1] - u[b];
-                        f.dvdx[q] = v[b + 1] - v[b];
-                        f.dudy[q] = u[b + 2] - u[b];
-                        f.dvdy[q] = v[b + 2] - v[b];
-                    }
-                    let lod = shadercore_texture::lod_from_derivatives8(&f, tex.width(), tex.height());
-                    for (quad, &lod) in lambda.chunks_mut(4).zip(&lod) {
-                        quad.fill(lod);
+                let (w, h) = (tex.width(), tex.height());
+                let (u, v, lambda) = (u.chunks(32), v.chunks(32), lambda[..lanes].chunks_mut(32));
+                for ((u, v), lambda) in u.zip(v).zip(lambda) {
+                    match (
+                        <&[f32; 32]>::try_from(u),
+                        <&[f32; 32]>::try_from(v),
+                        <&mut [f32; 32]>::try_from(&mut *lambda),
+                    ) {
+                        (Ok(u), Ok(v), Ok(lambda)) => quad_lods(u, v, lambda, w, h),
+                        // Fewer than eight quads (under 32 lanes): padded.
+                        _ => {
+                            let pad = |x: &[f32]| std::array::from_fn(|l| x.get(l).copied().unwrap_or(0.0));
+                            let mut whole = [0.0; 32];
+                            quad_lods(&pad(u), &pad(v), &mut whole, w, h);
+                            lambda.copy_from_slice(&whole[..lambda.len()]);
+                        }
                     }
                 }
             }

@@ -4,6 +4,7 @@
 
 use crate::cube::face_coords;
 use crate::image::Image;
+use crate::quads::{Quad, QuadLevel};
 use crate::sampler::{Compare, Filter, MipMode, Sampler, Wrap};
 use crate::{Texture, TextureKind};
 use shadercore_math::scalar;
@@ -741,6 +742,81 @@ fn taps8<'a>(img: &'a Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask
     })
 }
 
+/// One level's bilinear lookups for eight lanes through its footprint
+/// records ([`crate::quads`]): each lane's record and its weights.
+struct QuadTaps8<'a> {
+    quads: &'a [Quad],
+    at: [i32; 8],
+    s: [f32; 8],
+    t: [f32; 8],
+    s1: [f32; 8],
+    t1: [f32; 8],
+}
+
+impl QuadTaps8<'_> {
+    /// Lane `l`'s four channels, [`bilinear`]'s operations in its order: the
+    /// record's `[p1 | p2]` and `[p3 | p4]` lerped by s give `[top | bottom]`.
+    #[inline(always)]
+    fn filtered(&self, l: usize) -> wide::f32x4 {
+        use wide::bytemuck::cast;
+        use wide::{f32x4, f32x8};
+        // Every lane's column and row are wrapped into the level's records;
+        // `get` keeps an index that is not (none is) from a panic.
+        let [lo, hi] = self.quads.get(self.at[l] as usize).map_or([f32x8::ZERO; 2], |q| cast::<Quad, [f32x8; 2]>(*q));
+        let rows = f32x8::splat(self.s1[l]) * lo + f32x8::splat(self.s[l]) * hi;
+        let [top, bottom] = cast::<f32x8, [f32x4; 2]>(rows);
+        f32x4::splat(self.t1[l]) * top + f32x4::splat(self.t[l]) * bottom
+    }
+}
+
+/// The record column of integer position `i` (x0 or y0) on an axis of
+/// `size` texels (a power of two) under `wrap`: the inverse of
+/// `quads::taps_of_column`.
+#[inline(always)]
+fn quad_column8(i: wide::i32x8, size: i32, wrap: Wrap) -> wide::i32x8 {
+    use wide::i32x8;
+    match wrap {
+        Wrap::Repeat => i & i32x8::splat(size - 1),
+        Wrap::Mirror => i & i32x8::splat(2 * size - 1),
+        Wrap::Clamp => i.max(i32x8::splat(-1)).min(i32x8::splat(size - 1)) + i32x8::splat(1),
+    }
+}
+
+/// [`quad_column8`] for one position (for the tests).
+#[cfg(test)]
+pub(crate) fn quad_column(i: i32, size: i32, wrap: Wrap) -> i32 {
+    quad_column8(wide::i32x8::splat(i), size, wrap).to_array()[0]
+}
+
+/// [`taps8`] through the level's footprint records `level`.
+#[inline(always)]
+fn quad_taps8<'a>(
+    level: &'a QuadLevel,
+    img: &Image,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    mask: u8,
+) -> Option<QuadTaps8<'a>> {
+    use wide::{f32x8, i32x8};
+    let (w, h) = (img.width() as i32, img.height() as i32);
+    let Positions8 { x, y, fx, fy, inside } = positions8(u, v, i32x8::splat(w), i32x8::splat(h));
+    if inside & mask != mask {
+        return None;
+    }
+    let col = quad_column8(fx.trunc_int(), w, sampler.wrap_u);
+    let row = quad_column8(fy.trunc_int(), h, sampler.wrap_v);
+    let (s, t, one) = (x - fx, y - fy, f32x8::splat(1.0));
+    Some(QuadTaps8 {
+        quads: &level.quads,
+        at: (row * i32x8::splat(level.cols as i32) + col).to_array(),
+        s: s.to_array(),
+        t: t.to_array(),
+        s1: (one - s).to_array(),
+        t1: (one - t).to_array(),
+    })
+}
+
 fn is_pow2(img: &Image) -> bool {
     img.width().is_power_of_two() && img.height().is_power_of_two()
 }
@@ -859,6 +935,26 @@ fn bilinear8_into(
             let (a, b) = (tex.level(0, level), next.map(|n| tex.level(0, n)));
             if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
                 return None;
+            }
+            if let Some(quads) = tex.quads(sampler.wrap_u, sampler.wrap_v) {
+                let at = |level: usize, img: &Image| quad_taps8(&quads.levels[level], img, sampler, u, v, mask);
+                let a = at(level, a)?;
+                let b = match (next, b) {
+                    (Some(n), Some(b)) => Some(at(n, b)?),
+                    _ => None,
+                };
+                // As below, every lane without a branch per lane.
+                for l in 0..8 {
+                    let near = a.filtered(l);
+                    let rgba = match &b {
+                        Some(b) => blend_levels(near, b.filtered(l), blend[l], blend1[l]),
+                        None => near,
+                    };
+                    for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
+                        channel[l] = value;
+                    }
+                }
+                return Some(());
             }
             let a = taps8(a, sampler, u, v, mask)?;
             let b = match b {

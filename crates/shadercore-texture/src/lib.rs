@@ -11,6 +11,7 @@ pub mod cube;
 pub mod filter;
 pub mod image;
 pub mod procedural;
+pub mod quads;
 pub mod sampler;
 
 pub use filter::{
@@ -41,6 +42,9 @@ pub struct Texture {
     kind: TextureKind,
     /// `faces[f][level]`; level 0 is the base image.
     faces: Vec<Vec<Image>>,
+    /// The bilinear footprints of the levels, by wrap modes, built on first
+    /// use (boxed: nine empty cells would triple the size of a `Texture`).
+    quads: Box<quads::QuadCache>,
 }
 
 impl Texture {
@@ -50,13 +54,13 @@ impl Texture {
     }
 
     pub fn from_image(image: Image) -> Texture {
-        Texture { kind: TextureKind::Color, faces: vec![vec![image]] }
+        Texture { kind: TextureKind::Color, faces: vec![vec![image]], quads: Default::default() }
     }
 
     /// A depth texture: one depth value per texel (kept in the red channel).
     pub fn depth(width: u32, height: u32, depths: &[f32]) -> Result<Texture, TextureError> {
         let image = Image::new(width, height, depths.iter().map(|&d| [d, 0.0, 0.0, 1.0]).collect())?;
-        Ok(Texture { kind: TextureKind::Depth, faces: vec![vec![image]] })
+        Ok(Texture { kind: TextureKind::Depth, faces: vec![vec![image]], quads: Default::default() })
     }
 
     /// A cube map from its faces in the order +x, -x, +y, -y, +z, -z.
@@ -67,7 +71,11 @@ impl Texture {
                 return Err(TextureError::CubeFaces { face: i, width: f.width(), height: f.height(), expected: size });
             }
         }
-        Ok(Texture { kind: TextureKind::Cube, faces: faces.into_iter().map(|f| vec![f]).collect() })
+        Ok(Texture {
+            kind: TextureKind::Cube,
+            faces: faces.into_iter().map(|f| vec![f]).collect(),
+            quads: Default::default(),
+        })
     }
 
     pub fn kind(&self) -> TextureKind {
@@ -112,6 +120,9 @@ impl Texture {
     /// Builds the mip chain of every face, down to 1×1, by 2×2 box filtering
     /// (see [`Image::downsample`] for odd sizes). Idempotent.
     pub fn build_mips(&mut self) {
+        let off = self.quads.off;
+        *self.quads = Default::default();
+        self.quads.off = off;
         for face in &mut self.faces {
             face.truncate(1);
             while {
@@ -122,6 +133,21 @@ impl Texture {
                 face.push(next);
             }
         }
+    }
+
+    /// Every level's bilinear footprints under wrap modes `wrap_u`, `wrap_v`
+    /// (see [`quads`]), built on the first call; `None` for a texture that
+    /// is not a power-of-two colour texture or whose footprints would pass
+    /// [`quads::MAX_QUAD_BYTES`].
+    pub fn quads(&self, wrap_u: Wrap, wrap_v: Wrap) -> Option<&quads::Quads> {
+        self.quads.get(self, wrap_u, wrap_v)
+    }
+
+    /// Whether bilinear lookups may use footprint records ([`quads`]; on
+    /// by default): off saves their memory (4–16× the texels) at the cost
+    /// of speed, and changes no result.
+    pub fn set_footprint_records(&mut self, on: bool) {
+        self.quads.off = !on;
     }
 
     /// Bytes of texel storage, all levels and faces.

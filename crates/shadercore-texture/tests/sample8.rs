@@ -53,6 +53,7 @@ proptest! {
         mask in any::<u8>(),
         spread in 0u8..3,
         clamps in prop_oneof![Just(None), (-2.0f32..4.0, 0.0f32..8.0).prop_map(Some)],
+        records in any::<bool>(),
     ) {
         // A quad's lanes share their LOD, and neighbouring quads often fall
         // on one level pair: then all lanes read the same levels and the
@@ -62,7 +63,9 @@ proptest! {
             1 => std::array::from_fn(|l| lambda[0].floor() + fractions[l]),
             _ => lambda,
         };
-        let tex = texture(log_w, log_h, seed);
+        let mut tex = texture(log_w, log_h, seed);
+        // With and without the bilinear footprint records (both paths).
+        tex.set_footprint_records(records);
         let (min_lod, max_lod) = match clamps {
             Some((lo, span)) => (lo, lo + span),
             None => (Sampler::default().min_lod, Sampler::default().max_lod),
