@@ -760,13 +760,26 @@ impl QuadTaps8<'_> {
     fn filtered(&self, l: usize) -> wide::f32x4 {
         use wide::bytemuck::cast;
         use wide::{f32x4, f32x8};
-        // Every lane's column and row are wrapped into the level's records;
-        // `get` keeps an index that is not (none is) from a panic.
-        let [lo, hi] = self.quads.get(self.at[l] as usize).map_or([f32x8::ZERO; 2], |q| cast::<Quad, [f32x8; 2]>(*q));
+        // Every lane's column and row are wrapped into the level's records,
+        // so `no_record` is never called; as a cold branch the check costs a
+        // compare a record, where `get(..).map_or(..)` took two conditional
+        // moves more (2.6% of diffuse_tex's instructions).
+        let q = match self.quads.get(self.at[l] as usize) {
+            Some(&q) => q,
+            None => no_record(),
+        };
+        let [lo, hi] = cast::<Quad, [f32x8; 2]>(q);
         let rows = f32x8::splat(self.s1[l]) * lo + f32x8::splat(self.s[l]) * hi;
         let [top, bottom] = cast::<f32x8, [f32x4; 2]>(rows);
         f32x4::splat(self.t1[l]) * top + f32x4::splat(self.t[l]) * bottom
     }
+}
+
+/// What a record index outside the level would read (none is: see
+/// [`QuadTaps8::filtered`]); cold, so that the check stays a branch.
+#[cold]
+fn no_record() -> Quad {
+    [[0.0; 4]; 4]
 }
 
 /// The record column of integer position `i` (x0 or y0) on an axis of
