@@ -1013,6 +1013,8 @@ impl Context {
             // Eight lanes at a time where the texture allows it; bit-identical
             // to the lane-by-lane loop below, which takes any lane left over.
             let mut r = shadercore_texture::Samples8::default();
+            // Shared samples not yet counted: (minified, LOD bits), LOD, lanes.
+            let mut run: Option<((bool, u32), f32, u64)> = None;
             for chunk in 0..self.chunks {
                 let base = chunk * CHUNK;
                 let mask = ((exec >> base) & 0xff) as u8;
@@ -1042,7 +1044,18 @@ impl Context {
                 if r.shared {
                     let (first, n) = (mask.trailing_zeros() as usize, mask.count_ones());
                     texels += (r.taps[first] * n) as u64;
-                    counts.record_samples(kind_index, r.minified[first], r.lod[first], n as u64);
+                    // Chunks in a row with the same LOD are counted at once
+                    // (finding the LOD bucket took a fifth of this loop).
+                    let key = (r.minified[first], r.lod[first].to_bits());
+                    match &mut run {
+                        Some((k, _, count)) if *k == key => *count += n as u64,
+                        _ => {
+                            if let Some(((minified, _), lod, count)) = run {
+                                counts.record_samples(kind_index, minified, lod, count);
+                            }
+                            run = Some((key, r.lod[first], n as u64));
+                        }
+                    }
                 } else {
                     let mut m = mask;
                     while m != 0 {
@@ -1053,6 +1066,9 @@ impl Context {
                     }
                 }
                 active &= !((mask as u64) << base);
+            }
+            if let Some(((minified, _), lod, count)) = run {
+                counts.record_samples(kind_index, minified, lod, count);
             }
         }
         while active != 0 {
