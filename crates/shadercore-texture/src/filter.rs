@@ -516,7 +516,8 @@ fn levels8(tex: &Texture, sampler: &Sampler, lod8: wide::f32x8, mask: u8, per: u
 #[inline(never)]
 fn levels_per_lane(sampler: &Sampler, lod: &[f32; 8], last: usize, mask: u8, per: u32, out: &mut Samples8) -> Levels8 {
     let (mut first, mut second, mut blend, mut two) = ([0usize; 8], [0usize; 8], [0.0f32; 8], 0u8);
-    // `out` may hold another call's samples (see `sample8_into`).
+    // `out` may hold another call's samples (see `sample8_into`), and the
+    // loop below only ever sets `minified`.
     (out.taps, out.lod, out.minified) = ([0; 8], [0.0; 8], [false; 8]);
     for l in lanes8(mask) {
         out.lod[l] = lod[l];
@@ -622,21 +623,64 @@ fn wrap8(i: wide::i32x8, size: i32, wrap: Wrap) -> wide::i32x8 {
     }
 }
 
+/// One level's bilinear lookups for eight lanes, addressed either way
+/// ([`Taps8`] or [`QuadTaps8`]).
+trait LevelTaps8 {
+    /// Lane `l`'s four channels, [`bilinear`]'s operations in its order.
+    fn filtered(&self, l: usize) -> wide::f32x4;
+}
+
+/// Every lane filtered on level `a`, blended with level `b` where there is
+/// one (`blend[l]` on `b`, `blend1[l]` = 1 − that on `a`), into `rgba`. All
+/// eight lanes, without a branch per lane: an inactive lane's addresses are
+/// wrapped into the level too, so it reads some texel, and the caller drops it.
+#[inline(always)]
+fn filter_shared<T: LevelTaps8>(a: &T, b: Option<&T>, blend: &[f32; 8], blend1: &[f32; 8], rgba: &mut [[f32; 8]; 4]) {
+    for l in 0..8 {
+        let near = a.filtered(l);
+        let value = match b {
+            Some(b) => blend_levels(near, b.filtered(l), blend[l], blend1[l]),
+            None => near,
+        };
+        for (channel, value) in rgba.iter_mut().zip(value.to_array()) {
+            channel[l] = value;
+        }
+    }
+}
+
 /// One level's bilinear taps for eight lanes: the four texels' indices
 /// (p1 top-left, p3 its right neighbour, p2 below p1, p4 diagonal) and the
 /// weights, as [`bilinear`] computes them.
 struct Taps8<'a> {
     texels: &'a [[f32; 4]],
     at: [[i32; 8]; 4],
+    w: Weights8,
+}
+
+/// Eight lanes' bilinear weights: the fractions s and t of the positions,
+/// and 1 − s and 1 − t, each taken once for the eight lanes.
+struct Weights8 {
     s: [f32; 8],
     t: [f32; 8],
-    /// 1 − s and 1 − t, taken once for the eight lanes.
     s1: [f32; 8],
     t1: [f32; 8],
 }
 
-impl Taps8<'_> {
-    /// Lane `l`'s four channels, in [`bilinear`]'s operations and order.
+impl Weights8 {
+    #[inline(always)]
+    fn of(p: &Positions8) -> Weights8 {
+        let (s, t, one) = (p.x - p.fx, p.y - p.fy, wide::f32x8::splat(1.0));
+        Weights8 { s: s.to_array(), t: t.to_array(), s1: (one - s).to_array(), t1: (one - t).to_array() }
+    }
+
+    /// Lane `l`'s `[s, 1 − s, t, 1 − t]`.
+    #[inline(always)]
+    fn lane(&self, l: usize) -> [f32; 4] {
+        [self.s[l], self.s1[l], self.t[l], self.t1[l]]
+    }
+}
+
+impl LevelTaps8 for Taps8<'_> {
     #[inline(always)]
     fn filtered(&self, l: usize) -> wide::f32x4 {
         use wide::f32x4;
@@ -646,7 +690,7 @@ impl Taps8<'_> {
         let last = self.texels.len().wrapping_sub(1);
         let fetch = |i: i32| f32x4::new(self.texels.get(i as usize & last).copied().unwrap_or([0.0; 4]));
         let (p1, p3, p2, p4) = (fetch(self.at[0][l]), fetch(self.at[1][l]), fetch(self.at[2][l]), fetch(self.at[3][l]));
-        lerp2(p1, p3, p2, p4, [self.s[l], self.s1[l], self.t[l], self.t1[l]])
+        lerp2(p1, p3, p2, p4, self.w.lane(l))
     }
 }
 
@@ -720,26 +764,28 @@ fn inside8(fx: wide::f32x8, fy: wide::f32x8) -> u8 {
 #[inline(always)]
 fn taps8<'a>(img: &'a Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask: u8) -> Option<Taps8<'a>> {
     use wide::i32x8;
-    let (w, h) = (img.width() as i32, img.height() as i32);
-    let Positions8 { x, y, fx, fy, inside } = positions8(u, v, i32x8::splat(w), i32x8::splat(h));
-    if inside & mask != mask {
-        return None;
-    }
-    let (x0, y0) = (fx.trunc_int(), fy.trunc_int());
+    let (w, h, p) = level_positions8(img, u, v, mask)?;
+    let (x0, y0) = (p.fx.trunc_int(), p.fy.trunc_int());
     let one = i32x8::splat(1);
     let (xi0, xi1) = (wrap8(x0, w, sampler.wrap_u), wrap8(x0 + one, w, sampler.wrap_u));
     let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one, h, sampler.wrap_v));
     let wv = i32x8::splat(w);
     let (row0, row1) = (yi0 * wv, yi1 * wv);
-    let (s, t, one) = (x - fx, y - fy, wide::f32x8::splat(1.0));
     Some(Taps8 {
         texels: img.texels(),
         at: [(row0 + xi0).to_array(), (row0 + xi1).to_array(), (row1 + xi0).to_array(), (row1 + xi1).to_array()],
-        s: s.to_array(),
-        t: t.to_array(),
-        s1: (one - s).to_array(),
-        t1: (one - t).to_array(),
+        w: Weights8::of(&p),
     })
+}
+
+/// The lanes' bilinear positions on level `img` (its width and height
+/// beside them), or `None` when a lane of `mask` is outside the ±2^30 window.
+#[inline(always)]
+fn level_positions8(img: &Image, u: &[f32; 8], v: &[f32; 8], mask: u8) -> Option<(i32, i32, Positions8)> {
+    use wide::i32x8;
+    let (w, h) = (img.width() as i32, img.height() as i32);
+    let p = positions8(u, v, i32x8::splat(w), i32x8::splat(h));
+    (p.inside & mask == mask).then_some((w, h, p))
 }
 
 /// One level's bilinear lookups for eight lanes through its footprint
@@ -747,15 +793,11 @@ fn taps8<'a>(img: &'a Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask
 struct QuadTaps8<'a> {
     quads: &'a [Quad],
     at: [i32; 8],
-    s: [f32; 8],
-    t: [f32; 8],
-    s1: [f32; 8],
-    t1: [f32; 8],
+    w: Weights8,
 }
 
-impl QuadTaps8<'_> {
-    /// Lane `l`'s four channels, [`bilinear`]'s operations in its order: the
-    /// record's `[p1 | p2]` and `[p3 | p4]` lerped by s give `[top | bottom]`.
+/// The record's `[p1 | p2]` and `[p3 | p4]` lerped by s give `[top | bottom]`.
+impl LevelTaps8 for QuadTaps8<'_> {
     #[inline(always)]
     fn filtered(&self, l: usize) -> wide::f32x4 {
         use wide::bytemuck::cast;
@@ -768,18 +810,20 @@ impl QuadTaps8<'_> {
             Some(&q) => q,
             None => no_record(),
         };
-        let [lo, hi] = cast::<Quad, [f32x8; 2]>(q);
-        let rows = f32x8::splat(self.s1[l]) * lo + f32x8::splat(self.s[l]) * hi;
+        let [lo, hi] = cast::<[[f32; 4]; 4], [f32x8; 2]>(q.0);
+        let [s, s1, t, t1] = self.w.lane(l);
+        let rows = f32x8::splat(s1) * lo + f32x8::splat(s) * hi;
         let [top, bottom] = cast::<f32x8, [f32x4; 2]>(rows);
-        f32x4::splat(self.t1[l]) * top + f32x4::splat(self.t[l]) * bottom
+        f32x4::splat(t1) * top + f32x4::splat(t) * bottom
     }
 }
 
 /// What a record index outside the level would read (none is: see
-/// [`QuadTaps8::filtered`]); cold, so that the check stays a branch.
+/// `QuadTaps8`'s `filtered`); cold, so that the check stays a branch.
 #[cold]
 fn no_record() -> Quad {
-    [[0.0; 4]; 4]
+    debug_assert!(false, "a footprint record index outside its level");
+    Quad([[0.0; 4]; 4])
 }
 
 /// The record column of integer position `i` (x0 or y0) on an axis of
@@ -811,22 +855,14 @@ fn quad_taps8<'a>(
     v: &[f32; 8],
     mask: u8,
 ) -> Option<QuadTaps8<'a>> {
-    use wide::{f32x8, i32x8};
-    let (w, h) = (img.width() as i32, img.height() as i32);
-    let Positions8 { x, y, fx, fy, inside } = positions8(u, v, i32x8::splat(w), i32x8::splat(h));
-    if inside & mask != mask {
-        return None;
-    }
-    let col = quad_column8(fx.trunc_int(), w, sampler.wrap_u);
-    let row = quad_column8(fy.trunc_int(), h, sampler.wrap_v);
-    let (s, t, one) = (x - fx, y - fy, f32x8::splat(1.0));
+    use wide::i32x8;
+    let (w, h, p) = level_positions8(img, u, v, mask)?;
+    let col = quad_column8(p.fx.trunc_int(), w, sampler.wrap_u);
+    let row = quad_column8(p.fy.trunc_int(), h, sampler.wrap_v);
     Some(QuadTaps8 {
         quads: &level.quads,
         at: (row * i32x8::splat(level.cols as i32) + col).to_array(),
-        s: s.to_array(),
-        t: t.to_array(),
-        s1: (one - s).to_array(),
-        t1: (one - t).to_array(),
+        w: Weights8::of(&p),
     })
 }
 
@@ -928,7 +964,8 @@ pub fn sample8_bilinear(
 }
 
 /// [`sample8_bilinear`] into `out`. Out of line: inlined into the core's
-/// `sample` with the nearest sampler, it ran diffuse_tex 0.84x as fast.
+/// `sample` (with the nearest sampler, 250bcba) it ran diffuse_tex 0.84x
+/// as fast, and by way of `sample8_into` (7767cce) 0.95x.
 #[inline(never)]
 fn bilinear8_into(
     tex: &Texture,
@@ -956,36 +993,14 @@ fn bilinear8_into(
                     (Some(n), Some(b)) => Some(at(n, b)?),
                     _ => None,
                 };
-                // As below, every lane without a branch per lane.
-                for l in 0..8 {
-                    let near = a.filtered(l);
-                    let rgba = match &b {
-                        Some(b) => blend_levels(near, b.filtered(l), blend[l], blend1[l]),
-                        None => near,
-                    };
-                    for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
-                        channel[l] = value;
-                    }
-                }
-                return Some(());
-            }
-            let a = taps8(a, sampler, u, v, mask)?;
-            let b = match b {
-                Some(b) => Some(taps8(b, sampler, u, v, mask)?),
-                None => None,
-            };
-            // All eight lanes, without a branch per lane: an inactive lane's
-            // addresses are wrapped into the level too (and `filtered` reads
-            // through `get`), so it reads some texel, and the caller drops it.
-            for l in 0..8 {
-                let near = a.filtered(l);
-                let rgba = match &b {
-                    Some(b) => blend_levels(near, b.filtered(l), blend[l], blend1[l]),
-                    None => near,
+                filter_shared(&a, b.as_ref(), &blend, &blend1, &mut out.rgba);
+            } else {
+                let a = taps8(a, sampler, u, v, mask)?;
+                let b = match b {
+                    Some(b) => Some(taps8(b, sampler, u, v, mask)?),
+                    None => None,
                 };
-                for (channel, value) in out.rgba.iter_mut().zip(rgba.to_array()) {
-                    channel[l] = value;
-                }
+                filter_shared(&a, b.as_ref(), &blend, &blend1, &mut out.rgba);
             }
         }
         Levels8::PerLane { first, second, blend, two } => {

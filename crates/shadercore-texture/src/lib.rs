@@ -43,8 +43,9 @@ pub struct Texture {
     /// `faces[f][level]`; level 0 is the base image.
     faces: Vec<Vec<Image>>,
     /// The bilinear footprints of the levels, by wrap modes, built on first
-    /// use (boxed: nine empty cells would triple the size of a `Texture`).
-    quads: Box<quads::QuadCache>,
+    /// use and shared by clones (which hold the same texels: nothing changes
+    /// texels but `build_mips`, which starts a new cache).
+    quads: std::sync::Arc<quads::QuadCache>,
 }
 
 impl Texture {
@@ -120,9 +121,7 @@ impl Texture {
     /// Builds the mip chain of every face, down to 1×1, by 2×2 box filtering
     /// (see [`Image::downsample`] for odd sizes). Idempotent.
     pub fn build_mips(&mut self) {
-        let off = self.quads.off;
-        *self.quads = Default::default();
-        self.quads.off = off;
+        self.quads = std::sync::Arc::new(quads::QuadCache::new(self.quads.is_off()));
         for face in &mut self.faces {
             face.truncate(1);
             while {
@@ -138,16 +137,18 @@ impl Texture {
     /// Every level's bilinear footprints under wrap modes `wrap_u`, `wrap_v`
     /// (see [`quads`]), built on the first call; `None` for a texture that
     /// is not a power-of-two colour texture or whose footprints would pass
-    /// [`quads::MAX_QUAD_BYTES`].
+    /// [`quads::MAX_QUAD_BYTES`], or when they are turned off
+    /// ([`Texture::set_footprint_records`]).
     pub fn quads(&self, wrap_u: Wrap, wrap_v: Wrap) -> Option<&quads::Quads> {
         self.quads.get(self, wrap_u, wrap_v)
     }
 
     /// Whether bilinear lookups may use footprint records ([`quads`]; on
-    /// by default): off saves their memory (4–16× the texels) at the cost
-    /// of speed, and changes no result.
+    /// by default): off saves their memory (4–16× the texels; any built are
+    /// dropped, unless a clone still holds them) at the cost of speed, and
+    /// changes no result.
     pub fn set_footprint_records(&mut self, on: bool) {
-        self.quads.off = !on;
+        self.quads = std::sync::Arc::new(quads::QuadCache::new(!on));
     }
 
     /// Bytes of texel storage, all levels and faces.
