@@ -264,6 +264,13 @@ pub struct Context {
     absent: u64,
     /// Bundled: for each group, the pc it jumped to while it is absent.
     waiting_for: [u32; 8],
+    /// Bundled, when the groups are the aligned blocks of `w` lanes
+    /// (0 otherwise): `w`, and a bit at each block's first lane. Then a mask
+    /// made of whole groups is counted without a loop over the groups.
+    block_lanes: u32,
+    block_lows: u64,
+    /// Bundled: the lanes of all the groups.
+    group_union: u64,
 }
 
 impl Context {
@@ -315,6 +322,9 @@ impl Context {
             group_masks: Vec::new(),
             absent: 0,
             waiting_for: [u32::MAX; 8],
+            block_lanes: 0,
+            block_lows: 0,
+            group_union: 0,
         }
     }
 
@@ -335,7 +345,30 @@ impl Context {
             group_masks.iter().enumerate().all(|(i, &g)| group_masks[..i].iter().all(|&h| g & h == 0)),
             "a bundle's groups share no lane"
         );
-        Context { group_masks: group_masks.to_vec(), ..Context::with_precision(kernel, lanes, budget, precision) }
+        // Groups that are the aligned blocks of w lanes, in order.
+        let w = group_masks.first().map_or(0, |g| g.count_ones());
+        let aligned = (1..64).contains(&w)
+            && group_masks.iter().enumerate().all(|(k, &g)| g == ((1u64 << w) - 1) << (k as u32 * w));
+        let (block_lanes, block_lows) =
+            if aligned { (w, group_masks.iter().fold(0u64, |lows, &g| lows | (g & g.wrapping_neg()))) } else { (0, 0) };
+        Context {
+            group_masks: group_masks.to_vec(),
+            block_lanes,
+            block_lows,
+            group_union: group_masks.iter().fold(0, |u, &g| u | g),
+            ..Context::with_precision(kernel, lanes, budget, precision)
+        }
+    }
+
+    /// Bundled into aligned blocks: whether `mask` is made of whole groups
+    /// (each group's lanes all on or all off), and so how many groups it has.
+    #[inline(always)]
+    fn whole_groups(&self, mask: u64) -> Option<u64> {
+        let w = self.block_lanes;
+        // Each group's first lane spread over its block (no carries: a block
+        // of w lanes times a w-bit run stays in the block).
+        (w != 0 && mask == (mask & self.block_lows).wrapping_mul((1u64 << w) - 1))
+            .then(|| (mask & self.block_lows).count_ones() as u64)
     }
 
     /// How the ALUs round.
@@ -1205,7 +1238,17 @@ impl Context {
                 self.issued_in_group += len;
                 let opcodes = kernel.blocks.opcodes(pc);
                 if B {
-                    counts.issue_run_grouped(opcodes, len, self.exec, self.helper_mask, &self.group_masks);
+                    match self.whole_groups(self.exec) {
+                        Some(groups) => counts.issue_run_whole_groups(
+                            opcodes,
+                            len,
+                            self.exec,
+                            self.helper_mask,
+                            groups,
+                            self.block_lanes,
+                        ),
+                        None => counts.issue_run_grouped(opcodes, len, self.exec, self.helper_mask, &self.group_masks),
+                    }
                 } else {
                     counts.issue_run(opcodes, len, self.exec, self.helper_mask);
                 }
@@ -1331,10 +1374,17 @@ impl Context {
             Opcode::If => {
                 let taken = self.nonzero_lanes(op.src[0]) & self.exec;
                 if B {
-                    // Each group with a running lane branches on its own lanes.
-                    for &g in &self.group_masks {
-                        if self.exec & g != 0 {
-                            Self::branch_stat(counts, taken & g, self.exec & g);
+                    // Each group with a running lane branches on its own
+                    // lanes: uniformly in every one where both masks are
+                    // made of whole groups.
+                    match (self.whole_groups(self.exec), self.whole_groups(taken)) {
+                        (Some(groups), Some(_)) => counts.branches_uniform += groups,
+                        _ => {
+                            for &g in &self.group_masks {
+                                if self.exec & g != 0 {
+                                    Self::branch_stat(counts, taken & g, self.exec & g);
+                                }
+                            }
                         }
                     }
                 } else {
@@ -1427,7 +1477,14 @@ impl Context {
                     || self.group_masks.iter().all(|&g| (issue.mask & g != 0) == (self.absent & g == 0)),
                 "away from a marker a group is present exactly when a lane of it runs"
             );
-            counts.issue_grouped(op.opcode, issue.mask, self.helper_mask, &self.group_masks, !self.absent);
+            // The groups present are those with a lane running, each with
+            // all its lanes, or else counted group by group.
+            match self.whole_groups(issue.mask) {
+                Some(groups) if self.group_union & !self.absent == issue.mask => {
+                    counts.issue_whole_groups(op.opcode, issue.mask, self.helper_mask, groups, self.block_lanes)
+                }
+                _ => counts.issue_grouped(op.opcode, issue.mask, self.helper_mask, &self.group_masks, !self.absent),
+            }
             // Where the bundle goes on, the groups with no lane left running
             // would jump alone: they wait for the jump's target.
             if next == pc + 1 {
@@ -1461,6 +1518,10 @@ impl Context {
     /// Bundled: the present groups with no lane running jump, alone, to `to`.
     #[inline]
     fn depart(&mut self, to: u32) {
+        // No lane present and off: every present group runs on.
+        if self.group_union & !self.absent & !self.exec == 0 {
+            return;
+        }
         for (k, &g) in self.group_masks.iter().enumerate() {
             if self.absent & g == 0 && self.exec & g == 0 {
                 self.absent |= g;

@@ -92,6 +92,37 @@ impl Counts {
         self.opcodes_of(opcodes, issuing);
     }
 
+    /// [`Counts::issue_run_grouped`] where `mask` is made of `groups` whole
+    /// groups of `w` lanes each (every group with a lane on has all its lanes
+    /// on): the same counts without a loop over the groups.
+    #[inline]
+    pub fn issue_run_whole_groups(
+        &mut self,
+        opcodes: &[(Opcode, u32)],
+        len: u64,
+        mask: u64,
+        helpers: u64,
+        groups: u64,
+        w: u32,
+    ) {
+        self.active_lanes_histogram[w as usize] += len * groups;
+        self.lane_ops += len * mask.count_ones() as u64;
+        self.helper_lane_ops += len * (mask & helpers).count_ones() as u64;
+        self.issued += len * groups;
+        self.opcodes_of(opcodes, groups);
+    }
+
+    /// [`Counts::issue_grouped`] where the groups present are the `groups`
+    /// whole groups of `w` lanes that `mask` is made of.
+    #[inline]
+    pub fn issue_whole_groups(&mut self, opcode: Opcode, mask: u64, helpers: u64, groups: u64, w: u32) {
+        self.active_lanes_histogram[w as usize] += groups;
+        self.lane_ops += mask.count_ones() as u64;
+        self.helper_lane_ops += (mask & helpers).count_ones() as u64;
+        self.issued += groups;
+        self.opcodes[opcode as usize] += groups;
+    }
+
     /// One issue of each of `ops`, all under `mask`.
     #[inline]
     pub fn issue_ops(&mut self, ops: &[crate::kernel::MicroOp], mask: u64, helpers: u64) {
