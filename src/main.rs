@@ -813,7 +813,10 @@ fn cmd_screen(
         Failure(list.join("\n"))
     })?;
     let fail = |e: shadercore_core::RunError| Failure(format!("{}: {e}", program_path.display()));
-    let prepared = shadercore_core::run::prepare_textures(&kernel, &screen.uniforms).map_err(fail)?;
+    // Every frame shades the screen's pixels with the same copies.
+    let pixels = screen.width as usize * screen.height as usize;
+    let fragments = pixels.saturating_mul((warmup + frames) as usize);
+    let prepared = shadercore_core::run::prepare_textures_for(&kernel, &screen.uniforms, fragments).map_err(fail)?;
     // The cycle model is one simulated core, so it runs on one thread.
     let threads = match (s.mode, threads) {
         (Mode::Cycle, _) => 1,

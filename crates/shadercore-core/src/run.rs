@@ -126,8 +126,24 @@ impl std::error::Error for RunError {}
 
 /// Checks that the batch has every texture and sampler the program samples,
 /// and builds the mip chains that samplers with mip-maps need (only those:
-/// a texture no mip sampler reads is never filtered down).
+/// a texture no mip sampler reads is never filtered down). For a run of
+/// `batch.fragments` fragments; see [`prepare_textures_for`].
 pub fn prepare_textures(kernel: &Kernel, batch: &Batch) -> Result<Vec<Option<Texture>>, RunError> {
+    prepare_textures_for(kernel, batch, batch.fragments)
+}
+
+/// [`prepare_textures`] for runs that shade `fragments` fragments in all
+/// with these copies (a screen's frames, say). A copy with a mip chain is
+/// made for each run, so its bilinear footprint records would be built for
+/// each run too: they are kept only where the run has at least twice as many
+/// fragments as the chain has texels. Building a record costs about what it
+/// then saves a lookup, so below that they would not pay for themselves
+/// (the peer bench's 64 K fragments on a 256² texture ran 0.7x as fast).
+pub fn prepare_textures_for(
+    kernel: &Kernel,
+    batch: &Batch,
+    fragments: usize,
+) -> Result<Vec<Option<Texture>>, RunError> {
     let mut prepared: Vec<Option<Texture>> = vec![None; 8];
     for (pc, op) in kernel.ops.iter().enumerate() {
         if op.opcode.class() != shadercore_isa::OpClass::Tex {
@@ -155,6 +171,7 @@ pub fn prepare_textures(kernel: &Kernel, batch: &Batch) -> Result<Vec<Option<Tex
         if sampler.uses_mips() && prepared[t as usize].is_none() {
             let mut copy = tex.clone();
             copy.build_mips();
+            copy.set_footprint_records(fragments / 2 >= copy.bytes() / 16);
             prepared[t as usize] = Some(copy);
         }
     }
