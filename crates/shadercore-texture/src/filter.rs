@@ -320,14 +320,23 @@ impl Samples8 {
 }
 
 /// Whether [`sample8`] can serve `sampler` on `tex`: a colour texture, no
-/// depth comparison, and one filter within levels, bilinear
-/// ([`sample8_bilinear`]) or nearest ([`sample8_nearest`]) both ways.
+/// depth comparison, and one filter within levels, bilinear or nearest,
+/// both ways.
 pub fn sample8_applies(tex: &Texture, sampler: &Sampler) -> bool {
     tex.kind() == TextureKind::Color && sampler.compare.is_none() && sampler.min == sampler.mag
 }
 
-/// [`sample8_bilinear`] or [`sample8_nearest`], as the sampler filters, when
-/// [`sample8_applies`].
+/// [`sample_texture`] for the lanes `mask` of eight at once, when
+/// [`sample8_applies`]: the same f32 operations in the same order, so every
+/// lane's result is bit-identical. What lanes outside `mask` hold is not
+/// specified. `None` when a lane leaves the fast path (a level side that is
+/// not a power of two, or a coordinate beyond ±2^30 texels): sample those
+/// lanes one by one.
+///
+/// Where every lane reads the same levels (a quad's lanes share their LOD,
+/// and neighbouring quads mostly fall in one level pair) the positions are
+/// computed as vectors on those levels and each lane's taps on both are
+/// filtered and blended in one pass; otherwise each lane finds its own levels.
 #[inline]
 pub fn sample8(
     tex: &Texture,
@@ -355,32 +364,49 @@ pub fn sample8_into(
     out: &mut Samples8,
 ) -> bool {
     match sampler.min {
-        Filter::Bilinear => bilinear8_into(tex, sampler, u, v, lambda, mask, out).is_some(),
-        Filter::Nearest => nearest8_into(tex, sampler, u, v, lambda, mask, out).is_some(),
+        Filter::Bilinear => sample8_with::<Bilinear8>(tex, sampler, u, v, lambda, mask, out).is_some(),
+        Filter::Nearest => sample8_with::<Nearest8>(tex, sampler, u, v, lambda, mask, out).is_some(),
     }
 }
 
-/// [`sample_texture`] for the lanes `mask` of eight at once with nearest
-/// filtering within levels (min and mag), when [`sample8_applies`]: the same
-/// f32 operations in the same order, so every lane's result is
-/// bit-identical. The texel positions are computed as vectors; each lane
-/// then reads its one texel a level. `None` as [`sample8_bilinear`] gives it.
-pub fn sample8_nearest(
-    tex: &Texture,
-    sampler: &Sampler,
-    u: &[f32; 8],
-    v: &[f32; 8],
-    lambda: &[f32; 8],
-    mask: u8,
-) -> Option<Samples8> {
-    let mut out = Samples8::EMPTY;
-    nearest8_into(tex, sampler, u, v, lambda, mask, &mut out)?;
-    Some(out)
+/// A filter within levels that [`sample8_with`] runs on eight lanes.
+trait Filter8 {
+    /// Texels one level's lookup reads.
+    const TAPS: u32;
+
+    /// Every lane of `mask` on `levels` = (level, next), blended with next
+    /// where there is one by `blends` = (blend, blend1): `blend[l]` on next,
+    /// `blend1[l]` = 1 − that on level. Into `rgba`.
+    #[allow(clippy::too_many_arguments)]
+    fn same_levels(
+        tex: &Texture,
+        sampler: &Sampler,
+        u: &[f32; 8],
+        v: &[f32; 8],
+        mask: u8,
+        levels: (usize, Option<usize>),
+        blends: (&[f32; 8], &[f32; 8]),
+        rgba: &mut [[f32; 8]; 4],
+    ) -> Option<()>;
+
+    /// The lanes `mask` of (u, v), each on its own level `level[l]`.
+    fn per_lane(
+        tex: &Texture,
+        sampler: &Sampler,
+        level: &[usize; 8],
+        u: &[f32; 8],
+        v: &[f32; 8],
+        mask: u8,
+    ) -> Option<[[f32; 4]; 8]>;
 }
 
-/// [`sample8_nearest`] into `out`.
+/// [`sample8_into`] with filter `F`: the levels chosen as `sample_face`
+/// chooses them, then the lanes on shared levels or each on its own. One
+/// instance a filter, out of line: inlined into the core's `sample` (with
+/// the nearest filter, 250bcba) it ran diffuse_tex 0.84x as fast, and by way
+/// of `sample8_into` (7767cce) 0.95x.
 #[inline(never)]
-fn nearest8_into(
+fn sample8_with<F: Filter8>(
     tex: &Texture,
     sampler: &Sampler,
     u: &[f32; 8],
@@ -393,30 +419,65 @@ fn nearest8_into(
         *out = Samples8::EMPTY;
         return Some(());
     }
-    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, 1, out) {
+    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, F::TAPS, out) {
         Levels8::Same { level, next, blend, blend1 } => {
-            let a = nearest8(tex.level(0, level), sampler, u, v, mask)?;
-            let b = match next {
-                Some(n) => Some(nearest8(tex.level(0, n), sampler, u, v, mask)?),
-                None => None,
-            };
-            // All eight lanes without a branch per lane, as in `sample8_bilinear`.
-            let mut px = [wide::f32x4::ZERO; 8];
-            for (l, px) in px.iter_mut().enumerate() {
-                *px = match &b {
-                    Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l], blend1[l]),
-                    None => wide::f32x4::new(a[l]),
-                };
-            }
-            out.rgba = channels8(px);
+            F::same_levels(tex, sampler, u, v, mask, (level, next), (&blend, &blend1), &mut out.rgba)?;
         }
         Levels8::PerLane { first, second, blend, two } => {
-            let a = nearest_per_lane(tex, sampler, &first, u, v, mask)?;
-            let b = if two == 0 { a } else { nearest_per_lane(tex, sampler, &second, u, v, two)? };
+            let a = F::per_lane(tex, sampler, &first, u, v, mask)?;
+            let b = if two == 0 { a } else { F::per_lane(tex, sampler, &second, u, v, two)? };
             blend_lanes(&mut out.rgba, &a, &b, &blend, two, mask);
         }
     }
     Some(())
+}
+
+/// Nearest filtering within levels (min and mag): the texel positions as
+/// vectors, then each lane reads its one texel a level.
+struct Nearest8;
+
+impl Filter8 for Nearest8 {
+    const TAPS: u32 = 1;
+
+    #[inline(always)]
+    fn same_levels(
+        tex: &Texture,
+        sampler: &Sampler,
+        u: &[f32; 8],
+        v: &[f32; 8],
+        mask: u8,
+        (level, next): (usize, Option<usize>),
+        (blend, blend1): (&[f32; 8], &[f32; 8]),
+        rgba: &mut [[f32; 8]; 4],
+    ) -> Option<()> {
+        let a = nearest8(tex.level(0, level), sampler, u, v, mask)?;
+        let b = match next {
+            Some(n) => Some(nearest8(tex.level(0, n), sampler, u, v, mask)?),
+            None => None,
+        };
+        // All eight lanes without a branch per lane, as `filter_shared` does.
+        let mut px = [wide::f32x4::ZERO; 8];
+        for (l, px) in px.iter_mut().enumerate() {
+            *px = match &b {
+                Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l], blend1[l]),
+                None => wide::f32x4::new(a[l]),
+            };
+        }
+        *rgba = channels8(px);
+        Some(())
+    }
+
+    #[inline(always)]
+    fn per_lane(
+        tex: &Texture,
+        sampler: &Sampler,
+        level: &[usize; 8],
+        u: &[f32; 8],
+        v: &[f32; 8],
+        mask: u8,
+    ) -> Option<[[f32; 4]; 8]> {
+        nearest_per_lane(tex, sampler, level, u, v, mask)
+    }
 }
 
 /// Eight lanes' RGBA as four channel vectors, by a transpose in registers
@@ -939,75 +1000,57 @@ fn final_lod8(sampler: &Sampler, lambda: &[f32; 8]) -> wide::f32x8 {
     min(max(l, f32x8::splat(sampler.min_lod)), f32x8::splat(sampler.max_lod))
 }
 
-/// [`sample_texture`] for the lanes `mask` of eight at once, when
-/// [`sample8_applies`]: the same f32 operations in the same order, so every
-/// lane's result is bit-identical. What lanes outside `mask` hold is not
-/// specified.
-/// `None` when a lane leaves the fast path (a level side that is not a power
-/// of two, or a coordinate beyond ±2^30 texels): sample those lanes one by one.
-///
-/// Where every lane reads the same levels (a quad's lanes share their LOD,
-/// and neighbouring quads mostly fall in one level pair) the addresses are
-/// computed as vectors and each lane's taps on both levels are filtered and
-/// blended in one pass; otherwise each lane finds its own levels.
-pub fn sample8_bilinear(
-    tex: &Texture,
-    sampler: &Sampler,
-    u: &[f32; 8],
-    v: &[f32; 8],
-    lambda: &[f32; 8],
-    mask: u8,
-) -> Option<Samples8> {
-    let mut out = Samples8::EMPTY;
-    bilinear8_into(tex, sampler, u, v, lambda, mask, &mut out)?;
-    Some(out)
-}
+/// Bilinear filtering within levels: on shared levels through the texture's
+/// footprint records where it has them ([`QuadTaps8`]), else by four wrapped
+/// indices a level ([`Taps8`]).
+struct Bilinear8;
 
-/// [`sample8_bilinear`] into `out`. Out of line: inlined into the core's
-/// `sample` (with the nearest sampler, 250bcba) it ran diffuse_tex 0.84x
-/// as fast, and by way of `sample8_into` (7767cce) 0.95x.
-#[inline(never)]
-fn bilinear8_into(
-    tex: &Texture,
-    sampler: &Sampler,
-    u: &[f32; 8],
-    v: &[f32; 8],
-    lambda: &[f32; 8],
-    mask: u8,
-    out: &mut Samples8,
-) -> Option<()> {
-    if mask == 0 {
-        *out = Samples8::EMPTY;
-        return Some(());
-    }
-    match levels8(tex, sampler, final_lod8(sampler, lambda), mask, 4, out) {
-        Levels8::Same { level, next, blend, blend1 } => {
-            let (a, b) = (tex.level(0, level), next.map(|n| tex.level(0, n)));
-            if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
-                return None;
-            }
-            if let Some(quads) = tex.quads(sampler.wrap_u, sampler.wrap_v) {
-                let at = |level: usize, img: &Image| quad_taps8(&quads.levels[level], img, sampler, u, v, mask);
-                let a = at(level, a)?;
-                let b = match (next, b) {
-                    (Some(n), Some(b)) => Some(at(n, b)?),
-                    _ => None,
-                };
-                filter_shared(&a, b.as_ref(), &blend, &blend1, &mut out.rgba);
-            } else {
-                let a = taps8(a, sampler, u, v, mask)?;
-                let b = match b {
-                    Some(b) => Some(taps8(b, sampler, u, v, mask)?),
-                    None => None,
-                };
-                filter_shared(&a, b.as_ref(), &blend, &blend1, &mut out.rgba);
-            }
+impl Filter8 for Bilinear8 {
+    const TAPS: u32 = 4;
+
+    #[inline(always)]
+    fn same_levels(
+        tex: &Texture,
+        sampler: &Sampler,
+        u: &[f32; 8],
+        v: &[f32; 8],
+        mask: u8,
+        (level, next): (usize, Option<usize>),
+        (blend, blend1): (&[f32; 8], &[f32; 8]),
+        rgba: &mut [[f32; 8]; 4],
+    ) -> Option<()> {
+        let (a, b) = (tex.level(0, level), next.map(|n| tex.level(0, n)));
+        if !is_pow2(a) || b.is_some_and(|b| !is_pow2(b)) {
+            return None;
         }
-        Levels8::PerLane { first, second, blend, two } => {
-            let a = bilinear_per_lane(tex, sampler, &first, u, v, mask)?;
-            let b = if two == 0 { a } else { bilinear_per_lane(tex, sampler, &second, u, v, two)? };
-            blend_lanes(&mut out.rgba, &a, &b, &blend, two, mask);
+        if let Some(quads) = tex.quads(sampler.wrap_u, sampler.wrap_v) {
+            let at = |level: usize, img: &Image| quad_taps8(&quads.levels[level], img, sampler, u, v, mask);
+            let a = at(level, a)?;
+            let b = match (next, b) {
+                (Some(n), Some(b)) => Some(at(n, b)?),
+                _ => None,
+            };
+            filter_shared(&a, b.as_ref(), blend, blend1, rgba);
+        } else {
+            let a = taps8(a, sampler, u, v, mask)?;
+            let b = match b {
+                Some(b) => Some(taps8(b, sampler, u, v, mask)?),
+                None => None,
+            };
+            filter_shared(&a, b.as_ref(), blend, blend1, rgba);
         }
+        Some(())
     }
-    Some(())
+
+    #[inline(always)]
+    fn per_lane(
+        tex: &Texture,
+        sampler: &Sampler,
+        level: &[usize; 8],
+        u: &[f32; 8],
+        v: &[f32; 8],
+        mask: u8,
+    ) -> Option<[[f32; 4]; 8]> {
+        bilinear_per_lane(tex, sampler, level, u, v, mask)
+    }
 }

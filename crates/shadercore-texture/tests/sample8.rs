@@ -6,8 +6,8 @@
 
 use proptest::prelude::*;
 use shadercore_texture::{
-    lod_from_derivatives, lod_from_derivatives8, sample8, sample8_applies, sample8_bilinear, sample8_into,
-    sample_texture, Filter, Footprint, Footprints8, MipMode, Sampler, Samples8, Texture, Wrap,
+    lod_from_derivatives, lod_from_derivatives8, sample8, sample8_applies, sample8_into, sample_texture, Filter,
+    Footprint, Footprints8, MipMode, Sampler, Samples8, Texture, Wrap,
 };
 
 fn texture(log_w: u32, log_h: u32, seed: u32) -> Texture {
@@ -134,7 +134,7 @@ fn declines_what_it_does_not_cover() {
     let mut odd = Texture::new(3, 4, vec![[0.5; 4]; 12]).unwrap();
     odd.build_mips();
     let s = Sampler { mag: Filter::Bilinear, min: Filter::Bilinear, ..Sampler::default() };
-    assert!(sample8_bilinear(&odd, &s, &[0.3; 8], &[0.3; 8], &[0.0; 8], 0xff).is_none());
+    assert!(sample8(&odd, &s, &[0.3; 8], &[0.3; 8], &[0.0; 8], 0xff).is_none());
     let n = Sampler { mag: Filter::Nearest, min: Filter::Nearest, ..s };
     assert!(sample8(&odd, &n, &[0.3; 8], &[0.3; 8], &[0.0; 8], 0xff).is_none());
     let tex = texture(2, 2, 1);
