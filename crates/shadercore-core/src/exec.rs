@@ -13,7 +13,7 @@ use crate::kernel::{Kernel, MicroOp, SrcRef, ABS, NEG};
 use crate::math::vector as m;
 use crate::math::{f16, fast};
 use crate::run::Precision;
-use crate::stats::Counts;
+use crate::stats::{Bundle, Counts};
 use shadercore_isa::Opcode;
 use shadercore_texture::cache::Line;
 use shadercore_texture::{Footprint, Footprints8, Sampler, Texture, TextureKind};
@@ -255,22 +255,15 @@ pub struct Context {
     /// Cache lines the last `sample` touched, when the environment asks.
     lines: Vec<Line>,
     precision: Precision,
-    /// Empty, or the lanes of each group when this context runs a bundle of
-    /// narrower groups side by side ([`Context::bundling`]).
-    group_masks: Vec<u64>,
+    /// Empty, or the groups when this context runs a bundle of narrower
+    /// groups side by side ([`Context::bundling`]).
+    bundle: Bundle,
     /// Bundled: the lanes of the groups that, alone, would have jumped ahead
     /// (all their lanes off) and are not yet at the `else` or `endif` they
     /// jumped to. They issue nothing until the bundle gets there.
     absent: u64,
     /// Bundled: for each group, the pc it jumped to while it is absent.
     waiting_for: [u32; 8],
-    /// Bundled, when the groups are the aligned blocks of `w` lanes
-    /// (0 otherwise): `w`, and a bit at each block's first lane. Then a mask
-    /// made of whole groups is counted without a loop over the groups.
-    block_lanes: u32,
-    block_lows: u64,
-    /// Bundled: the lanes of all the groups.
-    group_union: u64,
 }
 
 impl Context {
@@ -319,12 +312,9 @@ impl Context {
             span: None,
             lines: Vec::new(),
             precision,
-            group_masks: Vec::new(),
+            bundle: Bundle::default(),
             absent: 0,
             waiting_for: [u32::MAX; 8],
-            block_lanes: 0,
-            block_lows: 0,
-            group_union: 0,
         }
     }
 
@@ -345,30 +335,7 @@ impl Context {
             group_masks.iter().enumerate().all(|(i, &g)| group_masks[..i].iter().all(|&h| g & h == 0)),
             "a bundle's groups share no lane"
         );
-        // Groups that are the aligned blocks of w lanes, in order.
-        let w = group_masks.first().map_or(0, |g| g.count_ones());
-        let aligned = (1..64).contains(&w)
-            && group_masks.iter().enumerate().all(|(k, &g)| g == ((1u64 << w) - 1) << (k as u32 * w));
-        let (block_lanes, block_lows) =
-            if aligned { (w, group_masks.iter().fold(0u64, |lows, &g| lows | (g & g.wrapping_neg()))) } else { (0, 0) };
-        Context {
-            group_masks: group_masks.to_vec(),
-            block_lanes,
-            block_lows,
-            group_union: group_masks.iter().fold(0, |u, &g| u | g),
-            ..Context::with_precision(kernel, lanes, budget, precision)
-        }
-    }
-
-    /// Bundled into aligned blocks: whether `mask` is made of whole groups
-    /// (each group's lanes all on or all off), and so how many groups it has.
-    #[inline(always)]
-    fn whole_groups(&self, mask: u64) -> Option<u64> {
-        let w = self.block_lanes;
-        // Each group's first lane spread over its block (no carries: a block
-        // of w lanes times a w-bit run stays in the block).
-        (w != 0 && mask == (mask & self.block_lows).wrapping_mul((1u64 << w) - 1))
-            .then(|| (mask & self.block_lows).count_ones() as u64)
+        Context { bundle: Bundle::new(group_masks), ..Context::with_precision(kernel, lanes, budget, precision) }
     }
 
     /// How the ALUs round.
@@ -511,7 +478,7 @@ impl Context {
         self.update_exec();
         // A bundle's group without lanes never issues.
         self.absent = 0;
-        for &g in &self.group_masks {
+        for &g in &self.bundle.masks {
             if self.exec & g == 0 {
                 self.absent |= g;
             }
@@ -1145,15 +1112,6 @@ impl Context {
         });
     }
 
-    #[inline(always)]
-    fn branch_stat(counts: &mut Counts, taken: u64, exec: u64) {
-        if taken == 0 || taken == exec {
-            counts.branches_uniform += 1;
-        } else {
-            counts.branches_divergent += 1;
-        }
-    }
-
     /// Issues the instruction at the program counter.
     #[inline]
     pub fn step(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<Issue, ExecError> {
@@ -1171,7 +1129,7 @@ impl Context {
     /// core's stretch of issues from one context that nothing interrupts.
     /// The caller keeps `k` within [`Context::issues_left`].
     pub fn step_alu(&mut self, kernel: &Kernel, counts: &mut Counts, k: usize) {
-        debug_assert!(self.group_masks.is_empty() && k as u64 <= self.issues_left());
+        debug_assert!(self.bundle.is_empty() && k as u64 <= self.issues_left());
         debug_assert!(kernel.blocks.alu_end(self.pc) >= self.pc + k);
         specialized!(self, step_alu_n(kernel, counts, k))
     }
@@ -1191,7 +1149,7 @@ impl Context {
     pub fn run_group(&mut self, kernel: &Kernel, env: &Env, counts: &mut Counts) -> Result<(), ExecError> {
         // Bundled contexts count by group: their own copies, so the others
         // pay nothing for it.
-        match (self.precision, self.chunks, !self.group_masks.is_empty()) {
+        match (self.precision, self.chunks, !self.bundle.is_empty()) {
             (Precision::F32, 1, false) => self.run_n::<P_F32, 1, false>(kernel, env, counts),
             (Precision::F32, 2, false) => self.run_n::<P_F32, 2, false>(kernel, env, counts),
             (Precision::F32, 4, false) => self.run_n::<P_F32, 4, false>(kernel, env, counts),
@@ -1238,17 +1196,7 @@ impl Context {
                 self.issued_in_group += len;
                 let opcodes = kernel.blocks.opcodes(pc);
                 if B {
-                    match self.whole_groups(self.exec) {
-                        Some(groups) => counts.issue_run_whole_groups(
-                            opcodes,
-                            len,
-                            self.exec,
-                            self.helper_mask,
-                            groups,
-                            self.block_lanes,
-                        ),
-                        None => counts.issue_run_grouped(opcodes, len, self.exec, self.helper_mask, &self.group_masks),
-                    }
+                    counts.issue_run_grouped(opcodes, len, self.exec, self.helper_mask, &self.bundle);
                 } else {
                     counts.issue_run(opcodes, len, self.exec, self.helper_mask);
                 }
@@ -1369,26 +1317,15 @@ impl Context {
                 issue.texels = self.sample(op, env, counts, P == P_F16);
                 // A request per group with an active lane.
                 counts.texture_requests +=
-                    if B { Counts::groups_in(issue.mask, &self.group_masks) } else { (issue.mask != 0) as u64 };
+                    if B { Counts::groups_in(issue.mask, &self.bundle.masks) } else { (issue.mask != 0) as u64 };
             }
             Opcode::If => {
                 let taken = self.nonzero_lanes(op.src[0]) & self.exec;
                 if B {
-                    // Each group with a running lane branches on its own
-                    // lanes: uniformly in every one where both masks are
-                    // made of whole groups.
-                    match (self.whole_groups(self.exec), self.whole_groups(taken)) {
-                        (Some(groups), Some(_)) => counts.branches_uniform += groups,
-                        _ => {
-                            for &g in &self.group_masks {
-                                if self.exec & g != 0 {
-                                    Self::branch_stat(counts, taken & g, self.exec & g);
-                                }
-                            }
-                        }
-                    }
+                    // Each group with a running lane branches on its own lanes.
+                    counts.branch_grouped(taken, self.exec, &self.bundle);
                 } else {
-                    Self::branch_stat(counts, taken, self.exec);
+                    counts.branch(taken, self.exec);
                 }
                 self.cond_stack.push(self.cond);
                 self.cond &= taken | !self.exec;
@@ -1438,7 +1375,7 @@ impl Context {
             }
             Opcode::Breakc => {
                 let leaving = self.nonzero_lanes(op.src[0]) & self.exec;
-                Self::branch_stat(counts, leaving, self.exec);
+                counts.branch(leaving, self.exec);
                 self.loop_mask &= !leaving;
                 self.update_exec();
                 if self.exec == 0 {
@@ -1474,17 +1411,10 @@ impl Context {
         if B {
             debug_assert!(
                 matches!(op.opcode, Opcode::Else | Opcode::Endif)
-                    || self.group_masks.iter().all(|&g| (issue.mask & g != 0) == (self.absent & g == 0)),
+                    || self.bundle.masks.iter().all(|&g| (issue.mask & g != 0) == (self.absent & g == 0)),
                 "away from a marker a group is present exactly when a lane of it runs"
             );
-            // The groups present are those with a lane running, each with
-            // all its lanes, or else counted group by group.
-            match self.whole_groups(issue.mask) {
-                Some(groups) if self.group_union & !self.absent == issue.mask => {
-                    counts.issue_whole_groups(op.opcode, issue.mask, self.helper_mask, groups, self.block_lanes)
-                }
-                _ => counts.issue_grouped(op.opcode, issue.mask, self.helper_mask, &self.group_masks, !self.absent),
-            }
+            counts.issue_grouped(op.opcode, issue.mask, self.helper_mask, &self.bundle, !self.absent);
             // Where the bundle goes on, the groups with no lane left running
             // would jump alone: they wait for the jump's target.
             if next == pc + 1 {
@@ -1507,7 +1437,7 @@ impl Context {
         if self.absent == 0 {
             return;
         }
-        for (k, &g) in self.group_masks.iter().enumerate() {
+        for (k, &g) in self.bundle.masks.iter().enumerate() {
             if self.waiting_for[k] == pc as u32 {
                 self.absent &= !g;
                 self.waiting_for[k] = u32::MAX;
@@ -1519,10 +1449,10 @@ impl Context {
     #[inline]
     fn depart(&mut self, to: u32) {
         // No lane present and off: every present group runs on.
-        if self.group_union & !self.absent & !self.exec == 0 {
+        if self.bundle.union & !self.absent & !self.exec == 0 {
             return;
         }
-        for (k, &g) in self.group_masks.iter().enumerate() {
+        for (k, &g) in self.bundle.masks.iter().enumerate() {
             if self.absent & g == 0 && self.exec & g == 0 {
                 self.absent |= g;
                 self.waiting_for[k] = to;

@@ -86,41 +86,10 @@ impl Counts {
     /// Exact for runs of ALU instructions, where a group that would be there
     /// alone is a group with a lane running ([`crate::exec::Context::bundling`]).
     #[inline]
-    pub fn issue_run_grouped(&mut self, opcodes: &[(Opcode, u32)], len: u64, mask: u64, helpers: u64, groups: &[u64]) {
+    pub fn issue_run_grouped(&mut self, opcodes: &[(Opcode, u32)], len: u64, mask: u64, helpers: u64, groups: &Bundle) {
         let issuing = self.lanes_of_groups(len, mask, helpers, groups, mask);
         self.issued += len * issuing;
         self.opcodes_of(opcodes, issuing);
-    }
-
-    /// [`Counts::issue_run_grouped`] where `mask` is made of `groups` whole
-    /// groups of `w` lanes each (every group with a lane on has all its lanes
-    /// on): the same counts without a loop over the groups.
-    #[inline]
-    pub fn issue_run_whole_groups(
-        &mut self,
-        opcodes: &[(Opcode, u32)],
-        len: u64,
-        mask: u64,
-        helpers: u64,
-        groups: u64,
-        w: u32,
-    ) {
-        self.active_lanes_histogram[w as usize] += len * groups;
-        self.lane_ops += len * mask.count_ones() as u64;
-        self.helper_lane_ops += len * (mask & helpers).count_ones() as u64;
-        self.issued += len * groups;
-        self.opcodes_of(opcodes, groups);
-    }
-
-    /// [`Counts::issue_grouped`] where the groups present are the `groups`
-    /// whole groups of `w` lanes that `mask` is made of.
-    #[inline]
-    pub fn issue_whole_groups(&mut self, opcode: Opcode, mask: u64, helpers: u64, groups: u64, w: u32) {
-        self.active_lanes_histogram[w as usize] += groups;
-        self.lane_ops += mask.count_ones() as u64;
-        self.helper_lane_ops += (mask & helpers).count_ones() as u64;
-        self.issued += groups;
-        self.opcodes[opcode as usize] += groups;
     }
 
     /// One issue of each of `ops`, all under `mask`.
@@ -138,7 +107,7 @@ impl Counts {
     /// instruction, even with every lane off (an `else` or `endif` that
     /// a group reaches after its lanes were killed).
     #[inline]
-    pub fn issue_grouped(&mut self, opcode: Opcode, mask: u64, helpers: u64, groups: &[u64], present: u64) {
+    pub fn issue_grouped(&mut self, opcode: Opcode, mask: u64, helpers: u64, groups: &Bundle, present: u64) {
         let issuing = self.lanes_of_groups(1, mask, helpers, groups, present);
         self.issued += issuing;
         self.opcodes[opcode as usize] += issuing;
@@ -153,15 +122,22 @@ impl Counts {
         self.active_lanes_histogram[active as usize] += len;
     }
 
-    /// [`Counts::lanes_of`] for each of `groups` (disjoint lane masks) with
-    /// a lane in `present`, `len` issues under `mask`; returns how many
-    /// groups that is. The lane sums are taken once over those groups'
-    /// union; only the histogram needs each group's count.
+    /// [`Counts::lanes_of`] for each of `groups` with a lane in `present`,
+    /// `len` issues under `mask`; returns how many groups that is. The lane
+    /// sums are taken once over those groups' union; only the histogram
+    /// needs each group's count, and not even that where the groups present
+    /// are the whole groups `mask` is made of.
     #[inline(always)]
-    fn lanes_of_groups(&mut self, len: u64, mask: u64, helpers: u64, groups: &[u64], present: u64) -> u64 {
+    fn lanes_of_groups(&mut self, len: u64, mask: u64, helpers: u64, groups: &Bundle, present: u64) -> u64 {
+        if let Some((issuing, w)) = groups.whole(mask).filter(|_| groups.union & present == mask) {
+            self.active_lanes_histogram[w as usize] += len * issuing;
+            self.lane_ops += len * mask.count_ones() as u64;
+            self.helper_lane_ops += len * (mask & helpers).count_ones() as u64;
+            return issuing;
+        }
         let mut issuing = 0;
         let mut lanes = 0;
-        for &g in groups {
+        for &g in &groups.masks {
             if present & g != 0 {
                 self.active_lanes_histogram[(mask & g).count_ones() as usize] += len;
                 lanes |= g;
@@ -172,6 +148,32 @@ impl Counts {
         self.lane_ops += len * active.count_ones() as u64;
         self.helper_lane_ops += len * (active & helpers).count_ones() as u64;
         issuing
+    }
+
+    /// A branch under `exec` that `taken` of its lanes take: uniform when
+    /// all or none do.
+    #[inline(always)]
+    pub fn branch(&mut self, taken: u64, exec: u64) {
+        if taken == 0 || taken == exec {
+            self.branches_uniform += 1;
+        } else {
+            self.branches_divergent += 1;
+        }
+    }
+
+    /// [`Counts::branch`] for each of `groups` with a lane running, on its
+    /// own lanes: all uniform where both masks are made of whole groups.
+    #[inline]
+    pub fn branch_grouped(&mut self, taken: u64, exec: u64, groups: &Bundle) {
+        if let (Some((running, _)), Some(_)) = (groups.whole(exec), groups.whole(taken)) {
+            self.branches_uniform += running;
+            return;
+        }
+        for &g in &groups.masks {
+            if exec & g != 0 {
+                self.branch(taken & g, exec & g);
+            }
+        }
     }
 
     /// The opcode counts of `times` issues of the run `opcodes`.
@@ -237,6 +239,46 @@ impl Counts {
         for (a, b) in self.lod_histogram.iter_mut().zip(&other.lod_histogram) {
             *a += b;
         }
+    }
+}
+
+/// The groups of a bundle of narrower groups run side by side in one wider
+/// context ([`crate::exec::Context::bundling`]): each group's lanes
+/// (disjoint), their union and, where the groups are the aligned blocks of
+/// w lanes, what counts a mask made of whole groups without a loop.
+#[derive(Clone, Debug, Default)]
+pub struct Bundle {
+    pub masks: Vec<u64>,
+    /// The lanes of all the groups.
+    pub union: u64,
+    /// w for groups that are the aligned blocks of w lanes, else 0.
+    block_lanes: u32,
+    /// A bit at each block's first lane.
+    block_lows: u64,
+}
+
+impl Bundle {
+    pub fn new(masks: &[u64]) -> Bundle {
+        let w = masks.first().map_or(0, |g| g.count_ones());
+        let aligned =
+            (1..64).contains(&w) && masks.iter().enumerate().all(|(k, &g)| g == ((1u64 << w) - 1) << (k as u32 * w));
+        let (block_lanes, block_lows) =
+            if aligned { (w, masks.iter().fold(0u64, |lows, &g| lows | (g & g.wrapping_neg()))) } else { (0, 0) };
+        Bundle { masks: masks.to_vec(), union: masks.iter().fold(0, |u, &g| u | g), block_lanes, block_lows }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.masks.is_empty()
+    }
+
+    /// Whether `mask` is made of whole groups (each group's lanes all on or
+    /// all off), for aligned blocks: then how many, and their width.
+    #[inline(always)]
+    fn whole(&self, mask: u64) -> Option<(u64, u32)> {
+        let (w, lows) = (self.block_lanes, self.block_lows);
+        // Each group's first lane spread over its block (no carries: a block
+        // of w lanes times a w-bit run stays in the block).
+        (w != 0 && mask == (mask & lows).wrapping_mul((1u64 << w) - 1)).then(|| ((mask & lows).count_ones() as u64, w))
     }
 }
 
