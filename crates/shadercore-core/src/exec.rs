@@ -9,9 +9,10 @@
 use std::cell::Cell;
 
 use crate::batch::{interleave_rows, split_row_pair, Batch, ChunkSource, LaneSource, Layout, Span};
-use crate::kernel::{Kernel, MicroOp, SrcRef, ABS, NEG};
+use crate::kernel::{Kernel, MicroOp, PackPlan, SrcRef, ABS, NEG};
 use crate::math::vector as m;
 use crate::math::{f16, fast};
+use crate::pack;
 use crate::run::Precision;
 use crate::stats::{Bundle, Counts};
 use shadercore_isa::Opcode;
@@ -235,6 +236,16 @@ pub struct Context {
     /// write there is dead and a blend keeps its old values.
     every_chunk_runs: bool,
     lane_masks: [f32x8; 8],
+    /// Under a partial mask: the chunks with a running lane, and the chunks
+    /// the running lanes fill packed together ([`crate::pack`]).
+    running_chunks: usize,
+    dense_chunks: usize,
+    /// The register file a packed run computes in, `dense_chunks` chunks a
+    /// slot, and one chunk spare at the end for the packing's last stores.
+    packed_regs: Vec<f32x8>,
+    /// The chunk count the uniform slots of `packed_regs` were filled for (0: not yet).
+    packed_uniforms: usize,
+    uniform_base: usize,
     cond_stack: Vec<u64>,
     /// (the enclosing loop mask, the lanes that entered this loop)
     loop_stack: Vec<(u64, u64)>,
@@ -299,6 +310,11 @@ impl Context {
             full: false,
             every_chunk_runs: false,
             lane_masks: [f32x8::splat(0.0); 8],
+            running_chunks: 0,
+            dense_chunks: 0,
+            packed_uniforms: 0,
+            uniform_base: kernel.uniform_base() as usize,
+            packed_regs: vec![f32x8::splat(0.0); kernel.slots() * chunks + 1],
             cond_stack: Vec::with_capacity(kernel.max_depth + 1),
             loop_stack: Vec::with_capacity(kernel.max_depth + 1),
             issued_in_group: 0,
@@ -702,12 +718,15 @@ impl Context {
         self.exec = self.cond & self.loop_mask & self.alive;
         self.full = self.exec == self.group_mask;
         if !self.full {
-            let mut every = true;
+            let mut running = 0;
             for c in 0..self.chunks {
                 self.lane_masks[c] = chunk_mask(self.exec, c);
-                every &= (self.exec >> (c * CHUNK)) & 0xff != 0;
+                running += usize::from((self.exec >> (c * CHUNK)) & 0xff != 0);
             }
-            self.every_chunk_runs = every;
+            self.every_chunk_runs = running == self.chunks;
+            self.running_chunks = running;
+            // Rounded up to a width with its own copy of the ALU.
+            self.dense_chunks = (self.exec.count_ones() as usize).div_ceil(CHUNK).next_power_of_two();
         }
     }
 
@@ -1192,7 +1211,17 @@ impl Context {
             // A straight ALU run within the budget goes in one step; anything
             // else (and a run that would pass the budget, to stop at its exact pc) one instruction at a time.
             if len > 1 && self.issued_in_group + len <= self.budget {
-                self.execute_run::<P, N>(&kernel.ops[pc..end]);
+                let ops = &kernel.ops[pc..end];
+                // Packing needs a mask that leaves fewer chunks packed than running.
+                let plan = if !self.full && self.dense_chunks < self.running_chunks {
+                    kernel.blocks.plan(pc).filter(|plan| pack::pays(plan, self.running_chunks, self.dense_chunks))
+                } else {
+                    None
+                };
+                match plan {
+                    Some(plan) => self.execute_run_packed::<P>(ops, plan),
+                    None => self.execute_run::<P, N>(ops),
+                }
                 self.issued_in_group += len;
                 let opcodes = kernel.blocks.opcodes(pc);
                 if B {
@@ -1293,6 +1322,46 @@ impl Context {
             for op in ops {
                 self.execute_alu::<P, N, false>(op);
             }
+        }
+    }
+
+    /// [`Context::execute_run`] on the running lanes packed together
+    /// ([`crate::pack`]): `plan`'s reads are packed into `packed_regs`, the
+    /// run executes there as on a full group of `dense_chunks` chunks, and
+    /// its writes are unpacked to their lanes.
+    #[inline(never)]
+    fn execute_run_packed<const P: u8>(&mut self, ops: &[MicroOp], plan: &PackPlan) {
+        let (n, dense, exec) = (self.chunks, self.dense_chunks, self.exec);
+        let (regs, packed) = (&self.regs, &mut self.packed_regs);
+        // The uniform slots hold the same values in every run of one width.
+        if self.packed_uniforms != dense {
+            let base = self.uniform_base;
+            let slots = regs.len() / n;
+            for slot in base..slots {
+                packed[slot * dense..slot * dense + dense].fill(regs[slot * n]);
+            }
+            self.packed_uniforms = dense;
+        }
+        for &slot in &plan.reads {
+            let slot = slot as usize;
+            pack::pack(exec, &regs[slot * n..slot * n + n], &mut packed[slot * dense..slot * dense + dense]);
+        }
+        std::mem::swap(&mut self.regs, &mut self.packed_regs);
+        (self.chunks, self.full) = (dense, true);
+        // The widths that have their own copy of the ALU (`specialized!`).
+        match dense {
+            1 if P == P_F32 => self.execute_run::<P_F32, 1>(ops),
+            2 if P == P_F32 => self.execute_run::<P_F32, 2>(ops),
+            4 if P == P_F32 => self.execute_run::<P_F32, 4>(ops),
+            1 if P == P_FAST => self.execute_run::<P_FAST, 1>(ops),
+            _ => self.execute_run::<P, 0>(ops),
+        }
+        (self.chunks, self.full) = (n, false);
+        std::mem::swap(&mut self.regs, &mut self.packed_regs);
+        let (regs, packed) = (&mut self.regs, &self.packed_regs);
+        for &slot in &plan.writes {
+            let slot = slot as usize;
+            pack::unpack(exec, &packed[slot * dense..], &mut regs[slot * n..slot * n + n], &self.lane_masks);
         }
     }
 

@@ -110,13 +110,83 @@ pub struct Blocks {
     /// Per pc: the end of the ALU instructions from pc on (pc itself when
     /// the instruction at pc is not one), wherever in its run pc is.
     alu_end: Vec<u32>,
+    /// Per pc where a run starts: how it runs on its lanes packed together,
+    /// where it may ([`PackPlan`]).
+    plans: Vec<Option<Box<PackPlan>>>,
+}
+
+/// What a run needs to compute on its running lanes packed into as few
+/// chunks as they fill ([`crate::pack`]): the slots it reads and writes.
+/// Only runs without `ddx` and `ddy` (which read the other lanes of a quad)
+/// have one.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct PackPlan {
+    /// The slots below the uniforms that the run reads before writing them,
+    /// in ascending order: packed before the run (the uniform slots hold
+    /// the same value in every lane, and are copied once a width).
+    pub reads: Vec<u16>,
+    /// The slots the run writes, ascending: unpacked after it.
+    pub writes: Vec<u16>,
+    /// The run's host work a chunk, in rough machine instructions: a long
+    /// polynomial ~70 (`pow` ~150), any other instruction ~4.
+    pub work: u32,
+    /// Packed whenever that leaves fewer chunks, paying or not (tests:
+    /// [`Kernel::pack_every_run`]).
+    pub forced: bool,
+}
+
+impl PackPlan {
+    /// The plan of `ops`, a run; `None` where it reads across lanes.
+    fn new(ops: &[MicroOp], uniform_base: u16) -> Option<PackPlan> {
+        let mut plan = PackPlan::default();
+        let mut written = Vec::new();
+        for op in ops {
+            if matches!(op.opcode, Opcode::Ddx | Opcode::Ddy) {
+                return None;
+            }
+            for slot in source_slots(op) {
+                // Uniform slots are the same in every lane: not packed.
+                if slot < uniform_base && !written.contains(&slot) {
+                    plan.reads.push(slot);
+                }
+            }
+            written.push(op.dst);
+            plan.work += match op.opcode {
+                Opcode::Pow => 150,
+                Opcode::Exp2 | Opcode::Log2 | Opcode::Sin | Opcode::Cos => 70,
+                _ => 4,
+            };
+        }
+        for list in [&mut plan.reads, &mut written] {
+            list.sort_unstable();
+            list.dedup();
+        }
+        plan.writes = written;
+        Some(plan)
+    }
+}
+
+/// The slots an ALU instruction reads, in operand order.
+fn source_slots(op: &MicroOp) -> Vec<u16> {
+    let mut slots = Vec::new();
+    let sources = op.opcode.operands().iter().filter(|k| matches!(k, OperandKind::Src | OperandKind::Src3));
+    for (kind, src) in sources.zip(&op.src) {
+        let width = if *kind == OperandKind::Src3 { 3 } else { 1 };
+        slots.extend((0..width).map(|k| src.slot + k));
+    }
+    slots
 }
 
 impl Blocks {
-    pub fn new(ops: &[MicroOp]) -> Blocks {
+    /// The runs of `ops`, whose uniform slots start at `uniform_base`.
+    pub fn new(ops: &[MicroOp], uniform_base: u16) -> Blocks {
         let alu = |op: &MicroOp| op.opcode.class() == OpClass::Alu;
-        let mut blocks =
-            Blocks { summary: vec![(0, 0); ops.len()], opcodes: Vec::new(), alu_end: (0..ops.len() as u32).collect() };
+        let mut blocks = Blocks {
+            summary: vec![(0, 0); ops.len()],
+            opcodes: Vec::new(),
+            alu_end: (0..ops.len() as u32).collect(),
+            plans: vec![None; ops.len()],
+        };
         let mut start = 0;
         while start < ops.len() {
             if !alu(&ops[start]) {
@@ -134,6 +204,7 @@ impl Blocks {
             }
             blocks.alu_end[start..end].fill(end as u32);
             blocks.summary[start] = (first, blocks.opcodes.len() as u32);
+            blocks.plans[start] = PackPlan::new(&ops[start..end], uniform_base).map(Box::new);
             start = end;
         }
         blocks
@@ -155,6 +226,19 @@ impl Blocks {
     #[inline(always)]
     pub fn alu_end(&self, pc: usize) -> usize {
         self.alu_end[pc] as usize
+    }
+
+    /// Every plan packs whenever that leaves fewer chunks: see [`Kernel::pack_every_run`].
+    fn force_packing(&mut self) {
+        for plan in self.plans.iter_mut().flatten() {
+            plan.forced = true;
+        }
+    }
+
+    /// The packing plan of the run that starts at `pc`, if it has one.
+    #[inline(always)]
+    pub fn plan(&self, pc: usize) -> Option<&PackPlan> {
+        self.plans[pc].as_deref()
     }
 
     /// The opcodes of the run that starts at `pc`, with their numbers of instructions.
@@ -179,6 +263,14 @@ impl Kernel {
         let looping =
             |op: &MicroOp| matches!(op.opcode, Opcode::Loop | Opcode::Endloop | Opcode::Break | Opcode::Breakc);
         !self.ops.iter().any(looping) && self.ops.len() as u64 <= budget
+    }
+
+    /// Makes every run that has a plan run packed ([`crate::pack`]) under
+    /// any mask that leaves fewer chunks packed than running, whether that
+    /// pays or not: for tests, which hold the packed runs to the same oracle.
+    #[doc(hidden)]
+    pub fn pack_every_run(&mut self) {
+        self.blocks.force_packing();
     }
 
     pub fn output_base(&self) -> u16 {
@@ -315,7 +407,7 @@ impl Kernel {
             op.select_bounds = select_bounds(op, uniform_base, &uniforms);
         }
         Ok(Kernel {
-            blocks: Blocks::new(&ops),
+            blocks: Blocks::new(&ops, uniform_base),
             ops,
             temp_registers,
             inputs: {

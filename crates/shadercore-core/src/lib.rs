@@ -12,6 +12,7 @@ pub mod cycle;
 pub mod exec;
 pub mod fidelity;
 pub mod kernel;
+mod pack;
 pub use shadercore_math as math;
 pub mod run;
 pub mod stats;
