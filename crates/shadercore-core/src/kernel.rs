@@ -125,7 +125,10 @@ pub struct PackPlan {
     /// in ascending order: packed before the run (the uniform slots hold
     /// the same value in every lane, and are copied once a width).
     pub reads: Vec<u16>,
-    /// The slots the run writes, ascending: unpacked after it.
+    /// The slots the run writes that may be read after it (live at its end,
+    /// or read across lanes), ascending: unpacked after it. The others are
+    /// written before anything reads them again, so their lanes may keep
+    /// the values from before the run.
     pub writes: Vec<u16>,
     /// The run's host work a chunk, in rough machine instructions: a long
     /// polynomial ~70 (`pow` ~150), any other instruction ~4.
@@ -136,8 +139,9 @@ pub struct PackPlan {
 }
 
 impl PackPlan {
-    /// The plan of `ops`, a run; `None` where it reads across lanes.
-    fn new(ops: &[MicroOp], uniform_base: u16) -> Option<PackPlan> {
+    /// The plan of `ops`, a run after which `kept` tells the written slots
+    /// that may be read; `None` where it reads across lanes.
+    fn new(ops: &[MicroOp], uniform_base: u16, kept: impl Fn(u16) -> bool) -> Option<PackPlan> {
         let mut plan = PackPlan::default();
         let mut written = Vec::new();
         for op in ops {
@@ -161,6 +165,7 @@ impl PackPlan {
             list.sort_unstable();
             list.dedup();
         }
+        written.retain(|&slot| kept(slot));
         plan.writes = written;
         Some(plan)
     }
@@ -178,8 +183,10 @@ fn source_slots(op: &MicroOp) -> Vec<u16> {
 }
 
 impl Blocks {
-    /// The runs of `ops`, whose uniform slots start at `uniform_base`.
-    pub fn new(ops: &[MicroOp], uniform_base: u16) -> Blocks {
+    /// The runs of `ops`, whose uniform slots start at `uniform_base`;
+    /// `kept(end, slot)`: whether a slot written by the run that ends at
+    /// `end` may be read after it.
+    pub fn new(ops: &[MicroOp], uniform_base: u16, kept: impl Fn(usize, u16) -> bool) -> Blocks {
         let alu = |op: &MicroOp| op.opcode.class() == OpClass::Alu;
         let mut blocks = Blocks {
             summary: vec![(0, 0); ops.len()],
@@ -204,7 +211,7 @@ impl Blocks {
             }
             blocks.alu_end[start..end].fill(end as u32);
             blocks.summary[start] = (first, blocks.opcodes.len() as u32);
-            blocks.plans[start] = PackPlan::new(&ops[start..end], uniform_base).map(Box::new);
+            blocks.plans[start] = PackPlan::new(&ops[start..end], uniform_base, |slot| kept(end, slot)).map(Box::new);
             start = end;
         }
         blocks
@@ -339,6 +346,20 @@ impl Kernel {
         let mut first_use: Vec<Option<bool>> = vec![None; uniform_base as usize];
         let mut depth = 0usize;
         let whole = shadercore_isa::live::whole_writes(&program.instructions, &flow);
+        // A slot may be read after pc where it is live there or read across lanes.
+        let live = shadercore_isa::live::live_registers(&program.instructions, &flow);
+        let across = shadercore_isa::live::read_across(&program.instructions);
+        let kept = |pc: usize, slot: u16| -> bool {
+            let bit = if (TEMP_BASE..output_base).contains(&slot) {
+                slot - TEMP_BASE
+            } else if (output_base..output_base + 8).contains(&slot) {
+                64 + slot - output_base
+            } else {
+                // Not a writable register: keep it.
+                return true;
+            };
+            (live[pc] | across) >> bit & 1 != 0
+        };
         for (pc, instr) in program.instructions.iter().enumerate() {
             let mut d = Deps::default();
             let mut reads = instr.read_registers();
@@ -407,7 +428,7 @@ impl Kernel {
             op.select_bounds = select_bounds(op, uniform_base, &uniforms);
         }
         Ok(Kernel {
-            blocks: Blocks::new(&ops, uniform_base),
+            blocks: Blocks::new(&ops, uniform_base, kept),
             ops,
             temp_registers,
             inputs: {

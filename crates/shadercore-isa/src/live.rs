@@ -59,14 +59,10 @@ fn read_across_lanes(instructions: &[Instruction]) -> Regs {
         .fold(0, |acc, i| acc | reads(i))
 }
 
-/// Per pc, whether the instruction is an ALU write whose destination may be
-/// written in every lane (see the module's comment). `flow` is the program's
-/// [`crate::flow::analyze`].
-pub fn whole_writes(instructions: &[Instruction], flow: &Flow) -> Vec<bool> {
-    let n = instructions.len();
-    let exit = n;
-    // Where a lane goes after each instruction (pc n is the end).
-    let successors = |pc: usize| -> [usize; 2] {
+/// Where a lane goes after each instruction (pc `instructions.len()` is the end).
+fn successors_of<'a>(instructions: &'a [Instruction], flow: &'a Flow) -> impl Fn(usize) -> [usize; 2] + 'a {
+    let exit = instructions.len();
+    move |pc: usize| -> [usize; 2] {
         let t = flow.target[pc] as usize;
         match instructions[pc].opcode {
             // The lanes that do not take it start at the else part (the
@@ -81,11 +77,18 @@ pub fn whole_writes(instructions: &[Instruction], flow: &Flow) -> Vec<bool> {
             Opcode::Kill => [pc + 1, exit],
             _ => [pc + 1, pc + 1],
         }
-    };
+    }
+}
+
+/// Per pc from 0 to `instructions.len()` (the end), the writable registers
+/// some path from there reads before writing them (outputs count as read at
+/// the end), as bits: `r0..r63` at 0..63, `o0..o7` at 64..71.
+pub fn live_registers(instructions: &[Instruction], flow: &Flow) -> Vec<u128> {
+    let n = instructions.len();
+    let successors = successors_of(instructions, flow);
     let (reads, writes): (Vec<Regs>, Vec<Regs>) = instructions.iter().map(|i| (reads(i), writes(i))).unzip();
-    // live[pc]: the registers some path from pc reads before writing them.
     let mut live: Vec<Regs> = vec![0; n + 1];
-    live[exit] = OUTPUTS;
+    live[n] = OUTPUTS;
     let mut changed = true;
     while changed {
         changed = false;
@@ -98,6 +101,27 @@ pub fn whole_writes(instructions: &[Instruction], flow: &Flow) -> Vec<bool> {
             }
         }
     }
+    live
+}
+
+/// The writable registers an instruction may read from another lane (the
+/// sources of `ddx` and `ddy`, the coordinates of texture accesses), as bits
+/// of [`live_registers`].
+pub fn read_across(instructions: &[Instruction]) -> u128 {
+    read_across_lanes(instructions)
+}
+
+/// Per pc, whether the instruction is an ALU write whose destination may be
+/// written in every lane (see the module's comment). `flow` is the program's
+/// [`crate::flow::analyze`].
+pub fn whole_writes(instructions: &[Instruction], flow: &Flow) -> Vec<bool> {
+    let n = instructions.len();
+    let exit = n;
+    let successors = successors_of(instructions, flow);
+    let writes: Vec<Regs> = instructions.iter().map(writes).collect();
+    // live[pc]: the registers some path from pc reads before writing them.
+    let live = live_registers(instructions, flow);
+    debug_assert_eq!(live[exit], OUTPUTS);
     let shared = read_across_lanes(instructions);
     // Walking the program in order: per open block, the registers live where
     // the lanes that are off come back, in it and in every block around it
@@ -142,6 +166,20 @@ mod tests {
             Err(e) => panic!("{e:?}"),
         };
         whole_writes(&program.instructions, &flow)
+    }
+
+    #[test]
+    fn live_registers_are_those_read_before_written() {
+        let program = assemble("t.sasm", "mul r1, v0, l(2.0)\nif v1\n  add r2, r1, l(1.0)\nendif\nmov o0, r2\n")
+            .map(|a| a.program)
+            .unwrap_or_else(|d| panic!("{d}"));
+        let flow = analyze(&program.instructions).unwrap_or_else(|e| panic!("{e:?}"));
+        let live = live_registers(&program.instructions, &flow);
+        let (r1, r2) = (1u128 << 1, 1u128 << 2);
+        // o1..o7 are stored at the end without a write; o0 is written last.
+        let others = OUTPUTS & !(1 << 64);
+        // r2 is read after endif by the lanes that skipped the then part too.
+        assert_eq!(live, [r2 | others, r1 | r2 | others, r1 | others, r2 | others, r2 | others, OUTPUTS]);
     }
 
     #[test]
