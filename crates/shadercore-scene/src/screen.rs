@@ -810,7 +810,42 @@ fn write_pixels(
 ) {
     let lanes = grid.offsets.len();
     let channel = output_channels(kernel, ctx);
-    for chunk in 0..lanes.div_ceil(CHUNK) {
+    let chunks = lanes.div_ceil(CHUNK);
+    if let ([Some(r), Some(g), Some(b), Some(a)], true) = (channel, grid.row_pairs) {
+        // The common case, all four channels written and every chunk two
+        // side-by-side quads: the chunk loop without the per-channel tests.
+        let (r, g, b, a) = (&r[..chunks], &g[..chunks], &b[..chunks], &a[..chunks]);
+        for (chunk, (((&r, &g), &b), &a)) in r.iter().zip(g).zip(b).zip(a).enumerate() {
+            let m = (write >> (chunk * CHUNK)) & 0xff;
+            if m == 0 {
+                continue;
+            }
+            let px: i32x8 = to_u8_i32(r) | to_u8_i32(g) << 8 | to_u8_i32(b) << 16 | to_u8_i32(a) << 24;
+            let (cx, cy) = grid.offsets[chunk * CHUNK];
+            let at = (y0 + cy) as usize * width + (x0 + cx) as usize;
+            if m == 0xff {
+                // Lanes 0 1 4 5 are the top row, 2 3 6 7 the bottom: as pairs
+                // of lanes, pairs 0 and 2 on top and 1 and 3 below.
+                let pairs: [u64; 4] = wide::bytemuck::cast(px);
+                let upper: [u32; 4] = wide::bytemuck::cast([pairs[0], pairs[2]]);
+                let lower: [u32; 4] = wide::bytemuck::cast([pairs[1], pairs[3]]);
+                rows[at..at + 4].copy_from_slice(&upper);
+                rows[at + width..at + width + 4].copy_from_slice(&lower);
+            } else {
+                let px: [i32; 8] = px.to_array();
+                let mut bits = m;
+                while bits != 0 {
+                    let l = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    // Within a row pair: lane l is 2·(l / 4) + l % 2 across, (l % 4) / 2 down.
+                    let (dx, dy) = (2 * (l / 4) + (l & 1), (l & 3) / 2);
+                    rows[at + dy * width + dx] = px[l] as u32;
+                }
+            }
+        }
+        return;
+    }
+    for chunk in 0..chunks {
         let m = (write >> (chunk * CHUNK)) & 0xff;
         if m == 0 {
             continue;
