@@ -1212,9 +1212,10 @@ impl Context {
             // else (and a run that would pass the budget, to stop at its exact pc) one instruction at a time.
             if len > 1 && self.issued_in_group + len <= self.budget {
                 let ops = &kernel.ops[pc..end];
-                // Packing needs a mask that leaves fewer chunks packed than running.
-                let plan = if !self.full && self.dense_chunks < self.running_chunks {
-                    kernel.blocks.plan(pc).filter(|plan| pack::pays(plan, self.running_chunks, self.dense_chunks))
+                // Packing needs a mask that leaves fewer chunks packed than the group's.
+                let plan = if !self.full && self.dense_chunks < self.chunks {
+                    let (running, dense) = (self.running_chunks, self.dense_chunks);
+                    kernel.blocks.plan(pc).filter(|plan| pack::pays(plan, running, dense, self.chunks))
                 } else {
                     None
                 };

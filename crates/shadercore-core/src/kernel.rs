@@ -133,6 +133,8 @@ pub struct PackPlan {
     /// The run's host work a chunk, in rough machine instructions: a long
     /// polynomial ~70 (`pow` ~150), any other instruction ~4.
     pub work: u32,
+    /// The run's instructions.
+    pub ops: u32,
     /// Packed whenever that leaves fewer chunks, paying or not (tests:
     /// [`Kernel::pack_every_run`]).
     pub forced: bool,
@@ -155,6 +157,7 @@ impl PackPlan {
                 }
             }
             written.push(op.dst);
+            plan.ops += 1;
             plan.work += match op.opcode {
                 Opcode::Pow => 150,
                 Opcode::Exp2 | Opcode::Log2 | Opcode::Sin | Opcode::Cos => 70,
@@ -273,7 +276,7 @@ impl Kernel {
     }
 
     /// Makes every run that has a plan run packed ([`crate::pack`]) under
-    /// any mask that leaves fewer chunks packed than running, whether that
+    /// any mask that leaves fewer chunks packed than the group has, whether that
     /// pays or not: for tests, which hold the packed runs to the same oracle.
     #[doc(hidden)]
     pub fn pack_every_run(&mut self) {

@@ -66,12 +66,20 @@ fn permute(v: f32x8, index: &[i32; 8]) -> f32x8 {
 }
 
 /// Whether running `plan`'s run packed pays, under a mask with a running
-/// lane in `running` chunks that fill `dense` chunks packed: the work saved
-/// must exceed the packing (about 10 instructions a chunk and slot, in and out).
+/// lane in `running` of the group's `chunks` chunks, which fill `dense`
+/// chunks packed. Unpacked, the run computes `running` chunks and, where
+/// some chunk is idle, tests every chunk at every instruction (about 3
+/// machine instructions); packed,
+/// it computes `dense` chunks untested, and the packing costs about 10
+/// instructions a running chunk and moved slot.
 #[inline(always)]
-pub fn pays(plan: &PackPlan, running: usize, dense: usize) -> bool {
-    let moved = plan.reads.len() + plan.writes.len();
-    plan.forced || running.saturating_sub(dense) as u64 * plan.work as u64 > (running * moved * 10 + 40) as u64
+pub fn pays(plan: &PackPlan, running: usize, dense: usize, chunks: usize) -> bool {
+    let moved = (plan.reads.len() + plan.writes.len()) as u64;
+    let (running, dense, chunks) = (running as u64, dense as u64, chunks as u64);
+    // A mask with a running lane in every chunk tests none (`every_chunk_runs`).
+    let tests = if running < chunks { plan.ops as u64 * chunks * 3 } else { 0 };
+    let saved = running.saturating_sub(dense) * plan.work as u64 + tests;
+    plan.forced || saved > running * moved * 10 + 40
 }
 
 /// Packs the lanes `exec` of the chunks `src` into `out` in lane order
@@ -162,14 +170,18 @@ mod tests {
     }
 
     /// A long run packs under a checkerboard mask, not under a mask that
-    /// halves the work only by a chunk, nor a run of a few short instructions.
+    /// saves only a chunk, nor a run of a few short instructions.
     #[test]
     fn packing_pays_only_for_work_it_saves() {
-        let plan = |work, moved: usize| PackPlan { reads: vec![0; moved], writes: vec![], work, forced: false };
-        assert!(pays(&plan(600, 5), 8, 4));
-        assert!(pays(&plan(300, 5), 8, 4));
-        assert!(!pays(&plan(300, 5), 8, 7));
-        assert!(!pays(&plan(40, 3), 8, 4));
-        assert!(!pays(&plan(600, 5), 1, 1));
+        let plan =
+            |work, ops, moved: usize| PackPlan { reads: vec![0; moved], writes: vec![], work, ops, forced: false };
+        assert!(pays(&plan(600, 10, 5), 8, 4, 8));
+        assert!(pays(&plan(300, 10, 5), 8, 4, 8));
+        assert!(!pays(&plan(300, 2, 5), 8, 7, 8));
+        assert!(!pays(&plan(40, 10, 3), 8, 4, 8));
+        assert!(!pays(&plan(600, 10, 5), 1, 1, 1));
+        // Whole chunks idle: nothing to pack, but a long run saves its tests.
+        assert!(pays(&plan(600, 23, 2), 4, 4, 8));
+        assert!(!pays(&plan(600, 3, 2), 4, 4, 8));
     }
 }
