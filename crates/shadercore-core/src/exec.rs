@@ -241,7 +241,8 @@ pub struct Context {
     running_chunks: usize,
     dense_chunks: usize,
     /// The register file a packed run computes in, `dense_chunks` chunks a
-    /// slot, and one chunk spare at the end for the packing's last stores.
+    /// slot, and one chunk spare at the end for the unpacking's whole-vector
+    /// reads; allocated at the first packed run (cycle mode never packs).
     packed_regs: Vec<f32x8>,
     /// The chunk count the uniform slots of `packed_regs` were filled for (0: not yet).
     packed_uniforms: usize,
@@ -314,7 +315,7 @@ impl Context {
             dense_chunks: 0,
             packed_uniforms: 0,
             uniform_base: kernel.uniform_base() as usize,
-            packed_regs: vec![f32x8::splat(0.0); kernel.slots() * chunks + 1],
+            packed_regs: Vec::new(),
             cond_stack: Vec::with_capacity(kernel.max_depth + 1),
             loop_stack: Vec::with_capacity(kernel.max_depth + 1),
             issued_in_group: 0,
@@ -1333,6 +1334,9 @@ impl Context {
     #[inline(never)]
     fn execute_run_packed<const P: u8>(&mut self, ops: &[MicroOp], plan: &PackPlan) {
         let (n, dense, exec) = (self.chunks, self.dense_chunks, self.exec);
+        if self.packed_regs.is_empty() {
+            self.packed_regs = vec![f32x8::splat(0.0); self.regs.len() + 1];
+        }
         let (regs, packed) = (&self.regs, &mut self.packed_regs);
         // The uniform slots hold the same values in every run of one width.
         if self.packed_uniforms != dense {
