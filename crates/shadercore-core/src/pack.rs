@@ -1,7 +1,7 @@
-//! Lane packing: a run of ALU instructions under a mask that idles many of
-//! its chunks' lanes (a branch mixed within every chunk, as a per-pixel
-//! checkerboard is) computes on its running lanes packed side by side into
-//! as few chunks as they fill. The slots the run reads are packed into a
+//! Lane packing: a run of ALU instructions under a mask that idles many
+//! lanes (a branch mixed within every chunk, as a per-pixel checkerboard
+//! is, or one that idles whole chunks) computes on its running lanes packed
+//! side by side into as few chunks as they fill. The slots the run reads are packed into a
 //! second register file, the run executes there as on a full group of that
 //! many chunks, and the slots it writes go back to their lanes under the
 //! mask. Every instruction of a run computes lane by lane (runs with `ddx`
@@ -69,9 +69,8 @@ fn permute(v: f32x8, index: &[i32; 8]) -> f32x8 {
 /// lane in `running` of the group's `chunks` chunks, which fill `dense`
 /// chunks packed. Unpacked, the run computes `running` chunks and, where
 /// some chunk is idle, tests every chunk at every instruction (about 3
-/// machine instructions); packed,
-/// it computes `dense` chunks untested, and the packing costs about 10
-/// instructions a running chunk and moved slot.
+/// machine instructions); packed, it computes `dense` chunks untested, and
+/// the packing costs about 10 instructions a running chunk and moved slot.
 #[inline(always)]
 pub fn pays(plan: &PackPlan, running: usize, dense: usize, chunks: usize) -> bool {
     let moved = (plan.reads.len() + plan.writes.len()) as u64;
