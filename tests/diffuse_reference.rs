@@ -102,8 +102,8 @@ fn make_case(rng: &mut Rng, index: usize) -> Case {
         .collect();
     // Every filter and wrap combination, in turn.
     let sampler = Sampler::new(
-        if index % 2 == 0 { Filter::Bilinear } else { Filter::Nearest },
-        if (index / 2) % 2 == 0 { Wrap::Repeat } else { Wrap::Clamp },
+        if index.is_multiple_of(2) { Filter::Bilinear } else { Filter::Nearest },
+        if (index / 2).is_multiple_of(2) { Wrap::Repeat } else { Wrap::Clamp },
     );
     let fragments = 1 + rng.below(300) as usize;
     let light64 = rng.unit_vector();
@@ -160,7 +160,7 @@ fn check_counts(case: &Case, lanes: usize, result: &RunResult) {
     assert_eq!(s.lane_ops, 9 * n as u64);
     let mut histogram = vec![0u64; lanes + 1];
     histogram[lanes] += 9 * (n / lanes) as u64;
-    if n % lanes != 0 {
+    if !n.is_multiple_of(lanes) {
         histogram[n % lanes] += 9;
     }
     assert_eq!(s.active_lanes_histogram, histogram);

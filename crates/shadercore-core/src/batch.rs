@@ -65,7 +65,7 @@ impl Batch {
             }
         }
         if let Some(h) = &self.quad_helpers {
-            if h.len() != self.fragments || self.fragments % 4 != 0 {
+            if h.len() != self.fragments || !self.fragments.is_multiple_of(4) {
                 return Err(format!(
                     "quad helpers: {} flags for {} fragments (fragments come in quads of 4)",
                     h.len(),
@@ -295,7 +295,7 @@ impl Layout {
     /// still runs and row pairs, found by [`ChunkSource::of`]).
     pub(crate) fn whole_group_span(&self, group: usize) -> Option<Span> {
         let lanes = self.lanes;
-        if lanes % CHUNK != 0 || self.quad_list {
+        if !lanes.is_multiple_of(CHUNK) || self.quad_list {
             return None;
         }
         let Some((w, h)) = self.quads else {

@@ -56,13 +56,15 @@ fn modifier_masks<const MODS: bool, const K: usize>(srcs: &[SrcRef; K]) -> ([f32
     (and, xor)
 }
 
-/// Register `slot`'s `N` chunks. Slots come from a compiled [`Kernel`] whose
-/// register file the context was sized for, so this never fails on a valid
-/// kernel; the one check per operand is what lets the chunk loops unroll.
+/// Register `slot`'s `N` chunks, from the register file seen as one
+/// `N`-chunk array a slot (`as_chunks`: one compare an operand, where a
+/// range of chunks took an overflow check and two compares). Slots come from
+/// a compiled [`Kernel`] whose register file the context was sized for, so
+/// this never fails on a valid kernel; the one check per operand is what
+/// lets the chunk loops unroll.
 #[inline(always)]
-fn chunks<const N: usize>(regs: &[Cell<f32x8>], slot: u16) -> &[Cell<f32x8>; N] {
-    let at = slot as usize * N;
-    match regs.get(at..at + N).and_then(|s| s.try_into().ok()) {
+fn chunks<const N: usize>(regs: &[[Cell<f32x8>; N]], slot: u16) -> &[Cell<f32x8>; N] {
+    match regs.get(slot as usize) {
         Some(c) => c,
         None => outside_the_register_file(slot),
     }
@@ -837,7 +839,7 @@ impl Context {
         srcs: [SrcRef; K],
         f: impl Fn([f32x8; K]) -> f32x8,
     ) {
-        let regs = Cell::from_mut(&mut self.regs[..]).as_slice_of_cells();
+        let (regs, _) = Cell::from_mut(&mut self.regs[..]).as_slice_of_cells().as_chunks::<N>();
         let d = chunks::<N>(regs, dst);
         let mut src = [d; K];
         let (and, xor) = modifier_masks::<MODS, K>(&srcs);

@@ -438,7 +438,7 @@ impl Mesh {
     /// Check that the index count is a multiple of 3, every index is in
     /// range and every vertex value is finite.
     pub fn validate(&self) -> Result<(), String> {
-        if self.indices.len() % 3 != 0 {
+        if !self.indices.len().is_multiple_of(3) {
             return Err(format!("mesh: {} indices is not a multiple of 3", self.indices.len()));
         }
         if self.vertices.len() > u32::MAX as usize {
@@ -518,7 +518,7 @@ pub fn load_obj(path: &Path) -> Result<Mesh, String> {
 }
 
 fn convert_model(m: &tobj::Mesh) -> Result<Mesh, String> {
-    if m.positions.len() % 3 != 0 {
+    if !m.positions.len().is_multiple_of(3) {
         return Err("malformed position list".to_string());
     }
     let count = m.positions.len() / 3;
@@ -535,7 +535,7 @@ fn convert_model(m: &tobj::Mesh) -> Result<Mesh, String> {
             m.texcoords.len() / 2
         ));
     }
-    if m.indices.len() % 3 != 0 {
+    if !m.indices.len().is_multiple_of(3) {
         return Err(format!("{} face indices after triangulation is not a multiple of 3", m.indices.len()));
     }
     if let Some(&i) = m.indices.iter().find(|&&i| i as usize >= count) {

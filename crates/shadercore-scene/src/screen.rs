@@ -291,7 +291,7 @@ impl Block {
         let q = (lanes / 4).max(1) as u32;
         let mut qy = 1;
         for d in 1..=q {
-            if q % d == 0 && d * d <= q {
+            if q.is_multiple_of(d) && d * d <= q {
                 qy = d;
             }
         }
