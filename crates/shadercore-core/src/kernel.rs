@@ -85,11 +85,13 @@ pub struct Kernel {
     pub texture_uses: Vec<(u8, u8)>,
     /// Per instruction, the registers a scoreboard checks.
     pub deps: Vec<Deps>,
-    /// The temporary and output slots a group must find at 0: those some path
-    /// may read (or store) before writing. A slot whose first mention in the
-    /// program is a write outside every `if` and `loop` is written on every
-    /// live lane before anything reads it, so it is not cleared (outputs are,
-    /// if the program can kill: a killed lane's outputs are stored too).
+    /// The temporary and output slots a group must find at 0: those some
+    /// lane's path may read (or store: outputs count as read at the end,
+    /// where a killed lane's are stored too) before writing them, and those
+    /// another lane may read (`ddx`, `ddy`, a texture access's coordinates):
+    /// [`shadercore_isa::live::live_registers`] at pc 0 and
+    /// [`shadercore_isa::live::read_across`]. Outputs the program never
+    /// writes are not stored, so not cleared.
     pub cleared: Vec<u16>,
     /// The straight runs of ALU instructions, which a functional run issues whole.
     pub blocks: Blocks,
@@ -345,9 +347,6 @@ impl Kernel {
         let mut ops = Vec::with_capacity(program.instructions.len());
         let mut deps = Vec::with_capacity(program.instructions.len());
         let mut extra_inputs: Vec<u8> = Vec::new();
-        // None: not mentioned yet; Some(true): must be cleared.
-        let mut first_use: Vec<Option<bool>> = vec![None; uniform_base as usize];
-        let mut depth = 0usize;
         let whole = shadercore_isa::live::whole_writes(&program.instructions, &flow);
         // A slot may be read after pc where it is live there or read across lanes.
         let live = shadercore_isa::live::live_registers(&program.instructions, &flow);
@@ -371,23 +370,6 @@ impl Kernel {
                 if c2.file == RegFile::Input && !extra_inputs.contains(&c2.index) {
                     extra_inputs.push(c2.index);
                 }
-            }
-            for r in &reads {
-                let slot = reg_slot(r.file, r.index) as usize;
-                if r.file != RegFile::Input && first_use[slot].is_none() {
-                    first_use[slot] = Some(true);
-                }
-            }
-            for r in instr.written_registers() {
-                let slot = reg_slot(r.file, r.index) as usize;
-                if first_use[slot].is_none() {
-                    first_use[slot] = Some(depth > 0);
-                }
-            }
-            match instr.opcode {
-                Opcode::If | Opcode::Loop => depth += 1,
-                Opcode::Endif | Opcode::Endloop => depth = depth.saturating_sub(1),
-                _ => {}
             }
             for r in reads.into_iter().chain(instr.written_registers()) {
                 let slot = reg_slot(r.file, r.index);
@@ -446,12 +428,9 @@ impl Kernel {
             texture_uses: program.texture_uses(),
             deps,
             cleared: {
-                // A killed fragment's outputs are still stored (with the kill
-                // flag): the values from before its kill, so 0 if never written.
-                let kills = program.instructions.iter().any(|i| i.opcode == Opcode::Kill);
-                (TEMP_BASE..uniform_base)
-                    .filter(|&s| first_use[s as usize] == Some(true) || (kills && s >= output_base))
-                    .collect()
+                let written = program.written_outputs();
+                let stored = |slot: u16| slot < output_base || written.contains(&((slot - output_base) as u8));
+                (TEMP_BASE..output_base + 8).filter(|&slot| stored(slot) && kept(0, slot)).collect()
             },
         })
     }

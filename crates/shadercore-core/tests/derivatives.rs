@@ -117,6 +117,39 @@ fn derivatives_are_coarse_and_helpers_extrapolate() {
     }
 }
 
+/// A register that only a block writes, read across the quad by `ddx` in
+/// that block, starts every group at 0 in the lanes that are off: here r1 of
+/// the right column in the lower rows, where only the left column runs, so
+/// ddx there is 0 − v0 of the quad's top-left pixel. The upper rows run every
+/// lane and leave r1 = v0 in all of them, in the groups (and bundles) before:
+/// a register left uncleared, because no lane's own path reads it before its
+/// write (`live_registers` alone), would hand the next group those values.
+#[test]
+fn registers_other_lanes_read_start_at_zero_in_every_group() {
+    let src = "slt r3, v1, l(0.5)\nif r3\n  mov r1, v0\n  ddx r2, r1\n  mov o0, r2\nendif";
+    let (w, h) = (8u32, 32u32);
+    let v0 = |x: u32, y: u32| (x + 10 * y + 1) as f32;
+    let v1 = |x: u32, y: u32| if y < h / 2 { 0.0 } else { (x % 2) as f32 };
+    let batch = image_batch(w, h, &[&v0, &v1]);
+    for lanes in LANES {
+        let r = run(src, &batch, lanes);
+        for y in 0..h {
+            for x in 0..w {
+                let (x0, y0) = (x & !1, y & !1);
+                let want = if y < h / 2 {
+                    v0(x0 + 1, y0) - v0(x0, y0)
+                } else if x % 2 == 0 {
+                    -v0(x0, y0)
+                } else {
+                    0.0
+                };
+                let got = r.outputs.register(0).unwrap()[(y * w + x) as usize];
+                assert_eq!(got, want, "at ({x}, {y}), {lanes} lanes");
+            }
+        }
+    }
+}
+
 /// A list of fragments has no quads: ddx and ddy are +0, there are no helper lanes.
 /// `ddx` in a divergent block reads a lane that is off as its register last
 /// held: the value from before the block, not what the block computed on the
