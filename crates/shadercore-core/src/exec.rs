@@ -231,24 +231,20 @@ pub struct Context {
     alive: u64,
     exec: u64,
     full: bool,
-    /// Under a partial mask (not `full`; unused otherwise): every chunk of
-    /// the group has a running lane, so the ALU tests no chunk (as on a
-    /// branch mixed in every chunk). Only work depends on
-    /// it: a chunk with no running lane may be computed too, since a whole
-    /// write there is dead and a blend keeps its old values.
-    every_chunk_runs: bool,
     lane_masks: [f32x8; 8],
-    /// Under a partial mask: the chunks with a running lane, and the chunks
-    /// the running lanes fill packed together ([`crate::pack`]).
+    /// Under a partial mask (not `full`; unused otherwise): the chunks with
+    /// a running lane. Where that is every chunk (a branch mixed in every
+    /// chunk) the ALU tests no chunk; only work depends on it: a chunk with
+    /// no running lane may be computed too, since a whole write there is
+    /// dead and a blend keeps its old values.
     running_chunks: usize,
-    dense_chunks: usize,
-    /// The register file a packed run computes in, `dense_chunks` chunks a
-    /// slot, and one chunk spare at the end for the unpacking's whole-vector
-    /// reads; allocated at the first packed run (cycle mode never packs).
+    /// The register file a packed run ([`crate::pack`]) computes in, as
+    /// many chunks a slot as the running lanes fill, and one chunk spare at
+    /// the end for the unpacking's whole-vector reads; allocated at the first
+    /// packed run (cycle mode never packs).
     packed_regs: Vec<f32x8>,
     /// The chunk count the uniform slots of `packed_regs` were filled for (0: not yet).
     packed_uniforms: usize,
-    uniform_base: usize,
     cond_stack: Vec<u64>,
     /// (the enclosing loop mask, the lanes that entered this loop)
     loop_stack: Vec<(u64, u64)>,
@@ -311,12 +307,9 @@ impl Context {
             alive: 0,
             exec: 0,
             full: false,
-            every_chunk_runs: false,
             lane_masks: [f32x8::splat(0.0); 8],
             running_chunks: 0,
-            dense_chunks: 0,
             packed_uniforms: 0,
-            uniform_base: kernel.uniform_base() as usize,
             packed_regs: Vec::new(),
             cond_stack: Vec::with_capacity(kernel.max_depth + 1),
             loop_stack: Vec::with_capacity(kernel.max_depth + 1),
@@ -726,10 +719,7 @@ impl Context {
                 self.lane_masks[c] = chunk_mask(self.exec, c);
                 running += usize::from((self.exec >> (c * CHUNK)) & 0xff != 0);
             }
-            self.every_chunk_runs = running == self.chunks;
             self.running_chunks = running;
-            // Rounded up to a width with its own copy of the ALU.
-            self.dense_chunks = (self.exec.count_ones() as usize).div_ceil(CHUNK).next_power_of_two();
         }
     }
 
@@ -854,12 +844,13 @@ impl Context {
             }
             finish::<P>(f(x))
         };
-        if F || (whole && self.every_chunk_runs) {
+        let every_chunk_runs = self.running_chunks == N;
+        if F || (whole && every_chunk_runs) {
             // Every lane's value may be written, and no chunk is skipped.
             for (c, out) in d.iter().enumerate() {
                 out.set(compute(c));
             }
-        } else if self.every_chunk_runs {
+        } else if every_chunk_runs {
             for (c, out) in d.iter().enumerate() {
                 out.set(self.lane_masks[c].select(compute(c), out.get()));
             }
@@ -1216,14 +1207,17 @@ impl Context {
             if len > 1 && self.issued_in_group + len <= self.budget {
                 let ops = &kernel.ops[pc..end];
                 // Packing needs a mask that leaves fewer chunks packed than the group's.
-                let plan = if !self.full && self.dense_chunks < self.chunks {
-                    let (running, dense) = (self.running_chunks, self.dense_chunks);
-                    kernel.blocks.plan(pc).filter(|plan| pack::pays(plan, running, dense, self.chunks))
-                } else {
+                let packed = if self.full {
                     None
+                } else {
+                    let (running, dense, chunks) = (self.running_chunks, pack::dense_chunks(self.exec), self.chunks);
+                    let pays = |plan: &&PackPlan| dense < chunks && pack::pays(plan, running, dense, chunks);
+                    kernel.blocks.plan(pc).filter(pays).map(|plan| (plan, dense))
                 };
-                match plan {
-                    Some(plan) => self.execute_run_packed::<P>(ops, plan),
+                match packed {
+                    Some((plan, dense)) => {
+                        self.execute_run_packed::<P>(ops, plan, dense, kernel.uniform_base() as usize)
+                    }
                     None => self.execute_run::<P, N>(ops),
                 }
                 self.issued_in_group += len;
@@ -1331,18 +1325,17 @@ impl Context {
 
     /// [`Context::execute_run`] on the running lanes packed together
     /// ([`crate::pack`]): `plan`'s reads are packed into `packed_regs`, the
-    /// run executes there as on a full group of `dense_chunks` chunks, and
-    /// its writes are unpacked to their lanes.
+    /// run executes there as on a full group of `dense` chunks, and its
+    /// writes are unpacked to their lanes. The uniform slots start at `base`.
     #[inline(never)]
-    fn execute_run_packed<const P: u8>(&mut self, ops: &[MicroOp], plan: &PackPlan) {
-        let (n, dense, exec) = (self.chunks, self.dense_chunks, self.exec);
+    fn execute_run_packed<const P: u8>(&mut self, ops: &[MicroOp], plan: &PackPlan, dense: usize, base: usize) {
+        let (n, exec) = (self.chunks, self.exec);
         if self.packed_regs.is_empty() {
             self.packed_regs = vec![f32x8::splat(0.0); self.regs.len() + 1];
         }
         let (regs, packed) = (&self.regs, &mut self.packed_regs);
         // The uniform slots hold the same values in every run of one width.
         if self.packed_uniforms != dense {
-            let base = self.uniform_base;
             let slots = regs.len() / n;
             for slot in base..slots {
                 packed[slot * dense..slot * dense + dense].fill(regs[slot * n]);

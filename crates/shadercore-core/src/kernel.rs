@@ -143,21 +143,18 @@ pub struct PackPlan {
 }
 
 impl PackPlan {
-    /// The plan of `ops`, a run after which `kept` tells the written slots
-    /// that may be read; `None` where it reads across lanes.
-    fn new(ops: &[MicroOp], uniform_base: u16, kept: impl Fn(u16) -> bool) -> Option<PackPlan> {
+    /// The plan of `ops`, a run whose instructions read the register slots
+    /// `reads` (one list an instruction: uniform operands are not registers,
+    /// and hold the same value in every lane) and after which the slots
+    /// `kept` may be read; `None` where it reads across lanes.
+    fn new(ops: &[MicroOp], reads: &[Vec<u16>], kept: &[u16]) -> Option<PackPlan> {
         let mut plan = PackPlan::default();
         let mut written = Vec::new();
-        for op in ops {
+        for (op, reads) in ops.iter().zip(reads) {
             if matches!(op.opcode, Opcode::Ddx | Opcode::Ddy) {
                 return None;
             }
-            for slot in source_slots(op) {
-                // Uniform slots are the same in every lane: not packed.
-                if slot < uniform_base && !written.contains(&slot) {
-                    plan.reads.push(slot);
-                }
-            }
+            plan.reads.extend(reads.iter().filter(|slot| !written.contains(*slot)));
             written.push(op.dst);
             plan.ops += 1;
             plan.work += match op.opcode {
@@ -170,28 +167,17 @@ impl PackPlan {
             list.sort_unstable();
             list.dedup();
         }
-        written.retain(|&slot| kept(slot));
+        written.retain(|slot| kept.contains(slot));
         plan.writes = written;
         Some(plan)
     }
 }
 
-/// The slots an ALU instruction reads, in operand order.
-fn source_slots(op: &MicroOp) -> Vec<u16> {
-    let mut slots = Vec::new();
-    let sources = op.opcode.operands().iter().filter(|k| matches!(k, OperandKind::Src | OperandKind::Src3));
-    for (kind, src) in sources.zip(&op.src) {
-        let width = if *kind == OperandKind::Src3 { 3 } else { 1 };
-        slots.extend((0..width).map(|k| src.slot + k));
-    }
-    slots
-}
-
 impl Blocks {
-    /// The runs of `ops`, whose uniform slots start at `uniform_base`;
-    /// `kept(end, slot)`: whether a slot written by the run that ends at
-    /// `end` may be read after it.
-    pub fn new(ops: &[MicroOp], uniform_base: u16, kept: impl Fn(usize, u16) -> bool) -> Blocks {
+    /// The runs of `ops`; `reads[pc]`: the register slots instruction pc
+    /// reads; `kept(end)`: the slots that may be read after a run that ends
+    /// at `end` (for its [`PackPlan`]).
+    pub fn new(ops: &[MicroOp], reads: &[Vec<u16>], kept: impl Fn(usize) -> Vec<u16>) -> Blocks {
         let alu = |op: &MicroOp| op.opcode.class() == OpClass::Alu;
         let mut blocks = Blocks {
             summary: vec![(0, 0); ops.len()],
@@ -216,7 +202,7 @@ impl Blocks {
             }
             blocks.alu_end[start..end].fill(end as u32);
             blocks.summary[start] = (first, blocks.opcodes.len() as u32);
-            blocks.plans[start] = PackPlan::new(&ops[start..end], uniform_base, |slot| kept(end, slot)).map(Box::new);
+            blocks.plans[start] = PackPlan::new(&ops[start..end], &reads[start..end], &kept(end)).map(Box::new);
             start = end;
         }
         blocks
@@ -348,20 +334,14 @@ impl Kernel {
         let mut deps = Vec::with_capacity(program.instructions.len());
         let mut extra_inputs: Vec<u8> = Vec::new();
         let whole = shadercore_isa::live::whole_writes(&program.instructions, &flow);
-        // A slot may be read after pc where it is live there or read across lanes.
+        // The slots that may be read from pc on: live there, or read across lanes.
         let live = shadercore_isa::live::live_registers(&program.instructions, &flow);
         let across = shadercore_isa::live::read_across(&program.instructions);
-        let kept = |pc: usize, slot: u16| -> bool {
-            let bit = if (TEMP_BASE..output_base).contains(&slot) {
-                slot - TEMP_BASE
-            } else if (output_base..output_base + 8).contains(&slot) {
-                64 + slot - output_base
-            } else {
-                // Not a writable register: keep it.
-                return true;
-            };
-            (live[pc] | across) >> bit & 1 != 0
+        let kept = |pc: usize| -> Vec<u16> {
+            shadercore_isa::live::registers(live[pc] | across).map(|r| reg_slot(r.file, r.index)).collect()
         };
+        // Per instruction, the register slots it reads.
+        let mut read_slots = Vec::with_capacity(program.instructions.len());
         for (pc, instr) in program.instructions.iter().enumerate() {
             let mut d = Deps::default();
             let mut reads = instr.read_registers();
@@ -371,6 +351,7 @@ impl Kernel {
                     extra_inputs.push(c2.index);
                 }
             }
+            read_slots.push(reads.iter().map(|r| reg_slot(r.file, r.index)).collect::<Vec<u16>>());
             for r in reads.into_iter().chain(instr.written_registers()) {
                 let slot = reg_slot(r.file, r.index);
                 if r.file != RegFile::Input && !d.as_slice().contains(&slot) {
@@ -413,7 +394,7 @@ impl Kernel {
             op.select_bounds = select_bounds(op, uniform_base, &uniforms);
         }
         Ok(Kernel {
-            blocks: Blocks::new(&ops, uniform_base, kept),
+            blocks: Blocks::new(&ops, &read_slots, kept),
             ops,
             temp_registers,
             inputs: {
@@ -429,8 +410,9 @@ impl Kernel {
             deps,
             cleared: {
                 let written = program.written_outputs();
-                let stored = |slot: u16| slot < output_base || written.contains(&((slot - output_base) as u8));
-                (TEMP_BASE..output_base + 8).filter(|&slot| stored(slot) && kept(0, slot)).collect()
+                let stored = |r: &Reg| r.file == RegFile::Temp || written.contains(&r.index);
+                let start = shadercore_isa::live::registers(live[0] | across);
+                start.filter(stored).map(|r| reg_slot(r.file, r.index)).collect()
             },
         })
     }

@@ -65,6 +65,13 @@ fn permute(v: f32x8, index: &[i32; 8]) -> f32x8 {
     }
 }
 
+/// The chunks the lanes `exec` fill packed together, rounded up to a width
+/// with its own copy of the ALU (1, 2, 4 or 8).
+#[inline(always)]
+pub fn dense_chunks(exec: u64) -> usize {
+    (exec.count_ones() as usize).div_ceil(CHUNK).next_power_of_two()
+}
+
 /// Whether running `plan`'s run packed pays, under a mask with a running
 /// lane in `running` of the group's `chunks` chunks, which fill `dense`
 /// chunks packed. Unpacked, the run computes `running` chunks and, where
@@ -75,7 +82,7 @@ fn permute(v: f32x8, index: &[i32; 8]) -> f32x8 {
 pub fn pays(plan: &PackPlan, running: usize, dense: usize, chunks: usize) -> bool {
     let moved = (plan.reads.len() + plan.writes.len()) as u64;
     let (running, dense, chunks) = (running as u64, dense as u64, chunks as u64);
-    // A mask with a running lane in every chunk tests none (`every_chunk_runs`).
+    // A mask with a running lane in every chunk tests none (`Context::alu_fixed`).
     let tests = if running < chunks { plan.ops as u64 * chunks * 3 } else { 0 };
     let saved = running.saturating_sub(dense) * plan.work as u64 + tests;
     plan.forced || saved > running * moved * 10 + 40

@@ -92,19 +92,9 @@ fn check(program: &Program, batch: &Batch, lanes: usize) -> Result<(), TestCaseE
         program,
     )?;
     prop_assert!(pooled.stats == run.stats, "W = {}: counts on two threads differ", lanes);
-    // Every run with a plan packed wherever that leaves fewer chunks.
-    let mut packing = kernel.clone();
-    packing.pack_every_run();
-    let packed = run_kernel_on(&packing, batch, &RunConfig::new(lanes).unwrap(), None).unwrap();
-    common::outputs_match_the_interpreter(
-        &format!("W = {lanes}, packed"),
-        &packed.outputs,
-        &scalar,
-        &group,
-        batch,
-        program,
-    )?;
-    prop_assert!(packed.stats == run.stats, "W = {}: counts of the packed run differ", lanes);
+    let config = RunConfig::new(lanes).unwrap();
+    let label = format!("W = {lanes}");
+    common::packed_run_matches_the_interpreter(&label, &kernel, batch, &config, &run.stats, &scalar, &group, program)?;
     let diff = group.diff_stats(&run.stats);
     prop_assert!(
         diff.is_empty(),

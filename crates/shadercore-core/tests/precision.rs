@@ -17,7 +17,6 @@ use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
 use shadercore_core::math::{f16, fast};
-use shadercore_core::run::run_kernel_on;
 use shadercore_core::{run_functional, run_kernel, Batch, Kernel, Precision, RunConfig};
 use shadercore_isa::{validate, Program};
 use shadercore_reference::interp::{same_value, Interpreter, DEFAULT_BUDGET};
@@ -58,19 +57,16 @@ fn check(program: &Program, batch: &Batch, lanes: usize, precision: Precision) -
         .map_err(|e| TestCaseError::fail(format!("cycle run failed: {e}\n{program}")))?;
     let label = format!("{precision:?}, W = {lanes}");
     common::outputs_match_the_interpreter(&label, &run.outputs, &scalar, &group, batch, program)?;
-    // Every run with a plan packed wherever that leaves fewer chunks.
-    let mut packing = kernel.clone();
-    packing.pack_every_run();
-    let packed = run_kernel_on(&packing, batch, &run_config, None).unwrap();
-    common::outputs_match_the_interpreter(
-        &format!("{label}, packed"),
-        &packed.outputs,
+    common::packed_run_matches_the_interpreter(
+        &label,
+        &kernel,
+        batch,
+        &run_config,
+        &run.stats,
         &scalar,
         &group,
-        batch,
         program,
     )?;
-    prop_assert!(packed.stats == run.stats, "{}: counts of the packed run differ", label);
     common::same_outputs(&format!("{label}: functional against cycle"), &run.outputs, &cycle.outputs)?;
     let diff = group.diff_stats(&run.stats);
     prop_assert!(diff.is_empty(), "{:?}, W = {}: counts differ: {:#?}\n{}", precision, lanes, diff, program);

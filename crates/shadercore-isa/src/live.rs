@@ -104,6 +104,14 @@ pub fn live_registers(instructions: &[Instruction], flow: &Flow) -> Vec<u128> {
     live
 }
 
+/// The registers of a set of [`live_registers`] or [`read_across`], in
+/// order: `r0..r63`, then `o0..o7`.
+pub fn registers(set: u128) -> impl Iterator<Item = Reg> {
+    let temps = (0..64u8).map(|i| Reg::new(RegFile::Temp, i));
+    let outputs = (0..8u8).map(|i| Reg::new(RegFile::Output, i));
+    temps.chain(outputs).filter(move |&r| set & bit(r) != 0)
+}
+
 /// The writable registers an instruction may read from another lane (the
 /// sources of `ddx` and `ddy`, the coordinates of texture accesses), as bits
 /// of [`live_registers`].
@@ -180,6 +188,10 @@ mod tests {
         let others = OUTPUTS & !(1 << 64);
         // r2 is read after endif by the lanes that skipped the then part too.
         assert_eq!(live, [r2 | others, r1 | r2 | others, r1 | others, r2 | others, r2 | others, OUTPUTS]);
+        let named: Vec<Reg> = registers(live[2]).collect();
+        let mut want = vec![Reg::new(RegFile::Temp, 1)];
+        want.extend((1..8).map(|i| Reg::new(RegFile::Output, i)));
+        assert_eq!(named, want);
     }
 
     #[test]

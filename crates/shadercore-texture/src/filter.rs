@@ -455,15 +455,7 @@ impl Filter8 for Nearest8 {
             Some(n) => Some(nearest8(tex.level(0, n), sampler, u, v, mask)?),
             None => None,
         };
-        // All eight lanes without a branch per lane, as `filter_shared` does.
-        let mut px = [wide::f32x4::ZERO; 8];
-        for (l, px) in px.iter_mut().enumerate() {
-            *px = match &b {
-                Some(b) => blend_levels(wide::f32x4::new(a[l]), wide::f32x4::new(b[l]), blend[l], blend1[l]),
-                None => wide::f32x4::new(a[l]),
-            };
-        }
-        *rgba = channels8(px);
+        filter_shared(&a, b.as_ref(), blend, blend1, rgba);
         Some(())
     }
 
@@ -684,11 +676,20 @@ fn wrap8(i: wide::i32x8, size: i32, wrap: Wrap) -> wide::i32x8 {
     }
 }
 
-/// One level's bilinear lookups for eight lanes, addressed either way
-/// ([`Taps8`] or [`QuadTaps8`]).
+/// One level's lookups for eight lanes: nearest texels, or bilinear taps
+/// addressed either way ([`Taps8`] or [`QuadTaps8`]).
 trait LevelTaps8 {
-    /// Lane `l`'s four channels, [`bilinear`]'s operations in its order.
+    /// Lane `l`'s four channels, [`bilinear`]'s operations in its order
+    /// (or [`nearest`]'s texel).
     fn filtered(&self, l: usize) -> wide::f32x4;
+}
+
+/// Each lane's nearest texel ([`nearest8`]).
+impl LevelTaps8 for [[f32; 4]; 8] {
+    #[inline(always)]
+    fn filtered(&self, l: usize) -> wide::f32x4 {
+        wide::f32x4::new(self[l])
+    }
 }
 
 /// Every lane filtered on level `a`, blended with level `b` where there is
@@ -697,16 +698,15 @@ trait LevelTaps8 {
 /// wrapped into the level too, so it reads some texel, and the caller drops it.
 #[inline(always)]
 fn filter_shared<T: LevelTaps8>(a: &T, b: Option<&T>, blend: &[f32; 8], blend1: &[f32; 8], rgba: &mut [[f32; 8]; 4]) {
-    for l in 0..8 {
+    let mut px = [wide::f32x4::ZERO; 8];
+    for (l, px) in px.iter_mut().enumerate() {
         let near = a.filtered(l);
-        let value = match b {
+        *px = match b {
             Some(b) => blend_levels(near, b.filtered(l), blend[l], blend1[l]),
             None => near,
         };
-        for (channel, value) in rgba.iter_mut().zip(value.to_array()) {
-            channel[l] = value;
-        }
     }
+    *rgba = channels8(px);
 }
 
 /// One level's bilinear taps for eight lanes: the four texels' indices

@@ -40,89 +40,89 @@ fn mip() -> impl Strategy<Value = MipMode> {
 }
 
 proptest! {
-#![proptest_config(ProptestConfig::with_cases(2000))]
-#[test]
-fn eight_lanes_equal_lane_by_lane(
-    log_w in 0u32..7, log_h in 0u32..7, seed in any::<u32>(),
-    filter in prop_oneof![Just(Filter::Bilinear), Just(Filter::Nearest)],
-    wrap_u in wrap(), wrap_v in wrap(), mip in mip(),
-    bias in prop_oneof![Just(0.0f32), -2.0f32..2.0],
-    u in prop::array::uniform8(coordinate()), v in prop::array::uniform8(coordinate()),
-    lambda in prop::array::uniform8(prop_oneof![-3.0f32..12.0, Just(f32::NAN), Just(f32::NEG_INFINITY)]),
-    fractions in prop::array::uniform8(0.0f32..1.0),
-    mask in any::<u8>(),
-    spread in 0u8..3,
-    clamps in prop_oneof![Just(None), (-2.0f32..4.0, 0.0f32..8.0).prop_map(Some)],
-    records in any::<bool>(),
-) {
-    // A quad's lanes share their LOD, and neighbouring quads often fall
-    // on one level pair: then all lanes read the same levels and the
-    // sampler takes its shared-level path.
-    let lambda = match spread {
-        0 => [lambda[0]; 8],
-        1 => std::array::from_fn(|l| lambda[0].floor() + fractions[l]),
-        _ => lambda,
-    };
-    let mut tex = texture(log_w, log_h, seed);
-    // With and without the bilinear footprint records (both paths).
-    tex.set_footprint_records(records);
-    let (min_lod, max_lod) = match clamps {
-        Some((lo, span)) => (lo, lo + span),
-        None => (Sampler::default().min_lod, Sampler::default().max_lod),
-    };
-    // The drawn wraps, then the same texture with them swapped: another
-    // set of footprint records where they differ.
-    for (wrap_u, wrap_v) in [(wrap_u, wrap_v), (wrap_v, wrap_u)] {
-        let sampler = Sampler {
-            mag: filter, min: filter, mip, wrap_u, wrap_v, lod_bias: bias, min_lod, max_lod,
-            ..Sampler::default()
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #[test]
+    fn eight_lanes_equal_lane_by_lane(
+        log_w in 0u32..7, log_h in 0u32..7, seed in any::<u32>(),
+        filter in prop_oneof![Just(Filter::Bilinear), Just(Filter::Nearest)],
+        wrap_u in wrap(), wrap_v in wrap(), mip in mip(),
+        bias in prop_oneof![Just(0.0f32), -2.0f32..2.0],
+        u in prop::array::uniform8(coordinate()), v in prop::array::uniform8(coordinate()),
+        lambda in prop::array::uniform8(prop_oneof![-3.0f32..12.0, Just(f32::NAN), Just(f32::NEG_INFINITY)]),
+        fractions in prop::array::uniform8(0.0f32..1.0),
+        mask in any::<u8>(),
+        spread in 0u8..3,
+        clamps in prop_oneof![Just(None), (-2.0f32..4.0, 0.0f32..8.0).prop_map(Some)],
+        records in any::<bool>(),
+    ) {
+        // A quad's lanes share their LOD, and neighbouring quads often fall
+        // on one level pair: then all lanes read the same levels and the
+        // sampler takes its shared-level path.
+        let lambda = match spread {
+            0 => [lambda[0]; 8],
+            1 => std::array::from_fn(|l| lambda[0].floor() + fractions[l]),
+            _ => lambda,
         };
-        prop_assert!(sample8_applies(&tex, &sampler));
-        let in_window = |x: f32| x.is_nan() || x.abs() < 1e5;
-        let expect_some = (0..8).filter(|l| mask >> l & 1 != 0).all(|l| in_window(u[l]) && in_window(v[l]));
-        // Into samples another call left behind, as the core reuses one:
-        // the other lanes, at other coordinates and LODs.
-        let mut reused = Samples8::default();
-        let (lambda2, u2, v2) = (lambda.map(|x| x + 1.5), v.map(|x| x * 0.75), u);
-        sample8_into(&tex, &sampler, &u2, &v2, &lambda2, !mask, &mut reused);
-        let into = sample8_into(&tex, &sampler, &u, &v, &lambda, mask, &mut reused);
-        let fresh = sample8(&tex, &sampler, &u, &v, &lambda, mask);
-        prop_assert_eq!(into, fresh.is_some());
-        if let Some(r) = &fresh {
-            for l in (0..8).filter(|l| mask >> l & 1 != 0) {
-                let got = [reused.rgba[0][l], reused.rgba[1][l], reused.rgba[2][l], reused.rgba[3][l]];
-                let want = [r.rgba[0][l], r.rgba[1][l], r.rgba[2][l], r.rgba[3][l]];
-                prop_assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "reused, lane {}", l);
-                let stats = |s: &Samples8| (s.taps[l], s.lod[l].to_bits(), s.minified[l]);
-                prop_assert_eq!(stats(&reused), stats(r), "reused, lane {}", l);
-            }
-            prop_assert_eq!(reused.shared, r.shared);
-        }
-        match fresh {
-            None => prop_assert!(!expect_some, "declined lanes inside the window"),
-            Some(r) => {
+        let mut tex = texture(log_w, log_h, seed);
+        // With and without the bilinear footprint records (both paths).
+        tex.set_footprint_records(records);
+        let (min_lod, max_lod) = match clamps {
+            Some((lo, span)) => (lo, lo + span),
+            None => (Sampler::default().min_lod, Sampler::default().max_lod),
+        };
+        // The drawn wraps, then the same texture with them swapped: another
+        // set of footprint records where they differ.
+        for (wrap_u, wrap_v) in [(wrap_u, wrap_v), (wrap_v, wrap_u)] {
+            let sampler = Sampler {
+                mag: filter, min: filter, mip, wrap_u, wrap_v, lod_bias: bias, min_lod, max_lod,
+                ..Sampler::default()
+            };
+            prop_assert!(sample8_applies(&tex, &sampler));
+            let in_window = |x: f32| x.is_nan() || x.abs() < 1e5;
+            let expect_some = (0..8).filter(|l| mask >> l & 1 != 0).all(|l| in_window(u[l]) && in_window(v[l]));
+            // Into samples another call left behind, as the core reuses one:
+            // the other lanes, at other coordinates and LODs.
+            let mut reused = Samples8::default();
+            let (lambda2, u2, v2) = (lambda.map(|x| x + 1.5), v.map(|x| x * 0.75), u);
+            sample8_into(&tex, &sampler, &u2, &v2, &lambda2, !mask, &mut reused);
+            let into = sample8_into(&tex, &sampler, &u, &v, &lambda, mask, &mut reused);
+            let fresh = sample8(&tex, &sampler, &u, &v, &lambda, mask);
+            prop_assert_eq!(into, fresh.is_some());
+            if let Some(r) = &fresh {
                 for l in (0..8).filter(|l| mask >> l & 1 != 0) {
-                    let want = sample_texture(&tex, &sampler, [u[l], v[l], 0.0], lambda[l]);
-                    let got = [r.rgba[0][l], r.rgba[1][l], r.rgba[2][l], r.rgba[3][l]];
-                    prop_assert_eq!(got.map(f32::to_bits), want.rgba.map(f32::to_bits), "lane {}", l);
-                    prop_assert_eq!(r.taps[l], want.taps);
-                    prop_assert_eq!(r.lod[l].to_bits(), want.lod.to_bits());
-                    prop_assert_eq!(r.minified[l], want.minified);
+                    let got = [reused.rgba[0][l], reused.rgba[1][l], reused.rgba[2][l], reused.rgba[3][l]];
+                    let want = [r.rgba[0][l], r.rgba[1][l], r.rgba[2][l], r.rgba[3][l]];
+                    prop_assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "reused, lane {}", l);
+                    let stats = |s: &Samples8| (s.taps[l], s.lod[l].to_bits(), s.minified[l]);
+                    prop_assert_eq!(stats(&reused), stats(r), "reused, lane {}", l);
                 }
-                // Lanes said to share their levels share taps, minification and LOD bucket.
-                if r.shared {
-                    let active: Vec<usize> = (0..8).filter(|l| mask >> l & 1 != 0).collect();
-                    for &l in &active {
-                        let (a, b) = (active[0], l);
-                        prop_assert_eq!(r.taps[a], r.taps[b]);
-                        prop_assert_eq!(r.minified[a], r.minified[b]);
-                        if r.minified[a] {
-                            prop_assert_eq!(r.lod[a].floor().to_bits(), r.lod[b].floor().to_bits());
+                prop_assert_eq!(reused.shared, r.shared);
+            }
+            match fresh {
+                None => prop_assert!(!expect_some, "declined lanes inside the window"),
+                Some(r) => {
+                    for l in (0..8).filter(|l| mask >> l & 1 != 0) {
+                        let want = sample_texture(&tex, &sampler, [u[l], v[l], 0.0], lambda[l]);
+                        let got = [r.rgba[0][l], r.rgba[1][l], r.rgba[2][l], r.rgba[3][l]];
+                        prop_assert_eq!(got.map(f32::to_bits), want.rgba.map(f32::to_bits), "lane {}", l);
+                        prop_assert_eq!(r.taps[l], want.taps);
+                        prop_assert_eq!(r.lod[l].to_bits(), want.lod.to_bits());
+                        prop_assert_eq!(r.minified[l], want.minified);
+                    }
+                    // Lanes said to share their levels share taps, minification and LOD bucket.
+                    if r.shared {
+                        let active: Vec<usize> = (0..8).filter(|l| mask >> l & 1 != 0).collect();
+                        for &l in &active {
+                            let (a, b) = (active[0], l);
+                            prop_assert_eq!(r.taps[a], r.taps[b]);
+                            prop_assert_eq!(r.minified[a], r.minified[b]);
+                            if r.minified[a] {
+                                prop_assert_eq!(r.lod[a].floor().to_bits(), r.lod[b].floor().to_bits());
+                            }
                         }
                     }
                 }
             }
-        }
         }
     }
 }
@@ -151,19 +151,19 @@ fn derivative() -> impl Strategy<Value = f32> {
 }
 
 proptest! {
-        #![proptest_config(ProptestConfig::with_cases(2000))]
-        /// Eight quads' LODs at once, against one quad at a time.
-        #[test]
-        fn eight_footprints_equal_one_by_one(
-            dudx in prop::array::uniform8(derivative()), dvdx in prop::array::uniform8(derivative()),
-            dudy in prop::array::uniform8(derivative()), dvdy in prop::array::uniform8(derivative()),
-            log_w in 0u32..15, log_h in 0u32..15,
-        ) {
-            let (w, h) = (1u32 << log_w, 1u32 << log_h);
-            let got = lod_from_derivatives8(&Footprints8 { dudx, dvdx, dudy, dvdy }, w, h);
-            for q in 0..8 {
-                let want = lod_from_derivatives(Footprint { dudx: dudx[q], dvdx: dvdx[q], dudy: dudy[q], dvdy: dvdy[q] }, w, h);
-                prop_assert_eq!(got[q].to_bits(), want.to_bits(), "quad {}", q);
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+    /// Eight quads' LODs at once, against one quad at a time.
+    #[test]
+    fn eight_footprints_equal_one_by_one(
+        dudx in prop::array::uniform8(derivative()), dvdx in prop::array::uniform8(derivative()),
+        dudy in prop::array::uniform8(derivative()), dvdy in prop::array::uniform8(derivative()),
+        log_w in 0u32..15, log_h in 0u32..15,
+    ) {
+        let (w, h) = (1u32 << log_w, 1u32 << log_h);
+        let got = lod_from_derivatives8(&Footprints8 { dudx, dvdx, dudy, dvdy }, w, h);
+        for q in 0..8 {
+            let want = lod_from_derivatives(Footprint { dudx: dudx[q], dvdx: dvdx[q], dudy: dudy[q], dvdy: dvdy[q] }, w, h);
+            prop_assert_eq!(got[q].to_bits(), want.to_bits(), "quad {}", q);
         }
     }
 }

@@ -5,7 +5,8 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-use shadercore_core::{Batch, Outputs};
+use shadercore_core::run::run_kernel_on;
+use shadercore_core::{Batch, Kernel, Outputs, RunConfig, Stats};
 use shadercore_isa::{Instruction, OpClass, Opcode, Operand, OperandKind, Program, Reg, RegFile, Src, SrcBase};
 use shadercore_reference::interp::{inputs_of, same_value, Fragment, GroupRun};
 use shadercore_texture::{Filter, Sampler, Texture, Wrap};
@@ -371,6 +372,30 @@ pub fn outputs_match_the_interpreter(
             prop_assert!(same_value(group.fragments[f].outputs[o], want.outputs[o]), "group walk vs scalar o{}", o);
         }
     }
+    Ok(())
+}
+
+/// `kernel` run again with every run that has a plan packed wherever that
+/// leaves fewer chunks ([`Kernel::pack_every_run`]): its outputs against
+/// the scalar interpreter's, and its counts equal to `stats` (the unpacked
+/// run's, which the caller holds to the interpreter's walk).
+#[allow(clippy::too_many_arguments)]
+pub fn packed_run_matches_the_interpreter(
+    label: &str,
+    kernel: &Kernel,
+    batch: &Batch,
+    config: &RunConfig,
+    stats: &Stats,
+    scalar: &[Fragment],
+    group: &GroupRun,
+    program: &Program,
+) -> Result<(), TestCaseError> {
+    let mut packing = kernel.clone();
+    packing.pack_every_run();
+    let packed = run_kernel_on(&packing, batch, config, None)
+        .map_err(|e| TestCaseError::fail(format!("{label}, packed: run failed: {e}\n{program}")))?;
+    outputs_match_the_interpreter(&format!("{label}, packed"), &packed.outputs, scalar, group, batch, program)?;
+    prop_assert!(&packed.stats == stats, "{}: counts of the packed run differ", label);
     Ok(())
 }
 
