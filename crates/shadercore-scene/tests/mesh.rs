@@ -395,7 +395,24 @@ fn validate_reports_problems() {
     m.indices[7] = 0;
     m.vertices[5].uv.x = f32::NAN;
     let e = m.validate().unwrap_err();
-    assert!(e.contains("vertex 5") && e.contains("uv"), "{e}");
+    assert!(e.contains("vertex 5") && e.contains("uv") && e.contains("NaN"), "{e}");
+    // Each field is named with its value, the first bad one of a vertex first.
+    type Spoil = fn(&mut Vertex);
+    let fields: [(&str, Spoil); 4] = [
+        ("position", |v| v.position.y = f32::INFINITY),
+        ("normal", |v| v.normal.z = f32::NEG_INFINITY),
+        ("uv", |v| v.uv.y = f32::NAN),
+        ("tangent", |v| v.tangent.x = f32::NAN),
+    ];
+    for (k, (name, spoil)) in fields.iter().enumerate() {
+        let mut m = mesh::cube(1.0);
+        spoil(&mut m.vertices[9]);
+        for (_, later) in &fields[k + 1..] {
+            later(&mut m.vertices[9]);
+        }
+        let e = m.validate().unwrap_err();
+        assert!(e.starts_with(&format!("mesh: vertex 9 has a non-finite {name} [")), "{e}");
+    }
 }
 
 #[test]
