@@ -894,7 +894,9 @@ pub fn rasterize_on(
     let first = bands[0];
     // Per band: its fragments, the (triangle, end) of each triangle's run, and its counts.
     let parts = map_bands(pool, bands, |band| {
-        let mut out = Vec::new();
+        // At its final size: grown by doubling, the copies' fresh pages were
+        // two thirds of a large render's page faults.
+        let mut out = Vec::with_capacity(4 * emitted_quads(depth, band, draw));
         let mut runs: Vec<(u32, usize)> = Vec::new();
         // Per-triangle counts once, by the first band; quad counts by every band.
         let mut tri_stats = RasterStats::default();
@@ -949,6 +951,33 @@ pub fn rasterize_on(
         })
         .collect();
     Fragments { bands: parts.into_iter().map(|(band, out, ..)| (band, out)).collect(), runs, len }
+}
+
+/// How many quads [`emit_quad`] emits for `draw` in the rows of `band`: one
+/// for each aligned 2×2 quad and triangle of the draw that owns one of its
+/// pixels in the depth buffer (only those quads have a visible lane).
+fn emitted_quads(depth: &DepthBuffer, band: Band, draw: u32) -> usize {
+    let (w, h) = (depth.width as usize, depth.height as usize);
+    let (y0, y1) = (band.y0.max(0) as usize, (band.y1 + 1).clamp(0, h as i64) as usize);
+    let mut quads = 0;
+    // Bands start on even rows (whole tiles), so their quads are their own.
+    for qy in (y0..y1).step_by(2) {
+        let top = &depth.owner[qy * w..qy * w + w];
+        let bottom = if qy + 1 < h { &depth.owner[(qy + 1) * w..(qy + 2) * w] } else { &[][..] };
+        for qx in (0..w).step_by(2) {
+            let owners = [top.get(qx), top.get(qx + 1), bottom.get(qx), bottom.get(qx + 1)];
+            let mut seen: [Option<u32>; 4] = [None; 4];
+            for (k, o) in owners.iter().enumerate() {
+                if let Some(&(d, t)) = o {
+                    if d == draw && !seen[..k].contains(&Some(t)) {
+                        seen[k] = Some(t);
+                        quads += 1;
+                    }
+                }
+            }
+        }
+    }
+    quads
 }
 
 /// One draw's fragments as [`rasterize_on`]'s bands left them: each band's
@@ -1091,5 +1120,44 @@ fn emit_quad(
             draw,
             triangle,
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `emitted_quads` sizes each band's vector exactly: four fragments for
+    /// every quad it counts, on scenes with overlapping draws (several
+    /// triangles of a draw meeting in one quad), at sizes with odd rows and
+    /// columns, in one band and in many.
+    #[test]
+    fn each_band_is_allocated_at_its_size() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().ok();
+        let mut bands_checked = 0;
+        for scene in ["programs/scenes/shadow.scene.json", "tests/data/scenes/two_programs.scene.json"] {
+            let Ok(s) = crate::scene::load_scene(&root.join(scene)) else { panic!("{scene} loads") };
+            let meshes: Vec<&Mesh> = s.meshes.iter().map(|m| &m.mesh).collect();
+            for (width, height) in [(s.camera.width, s.camera.height), (37, 53), (131, 97)] {
+                let camera = Camera { view_proj: s.camera.view_proj(), width, height };
+                let options = RasterOptions { affine: false, cull_back_faces: false };
+                let depth = depth_prepass_on(&meshes, &camera, &options, None);
+                for pool in [None, pool.as_ref()] {
+                    for (d, m) in meshes.iter().enumerate() {
+                        let f = rasterize_on(m, d as u32, &camera, &depth, &options, &mut RasterStats::default(), pool);
+                        for (band, out) in &f.bands {
+                            assert_eq!(
+                                out.len(),
+                                4 * emitted_quads(&depth, *band, d as u32),
+                                "{scene} {width}x{height} draw {d} {band:?}"
+                            );
+                            bands_checked += usize::from(!out.is_empty());
+                        }
+                    }
+                }
+            }
+        }
+        assert!(bands_checked > 20, "{bands_checked} bands with fragments");
     }
 }
