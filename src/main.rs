@@ -15,6 +15,11 @@ use shadercore_isa::{assemble, Program};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// Large blocks on huge pages: a render's page faults and its unmapping at
+/// exit took a third of its time on 4 KiB pages ([`shadercore_alloc`]).
+#[global_allocator]
+static ALLOCATOR: shadercore_alloc::HugePages = shadercore_alloc::HugePages;
+
 /// Exit status for bad input (a malformed program, batch or file) or a failed run.
 const EXIT_BAD_INPUT: u8 = 1;
 // Status 2, a usage error (an unknown flag or subcommand, a bad flag value), is clap's own (`Cli::parse`).
@@ -1018,11 +1023,12 @@ fn cmd_render(
     let threads = threads.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |n| n as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let start = std::time::Instant::now();
-    let prepared = prepare_on(&scene, &options, (threads > 1).then_some(&pool)).map_err(Failure)?;
+    let mut prepared = prepare_on(&scene, &options, (threads > 1).then_some(&pool)).map_err(Failure)?;
     let preparing_seconds = start.elapsed().as_secs_f64();
     let mut rec = trace::Recorder::new(recorded, usize::MAX);
     let start = std::time::Instant::now();
-    let rendered = render_on(&scene, &prepared, &options, &mut rec, (threads > 1).then_some(&pool)).map_err(Failure)?;
+    let mut rendered =
+        render_on(&scene, &prepared, &options, &mut rec, (threads > 1).then_some(&pool)).map_err(Failure)?;
     let shading_seconds = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
     let (w, h) = (prepared.width, prepared.height);
@@ -1032,9 +1038,23 @@ fn cmd_render(
                 use rayon::prelude::*;
                 rendered.image.par_iter().with_min_len(1 << 14).map(|p| p.map(shadercore_batch::image::to_u8)).collect()
             });
-            let rgba: Vec<u8> = rgba.into_flattened();
-            Some(shadercore_batch::image::encode_png(w, h, &rgba)?)
+            Some(rgba.into_flattened())
         }
+        None => None,
+    };
+    // The fragments, their bound batches and the float image (about 100 bytes
+    // a pixel) are freed on a thread of their own, while this one encodes and
+    // writes: the kernel's unmapping of them is serial, and left to the exit
+    // it was a twentieth of a two-thread render. What is left reads only:
+    let drawn: Vec<(usize, bool)> = prepared.draws.iter().map(|d| (d.material, !d.fragments.is_empty())).collect();
+    let heavy = (
+        std::mem::take(&mut prepared.draws),
+        std::mem::take(&mut rendered.image),
+        std::mem::take(&mut rendered.covered),
+    );
+    let freeing = std::thread::spawn(move || drop(heavy));
+    let png = match png {
+        Some(rgba) => Some(shadercore_batch::image::encode_png(w, h, &rgba)?),
         None => None,
     };
     let encoding_seconds = start.elapsed().as_secs_f64();
@@ -1058,13 +1078,12 @@ fn cmd_render(
     if let Some(path) = trace_path {
         let slots = rendered.cycle.as_ref().map_or(1, |c| c.contexts);
         // One process per draw that ran (pid: the draw's index), its instructions from its material's program.
-        let runs: Vec<Option<trace::TracedRun>> = prepared
-            .draws
+        let runs: Vec<Option<trace::TracedRun>> = drawn
             .iter()
             .enumerate()
-            .map(|(k, d)| {
-                let program = prepared.programs[d.material].as_ref().filter(|_| !d.fragments.is_empty())?;
-                let m = &scene.materials[d.material];
+            .map(|(k, &(material, shaded))| {
+                let program = prepared.programs[material].as_ref().filter(|_| shaded)?;
+                let m = &scene.materials[material];
                 let material = if m.name.is_empty() { String::new() } else { format!(" (material \"{}\")", m.name) };
                 Some(trace::TracedRun { name: format!("draw {k}: {}{material}", m.program_path.display()), program })
             })
@@ -1078,7 +1097,7 @@ fn cmd_render(
         scene_path.display(),
         w,
         h,
-        prepared.draws.len(),
+        drawn.len(),
         r.triangles,
         r.clipped,
         r.culled,
@@ -1097,6 +1116,8 @@ fn cmd_render(
         "other work: {preparing_seconds:.4} s shadow maps, depth pre-pass, rasterization and binding, \
          {encoding_seconds:.4} s PNG encoding, on {threads} thread(s)"
     );
+    // A thread that panicked freeing memory has nothing to report.
+    let _ = freeing.join();
     Ok(())
 }
 
