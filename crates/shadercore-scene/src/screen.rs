@@ -255,6 +255,32 @@ impl Setup {
         bits
     }
 
+    /// Pixel columns [x0, x1) outside which no pixel centre of rows [y0, y1)
+    /// is inside (each edge bounds x where its row term is largest), or,
+    /// with `every_row`, inside which every one is (where it is smallest);
+    /// `None` when there is no such column. Without the narrow edges, every
+    /// column may hold one, and none is known to be full.
+    fn columns(&self, y0: u32, y1: u32, every_row: bool) -> Option<(u32, u32)> {
+        let Some(edges) = &self.narrow else { return (!every_row).then_some((0, u32::MAX)) };
+        let (mut lo, mut hi) = (i128::MIN, i128::MAX);
+        let row = |y: u32| i128::from(y) * i128::from(SUBPIXEL) + i128::from(SUBPIXEL / 2);
+        for &(a, b, c) in edges {
+            let (a, b, c) = (i128::from(a), i128::from(b), i128::from(c));
+            let (first, last) = (b * row(y0), b * row(y1 - 1));
+            let best_row = if every_row { first.min(last) } else { first.max(last) };
+            // a·(SUBPIXEL·x + SUBPIXEL/2) + best_row + c ≥ 0  ⟺  d·x ≥ r
+            let (d, r) = (a * i128::from(SUBPIXEL), -(a * i128::from(SUBPIXEL / 2) + best_row + c));
+            match d.signum() {
+                1 => lo = lo.max(-(-r).div_euclid(d)),
+                -1 => hi = hi.min((-r).div_euclid(-d)),
+                _ if r > 0 => return None,
+                _ => {}
+            }
+        }
+        let clamp = |v: i128| v.clamp(0, i128::from(u32::MAX)) as u32;
+        (lo <= hi).then(|| (clamp(lo), clamp(hi.saturating_add(1))))
+    }
+
     #[inline]
     fn inside(&self, x: u32, y: u32) -> bool {
         self.outside_edges(x, y) == 0
@@ -422,6 +448,10 @@ struct Cursor {
     end: usize,
     setup: usize,
     bx: u32,
+    /// The block column past the last that may hold a covered pixel.
+    bx_end: u32,
+    /// The pixel columns whose every centre in the band's rows is inside.
+    inside: (u32, u32),
 }
 
 impl<'a> Raster<'a> {
@@ -442,7 +472,7 @@ impl<'a> Raster<'a> {
     }
 
     fn cursor(&self, bands: std::ops::Range<usize>) -> Cursor {
-        Cursor { band: bands.start, end: bands.end, setup: 0, bx: u32::MAX }
+        Cursor { band: bands.start, end: bands.end, setup: 0, bx: u32::MAX, bx_end: 0, inside: (0, 0) }
     }
 
     /// The next block with a covered pixel, or `None` at the end of the bands.
@@ -454,9 +484,12 @@ impl<'a> Raster<'a> {
             while let Some(s) = self.setups.get(c.setup) {
                 let (bx0, bx1, by0, by1) = s.bounds;
                 if c.bx == u32::MAX {
-                    c.bx = bx0 / bw;
+                    // Only the columns the edges leave open in these rows.
+                    let (x0, x1) = s.columns(y0, y1, false).unwrap_or((0, 0));
+                    (c.bx, c.bx_end) = (x0.max(bx0) / bw, x1.min(bx1).div_ceil(bw));
+                    c.inside = s.columns(y0, y1, true).unwrap_or((0, 0));
                 }
-                if by1 <= y0 || by0 >= y1 || c.bx >= bx1.div_ceil(bw) {
+                if by1 <= y0 || by0 >= y1 || c.bx >= c.bx_end {
                     c.setup += 1;
                     c.bx = u32::MAX;
                     continue;
@@ -465,7 +498,8 @@ impl<'a> Raster<'a> {
                 c.bx += 1;
                 let x0 = bx * bw;
                 let x1 = (x0 + bw).min(self.screen.width);
-                let (misses, covers) = s.classify(x0, y0, x1, y1);
+                let (misses, covers) =
+                    if x0 >= c.inside.0 && x1 <= c.inside.1 { (false, true) } else { s.classify(x0, y0, x1, y1) };
                 if misses {
                     continue;
                 }
@@ -759,11 +793,12 @@ fn to_u8_i32(v: f32x8) -> i32x8 {
     // Two compare-selects clamp to [0, 1] and send NaN to 0 (NaN > 0 is false).
     let y = v.simd_gt(f32x8::splat(0.0)).select(v, f32x8::splat(0.0));
     let y = y.simd_lt(f32x8::splat(1.0)).select(y, f32x8::splat(1.0)) * f32x8::splat(255.0);
-    let t = y.fast_trunc_int();
-    // y − t is exact here (0 ≤ t ≤ y ≤ 255), so the tie goes up as `round` does;
-    // a true compare is −1 as an integer.
-    let up: i32x8 = wide::bytemuck::cast((y - t.round_float()).simd_ge(f32x8::splat(0.5)));
-    t - up
+    // Rounding half up is truncating y + ½, but for y just below ½, where
+    // y + ½ rounds up to 1 (½ − 2⁻²⁵ + ½ is a tie, to even). Adding the float
+    // below ½ instead keeps every y < ½ below 1, and it still carries each
+    // tie k + ½ and nothing below it over k + 1 for k ≥ 0 (the 2⁻²⁵ it lacks
+    // is under half a step of any sum ≥ 1).
+    (y + f32x8::splat(0.499_999_97)).fast_trunc_int()
 }
 
 /// The output registers that feed R, G, B and A (A is 1 when none does).
@@ -952,6 +987,50 @@ mod tests {
             let got = to_u8_i32(f32x8::new(lanes)).to_array();
             for (l, &x) in chunk.iter().enumerate() {
                 assert_eq!(got[l], i32::from(shadercore_batch::image::to_u8(x)), "{x:e} ({:#010x})", x.to_bits());
+            }
+        }
+    }
+
+    /// The same over every one of the 2³² bit patterns (about 20 s in
+    /// release: `cargo test --release -p shadercore-scene --lib -- --ignored`).
+    #[test]
+    #[ignore = "exhaustive: run with --release -- --ignored"]
+    fn eight_lane_conversion_to_u8_matches_the_scalar_one_on_every_float() {
+        for high in 0..1u64 << 16 {
+            for low in (0..1u64 << 16).step_by(CHUNK) {
+                let lanes: [f32; CHUNK] =
+                    std::array::from_fn(|k| f32::from_bits((high << 16 | (low + k as u64)) as u32));
+                let got = to_u8_i32(f32x8::new(lanes)).to_array();
+                for (l, &x) in lanes.iter().enumerate() {
+                    assert_eq!(got[l], i32::from(shadercore_batch::image::to_u8(x)), "{x:e} ({:#010x})", x.to_bits());
+                }
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// `Setup::columns` against every pixel centre: no column outside its
+        /// open range has a centre inside in the rows, and every centre of a
+        /// column in its full range is inside, for triangles from slivers to
+        /// ones far larger than the image, on any band of rows.
+        #[test]
+        fn column_ranges_bound_the_pixels_inside(
+            v in proptest::array::uniform3(proptest::array::uniform2(-3.0f32..3.0)),
+            scale in proptest::sample::select(vec![0.05f32, 1.0, 1.0, 40.0, 1e4]),
+            y0 in 0u32..29,
+            rows in 1u32..12,
+        ) {
+            let s = screen(37, 29, v.iter().map(|p| [p[0] * scale, p[1] * scale]).collect());
+            let Some(setup) = setup(&s, s.triangles[0]) else { return Ok(()) };
+            let y1 = (y0 + rows).min(29);
+            let open = setup.columns(y0, y1, false);
+            let full = setup.columns(y0, y1, true);
+            for x in 0..37u32 {
+                let inside: Vec<bool> = (y0..y1).map(|y| setup.inside(x, y)).collect();
+                let in_open = open.is_some_and(|(a, b)| (a..b).contains(&x));
+                let in_full = full.is_some_and(|(a, b)| (a..b).contains(&x));
+                proptest::prop_assert!(in_open || !inside.contains(&true), "column {x} has a pixel inside outside {open:?}");
+                proptest::prop_assert!(!in_full || !inside.contains(&false), "column {x} in {full:?} has a pixel outside");
             }
         }
     }
