@@ -1034,11 +1034,15 @@ fn cmd_render(
     let (w, h) = (prepared.width, prepared.height);
     let png = match image {
         Some(_) => {
-            let rgba: Vec<[u8; 4]> = pool.install(|| {
+            let mut rgba = vec![0u8; rendered.image.len() * 4];
+            pool.install(|| {
                 use rayon::prelude::*;
-                rendered.image.par_iter().with_min_len(1 << 14).map(|p| p.map(shadercore_batch::image::to_u8)).collect()
+                const SPAN: usize = 1 << 14;
+                rgba.par_chunks_mut(SPAN * 4)
+                    .zip(rendered.image.par_chunks(SPAN))
+                    .for_each(|(out, pixels)| shadercore_batch::image::rgba8_into(pixels, out));
             });
-            Some(rgba.into_flattened())
+            Some(rgba)
         }
         None => None,
     };

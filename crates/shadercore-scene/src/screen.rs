@@ -22,6 +22,7 @@
 //! - Bands of blocks run in parallel; every band's work and counts are the
 //!   same whatever the thread count, and counts are integer sums.
 
+use shadercore_batch::image::to_u8_x8;
 use shadercore_batch::json::{self, At, JsonError};
 use shadercore_core::cycle::{GroupStream, Observer};
 use shadercore_core::exec::CHUNK;
@@ -786,21 +787,6 @@ impl BandCounts {
     }
 }
 
-/// `shadercore_batch::image::to_u8` on eight lanes, bit for bit, as i32:
-/// NaN → 0, clamp to [0, 1], × 255, round half away from zero.
-#[inline(always)]
-fn to_u8_i32(v: f32x8) -> i32x8 {
-    // Two compare-selects clamp to [0, 1] and send NaN to 0 (NaN > 0 is false).
-    let y = v.simd_gt(f32x8::splat(0.0)).select(v, f32x8::splat(0.0));
-    let y = y.simd_lt(f32x8::splat(1.0)).select(y, f32x8::splat(1.0)) * f32x8::splat(255.0);
-    // Rounding half up is truncating y + ½, but for y just below ½, where
-    // y + ½ rounds up to 1 (½ − 2⁻²⁵ + ½ is a tie, to even). Adding the float
-    // below ½ instead keeps every y < ½ below 1, and it still carries each
-    // tie k + ½ and nothing below it over k + 1 for k ≥ 0 (the 2⁻²⁵ it lacks
-    // is under half a step of any sum ≥ 1).
-    (y + f32x8::splat(0.499_999_97)).fast_trunc_int()
-}
-
 /// The output registers that feed R, G, B and A (A is 1 when none does).
 fn output_channels<'c>(kernel: &Kernel, ctx: &'c Context) -> [Option<&'c [f32x8]>; 4] {
     std::array::from_fn(|c| kernel.outputs.iter().position(|&o| o as usize == c).map(|k| ctx.output_chunks(kernel, k)))
@@ -812,7 +798,7 @@ fn pack_chunk(channel: &[Option<&[f32x8]>; 4], chunk: usize) -> [u32; 8] {
     let mut packed = i32x8::splat(0);
     for (c, values) in channel.iter().enumerate() {
         let byte = match values {
-            Some(v) => to_u8_i32(v[chunk]),
+            Some(v) => to_u8_x8(v[chunk]),
             None => i32x8::splat(if c == 3 { 255 } else { 0 }),
         };
         packed |= byte << (8 * c as i32);
@@ -855,7 +841,7 @@ fn write_pixels(
             if m == 0 {
                 continue;
             }
-            let px: i32x8 = to_u8_i32(r) | to_u8_i32(g) << 8 | to_u8_i32(b) << 16 | to_u8_i32(a) << 24;
+            let px: i32x8 = to_u8_x8(r) | to_u8_x8(g) << 8 | to_u8_x8(b) << 16 | to_u8_x8(a) << 24;
             let (cx, cy) = grid.offsets[chunk * CHUNK];
             let at = (y0 + cy) as usize * width + (x0 + cx) as usize;
             if m == 0xff {
@@ -959,52 +945,6 @@ mod tests {
                     .expect("renders");
             assert!(target.pixels == fresh.pixels, "{lanes} lanes, cycle mode: pixels differ");
             assert_eq!(stats.fragments, fresh.stats.fragments, "{lanes} lanes, cycle mode");
-        }
-    }
-
-    /// The framebuffer's eight-lane conversion gives the bytes of the scalar
-    /// `to_u8` (the oracle the image writers use): on every special value,
-    /// on values a few ulps around each rounding tie (k + 0.5) / 255, and on
-    /// a million pseudo-random bit patterns.
-    #[test]
-    fn eight_lane_conversion_to_u8_matches_the_scalar_one() {
-        let mut values = vec![f32::NAN, -f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.0, 1.0, -1.0];
-        values.extend([f32::MIN_POSITIVE, 1e-45, f32::MAX, f32::MIN, 0.5 / 255.0, 254.5 / 255.0]);
-        for k in 0..256 {
-            let tie = (k as f32 + 0.5) / 255.0;
-            for d in -64i32..=64 {
-                values.push(f32::from_bits((tie.to_bits() as i32 + d) as u32));
-            }
-        }
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        for _ in 0..1 << 20 {
-            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-            values.push(f32::from_bits((state >> 32) as u32));
-        }
-        for chunk in values.chunks(CHUNK) {
-            let mut lanes = [0.0f32; CHUNK];
-            lanes[..chunk.len()].copy_from_slice(chunk);
-            let got = to_u8_i32(f32x8::new(lanes)).to_array();
-            for (l, &x) in chunk.iter().enumerate() {
-                assert_eq!(got[l], i32::from(shadercore_batch::image::to_u8(x)), "{x:e} ({:#010x})", x.to_bits());
-            }
-        }
-    }
-
-    /// The same over every one of the 2³² bit patterns (about 20 s in
-    /// release: `cargo test --release -p shadercore-scene --lib -- --ignored`).
-    #[test]
-    #[ignore = "exhaustive: run with --release -- --ignored"]
-    fn eight_lane_conversion_to_u8_matches_the_scalar_one_on_every_float() {
-        for high in 0..1u64 << 16 {
-            for low in (0..1u64 << 16).step_by(CHUNK) {
-                let lanes: [f32; CHUNK] =
-                    std::array::from_fn(|k| f32::from_bits((high << 16 | (low + k as u64)) as u32));
-                let got = to_u8_i32(f32x8::new(lanes)).to_array();
-                for (l, &x) in lanes.iter().enumerate() {
-                    assert_eq!(got[l], i32::from(shadercore_batch::image::to_u8(x)), "{x:e} ({:#010x})", x.to_bits());
-                }
-            }
         }
     }
 
