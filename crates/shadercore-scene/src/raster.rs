@@ -140,7 +140,9 @@ pub struct RasterOptions {
 }
 
 /// One fragment (lane) of a 2×2 quad.
-#[derive(Clone, Copy, Debug, PartialEq)]
+// Zeroable: a draw's fragments are one zeroed allocation (fresh pages, on
+// huge pages behind the binary's allocator) that the bands fill in parallel.
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Zeroable)]
 pub struct Fragment {
     pub x: u32,
     pub y: u32,
@@ -885,6 +887,27 @@ pub fn rasterize_on(
     stats: &mut RasterStats,
     pool: Option<&rayon::ThreadPool>,
 ) -> Fragments {
+    // One allocation for every band's fragments, each band's part at its
+    // final size: grown by doubling, band by band, the copies' fresh pages
+    // were two thirds of a large render's page faults, and bands of a few
+    // megabytes each could not sit on whole huge pages.
+    let sizes = |band| 4 * emitted_quads(depth, band, draw);
+    rasterize_sized(mesh, draw, camera, depth, options, stats, pool, sizes)
+}
+
+/// [`rasterize_on`] with each band's part of the allocation `size(band)`
+/// fragments long: a part too short spills, one too long leaves slots unused.
+#[allow(clippy::too_many_arguments)]
+fn rasterize_sized(
+    mesh: &Mesh,
+    draw: u32,
+    camera: &Camera,
+    depth: &DepthBuffer,
+    options: &RasterOptions,
+    stats: &mut RasterStats,
+    pool: Option<&rayon::ThreadPool>,
+    size: impl Fn(Band) -> usize + Sync + Send,
+) -> Fragments {
     if camera.validate().is_err() || !depth.matches(camera) {
         return Fragments::default();
     }
@@ -892,11 +915,18 @@ pub fn rasterize_on(
     let tile = i64::from(TILE_SIZE);
     let bands = bands(camera.height, pool);
     let first = bands[0];
-    // Per band: its fragments, the (triangle, end) of each triangle's run, and its counts.
-    let parts = map_bands(pool, bands, |band| {
-        // At its final size: grown by doubling, the copies' fresh pages were
-        // two thirds of a large render's page faults.
-        let mut out = Vec::with_capacity(4 * emitted_quads(depth, band, draw));
+    let sizes = map_bands(pool, bands.clone(), size);
+    let mut all: Vec<Fragment> = bytemuck::allocation::zeroed_vec(sizes.iter().sum());
+    let mut items = Vec::with_capacity(bands.len());
+    let mut rest = &mut all[..];
+    for (&band, &size) in bands.iter().zip(&sizes) {
+        let (part, tail) = std::mem::take(&mut rest).split_at_mut(size);
+        items.push((band, BandOut { part, n: 0, spill: Vec::new() }));
+        rest = tail;
+    }
+    // Per band: how many fragments it emitted (any beyond its part spilled),
+    // the (triangle, end) of each triangle's run, and its counts.
+    let parts = map_bands(pool, items, |(band, mut out)| {
         let mut runs: Vec<(u32, usize)> = Vec::new();
         // Per-triangle counts once, by the first band; quad counts by every band.
         let mut tri_stats = RasterStats::default();
@@ -918,26 +948,40 @@ pub fn rasterize_on(
                     }
                 }
             }
-            if runs.last().map_or(0, |r| r.1) < out.len() {
-                runs.push((t, out.len()));
+            if runs.last().map_or(0, |r| r.1) < out.n {
+                runs.push((t, out.n));
             }
         });
-        (band, out, runs, tri_stats, quad_stats)
+        (band, out.n, out.spill, runs, tri_stats, quad_stats)
     });
     // Counts: the first band's per-triangle ones, then every band's quad counts, in band order.
     let mut quad_stats = RasterStats::default();
-    for (_, _, _, tri, quads) in &parts {
+    for (_, _, _, _, tri, quads) in &parts {
         *stats += *tri;
         quad_stats += *quads;
     }
     *stats += quad_stats;
+    // Where each band's fragments start in `all`. Had a band emitted more
+    // than its part holds (emitted_quads counts exactly what emit_quad
+    // emits, so it never has), the bands are joined anew, spills included.
+    let mut offsets: Vec<usize> = sizes.iter().scan(0, |at, &size| Some(std::mem::replace(at, *at + size))).collect();
+    if parts.iter().any(|p| !p.2.is_empty()) {
+        let mut joined = Vec::with_capacity(parts.iter().map(|p| p.1).sum());
+        for ((part, at), (_, n, spill, ..)) in sizes.iter().zip(&mut offsets).zip(&parts) {
+            let start = joined.len();
+            joined.extend_from_slice(&all[*at..*at + (*n).min(*part)]);
+            joined.extend_from_slice(spill);
+            *at = start;
+        }
+        all = joined;
+    }
     // Order: triangle by triangle, each band's run of it in band order.
     let mut order: Vec<(u32, Run)> = Vec::new();
-    for (b, (_, _, runs, _, _)) in parts.iter().enumerate() {
-        let mut start = 0;
+    for (b, (_, _, _, runs, _, _)) in parts.iter().enumerate() {
+        let mut start = offsets[b];
         for &(t, end) in runs {
-            order.push((t, Run { band: b, start, end, first: 0 }));
-            start = end;
+            order.push((t, Run { band: b, start, end: offsets[b] + end, first: 0 }));
+            start = offsets[b] + end;
         }
     }
     order.sort_by_key(|&(t, r)| (t, r.band));
@@ -950,7 +994,26 @@ pub fn rasterize_on(
             r
         })
         .collect();
-    Fragments { bands: parts.into_iter().map(|(band, out, ..)| (band, out)).collect(), runs, len }
+    let bands = parts.iter().zip(&offsets).map(|((band, n, ..), &at)| (*band, at..at + n)).collect();
+    Fragments { all, bands, runs, len }
+}
+
+/// Where a band writes its fragments: its part of the draw's allocation,
+/// then, past the part's end, a vector of its own.
+struct BandOut<'a> {
+    part: &'a mut [Fragment],
+    n: usize,
+    spill: Vec<Fragment>,
+}
+
+impl BandOut<'_> {
+    fn push(&mut self, f: Fragment) {
+        match self.part.get_mut(self.n) {
+            Some(slot) => *slot = f,
+            None => self.spill.push(f),
+        }
+        self.n += 1;
+    }
 }
 
 /// How many quads [`emit_quad`] emits for `draw` in the rows of `band`: one
@@ -984,14 +1047,17 @@ fn emitted_quads(depth: &DepthBuffer, band: Band, draw: u32) -> usize {
 /// in its own vector, with the runs that put them in the draw's order.
 #[derive(Clone, Debug, Default)]
 pub struct Fragments {
-    /// Each band's rows and fragments.
-    bands: Vec<(Band, Vec<Fragment>)>,
+    /// Every band's fragments, band after band (unused slots between bands
+    /// are possible, never referred to).
+    all: Vec<Fragment>,
+    /// Each band's rows and its fragments' range of `all`.
+    bands: Vec<(Band, std::ops::Range<usize>)>,
     /// In the draw's order.
     runs: Vec<Run>,
     len: usize,
 }
 
-/// `bands[band].1[start..end]`, the draw's fragments `first..first + end - start`.
+/// `all[start..end]`, band `band`'s, the draw's fragments `first..first + end - start`.
 #[derive(Clone, Copy, Debug)]
 struct Run {
     band: usize,
@@ -1011,14 +1077,14 @@ impl Fragments {
 
     /// Every fragment, in the draw's order.
     pub fn iter(&self) -> impl Iterator<Item = &Fragment> + '_ {
-        self.runs.iter().flat_map(|r| &self.bands[r.band].1[r.start..r.end])
+        self.runs.iter().flat_map(|r| &self.all[r.start..r.end])
     }
 
-    /// The fragments in the draw's order, in one vector (no copy when there
-    /// is one band, whose order is the draw's).
+    /// The fragments in the draw's order, in one vector (no copy when they
+    /// are already in that order, as one band's are).
     pub fn into_vec(mut self) -> Vec<Fragment> {
-        if self.bands.len() == 1 && self.runs.iter().all(|r| r.start == r.first) {
-            self.bands.pop().map(|b| b.1).unwrap_or_default()
+        if self.all.len() == self.len && self.runs.iter().all(|r| r.start == r.first) {
+            std::mem::take(&mut self.all)
         } else {
             self.iter().copied().collect()
         }
@@ -1029,15 +1095,15 @@ impl Fragments {
         let k = self.runs.partition_point(|r| r.first + (r.end - r.start) <= range.start);
         self.runs[k..].iter().map_while(move |r| {
             let (a, b) = (range.start.max(r.first), range.end.min(r.first + r.end - r.start));
-            (a < b).then(|| &self.bands[r.band].1[r.start + a - r.first..r.start + b - r.first])
+            (a < b).then(|| &self.all[r.start + a - r.first..r.start + b - r.first])
         })
     }
 
     /// Each band's rows, with its runs in the draw's order: (the index of
     /// the run's first fragment in that order, its fragments).
     pub fn by_band(&self) -> impl Iterator<Item = (Band, impl Iterator<Item = (usize, &[Fragment])> + '_)> + '_ {
-        self.bands.iter().enumerate().map(move |(b, (band, v))| {
-            (*band, self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.first, &v[r.start..r.end])))
+        self.bands.iter().enumerate().map(move |(b, (band, _))| {
+            (*band, self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.first, &self.all[r.start..r.end])))
         })
     }
 }
@@ -1071,7 +1137,7 @@ fn emit_quad(
     depth: &DepthBuffer,
     options: &RasterOptions,
     stats: &mut RasterStats,
-    out: &mut Vec<Fragment>,
+    out: &mut BandOut,
 ) {
     let pixels = [(qx, qy), (qx + 1, qy), (qx, qy + 1), (qx + 1, qy + 1)];
     let mut lanes: [(Option<Sample>, bool); 4] = [(None, false); 4];
@@ -1146,18 +1212,48 @@ mod tests {
                 for pool in [None, pool.as_ref()] {
                     for (d, m) in meshes.iter().enumerate() {
                         let f = rasterize_on(m, d as u32, &camera, &depth, &options, &mut RasterStats::default(), pool);
-                        for (band, out) in &f.bands {
+                        for (band, range) in &f.bands {
                             assert_eq!(
-                                out.len(),
+                                range.len(),
                                 4 * emitted_quads(&depth, *band, d as u32),
                                 "{scene} {width}x{height} draw {d} {band:?}"
                             );
-                            bands_checked += usize::from(!out.is_empty());
+                            bands_checked += usize::from(!range.is_empty());
                         }
                     }
                 }
             }
         }
         assert!(bands_checked > 20, "{bands_checked} bands with fragments");
+    }
+
+    /// Parts sized wrong change nothing: too short, the bands spill and are
+    /// joined anew; too long, the unused slots are never read.
+    #[test]
+    fn wrongly_sized_parts_give_the_same_fragments() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let Ok(s) = crate::scene::load_scene(&root.join("programs/scenes/shadow.scene.json")) else { panic!("loads") };
+        let meshes: Vec<&Mesh> = s.meshes.iter().map(|m| &m.mesh).collect();
+        let camera = Camera { view_proj: s.camera.view_proj(), width: 61, height: 45 };
+        let options = RasterOptions { affine: false, cull_back_faces: false };
+        let depth = depth_prepass_on(&meshes, &camera, &options, None);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().ok();
+        for pool in [None, pool.as_ref()] {
+            for (d, m) in meshes.iter().enumerate() {
+                let mut want_stats = RasterStats::default();
+                let want = rasterize_on(m, d as u32, &camera, &depth, &options, &mut want_stats, pool);
+                let exact = |band| 4 * emitted_quads(&depth, band, d as u32);
+                for k in 0..3 {
+                    let size = |b| [0, exact(b) / 2, exact(b) + 13][k];
+                    let mut got_stats = RasterStats::default();
+                    let got = rasterize_sized(m, d as u32, &camera, &depth, &options, &mut got_stats, pool, size);
+                    assert!(got == want, "draw {d}, sizing {k}");
+                    assert_eq!(got.len(), want.len());
+                    assert_eq!(got_stats, want_stats);
+                    assert_eq!(got.iter().copied().collect::<Vec<_>>(), got.into_vec(), "draw {d}, sizing {k}");
+                }
+                assert!(!want.is_empty() || d > 0);
+            }
+        }
     }
 }
