@@ -352,6 +352,8 @@ struct SubTri {
 }
 
 impl SubTri {
+    /// The definition [`SubTri::span`] implements row by row (the tests' oracle).
+    #[cfg(test)]
     fn inside(&self, x: i64, y: i64) -> Option<[i64; 3]> {
         if x < self.x0 || x > self.x1 || y < self.y0 || y > self.y1 {
             return None;
@@ -359,6 +361,32 @@ impl SubTri {
         let (px, py) = (x * ONE + HALF, y * ONE + HALF);
         let e = [self.e[0].eval(px, py), self.e[1].eval(px, py), self.e[2].eval(px, py)];
         (0..3).all(|k| e[k] + self.e[k].bias >= 0).then_some(e)
+    }
+
+    /// The pixels x of row y whose centres are inside, [x0, x1] (empty when
+    /// x0 > x1): each edge bounds x exactly, as `inside` tests it.
+    fn span(&self, y: i64) -> (i64, i64) {
+        if y < self.y0 || y > self.y1 {
+            return (1, 0);
+        }
+        let (mut lo, mut hi) = (i128::from(self.x0), i128::from(self.x1));
+        let py = i128::from(y * ONE + HALF);
+        for e in &self.e {
+            // a·(ONE·x + HALF) + b·py + c + bias ≥ 0  ⟺  d·x ≥ r
+            let (a, d) = (i128::from(e.a), i128::from(e.a) * i128::from(ONE));
+            let r = -(a * i128::from(HALF) + i128::from(e.b) * py + i128::from(e.c) + i128::from(e.bias));
+            match d.signum() {
+                1 => lo = lo.max(-(-r).div_euclid(d)),
+                -1 => hi = hi.min((-r).div_euclid(-d)),
+                _ if r > 0 => return (1, 0),
+                _ => {}
+            }
+        }
+        if lo > hi {
+            (1, 0)
+        } else {
+            (lo as i64, hi as i64)
+        }
     }
 
     fn edge_values(&self, x: i64, y: i64) -> [i64; 3] {
@@ -562,25 +590,54 @@ impl Setup {
     fn for_each_sample_in(&self, band: Band, width: usize, mut f: impl FnMut(usize, Sample)) {
         let base = band.y0 as usize * width;
         for y in self.y0.max(band.y0)..=self.y1.min(band.y1) {
-            for x in self.x0..=self.x1 {
-                if let Some(s) = self.sample(x, y) {
-                    f(y as usize * width + x as usize - base, s);
+            // Only the columns some sub-triangle covers in this row, each
+            // pixel from the first sub-triangle whose span holds it: what
+            // `sample` finds by testing every sub-triangle's edges at every
+            // pixel of the bounding box.
+            let spans = self.spans(y);
+            let (mut lo, mut hi) = (i64::MAX, i64::MIN);
+            for &(a, b) in spans[..self.nsubs].iter().filter(|(a, b)| a <= b) {
+                (lo, hi) = (lo.min(a), hi.max(b));
+            }
+            for x in lo.max(self.x0)..=hi.min(self.x1) {
+                let Some(s) = spans[..self.nsubs].iter().position(|&(a, b)| a <= x && x <= b) else { continue };
+                let sub = &self.subs[s];
+                if let Some(sample) = self.sample_of(s, sub, x, y, sub.edge_values(x, y)) {
+                    f(y as usize * width + x as usize - base, sample);
                 }
             }
         }
     }
 
-    /// The covered sample at pixel (x, y), if any (fill rule, far plane).
+    /// Each sub-triangle's span of row y ([`SubTri::span`]).
+    fn spans(&self, y: i64) -> [(i64, i64); MAX_POLY - 2] {
+        let mut spans = [(1i64, 0i64); MAX_POLY - 2];
+        for (span, sub) in spans.iter_mut().zip(&self.subs[..self.nsubs]) {
+            *span = sub.span(y);
+        }
+        spans
+    }
+
+    /// The covered sample at pixel (x, y), if any (fill rule, far plane),
+    /// pixel by pixel: the definition the spans give row by row (the tests' oracle).
+    #[cfg(test)]
     fn sample(&self, x: i64, y: i64) -> Option<Sample> {
         for (s, sub) in self.subs[..self.nsubs].iter().enumerate() {
             if let Some(e) = sub.inside(x, y) {
-                let b = sub.barycentrics(x, y, e);
-                let z = b[0] * self.verts[sub.v[0]].z + b[1] * self.verts[sub.v[1]].z + b[2] * self.verts[sub.v[2]].z;
-                let depth = (z as f32).max(0.0);
-                return (depth <= 1.0).then_some(Sample { sub: s, e, depth });
+                return self.sample_of(s, sub, x, y, e);
             }
         }
         None
+    }
+
+    /// Pixel (x, y)'s sample in sub-triangle `s`, whose centre is inside it
+    /// with edge values `e`, unless its depth is beyond the far plane.
+    #[inline]
+    fn sample_of(&self, s: usize, sub: &SubTri, x: i64, y: i64, e: [i64; 3]) -> Option<Sample> {
+        let b = sub.barycentrics(x, y, e);
+        let z = b[0] * self.verts[sub.v[0]].z + b[1] * self.verts[sub.v[1]].z + b[2] * self.verts[sub.v[2]].z;
+        let depth = (z as f32).max(0.0);
+        (depth <= 1.0).then_some(Sample { sub: s, e, depth })
     }
 
     /// Depth and varyings at a pixel from the sub-triangle's edge values
@@ -933,15 +990,41 @@ fn rasterize_sized(
         let mut quad_stats = RasterStats::default();
         let (bt0, bt1) = (band.y0.div_euclid(tile), band.y1.div_euclid(tile));
         let counted = (band == first).then_some(&mut tri_stats);
+        // Each row's sub-triangle spans, for the triangle at hand (one buffer a band).
+        let mut row_spans: Vec<[(i64, i64); MAX_POLY - 2]> = Vec::new();
         for_each_triangle(mesh, camera, options, counted, band, |t, setup| {
             let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
-            for ty in setup.y0.div_euclid(tile).max(bt0)..=setup.y1.div_euclid(tile).min(bt1) {
-                for tx in setup.x0.div_euclid(tile)..=setup.x1.div_euclid(tile) {
+            let (ty0, ty1) = (setup.y0.div_euclid(tile).max(bt0), setup.y1.div_euclid(tile).min(bt1));
+            let row0 = (ty0 * tile).max(qy0);
+            row_spans.clear();
+            row_spans.extend((row0..=(ty1 * tile + tile - 1).min(setup.y1 + 1)).map(|y| setup.spans(y)));
+            // A pixel's sample from the spans: what `Setup::sample` finds
+            // by testing every sub-triangle's edges.
+            let sample = |x: i64, y: i64| {
+                let spans = row_spans.get(usize::try_from(y - row0).ok()?)?;
+                let k = spans[..setup.nsubs].iter().position(|&(a, b)| a <= x && x <= b)?;
+                let sub = &setup.subs[k];
+                setup.sample_of(k, sub, x, y, sub.edge_values(x, y))
+            };
+            for ty in ty0..=ty1 {
+                // Only the tiles some row of this tile row's spans reaches.
+                let rows = ((ty * tile).max(row0) - row0) as usize..((ty * tile + tile) - row0).max(0) as usize;
+                let (lo, hi) = row_spans[rows.start.min(row_spans.len())..rows.end.min(row_spans.len())]
+                    .iter()
+                    .flat_map(|spans| &spans[..setup.nsubs])
+                    .fold(
+                        (i64::MAX, i64::MIN),
+                        |(lo, hi), &(a, b)| if a <= b { (lo.min(a), hi.max(b)) } else { (lo, hi) },
+                    );
+                if lo > hi {
+                    continue;
+                }
+                for tx in setup.x0.max(lo).div_euclid(tile)..=setup.x1.min(hi).div_euclid(tile) {
                     let mut qy = (ty * tile).max(qy0);
                     while qy <= (ty * tile + tile - 1).min(setup.y1) {
                         let mut qx = (tx * tile).max(qx0);
                         while qx <= (tx * tile + tile - 1).min(setup.x1) {
-                            emit_quad(setup, qx, qy, w, h, draw, t, depth, options, &mut quad_stats, &mut out);
+                            emit_quad(setup, &sample, qx, qy, w, h, draw, t, depth, options, &mut quad_stats, &mut out);
                             qx += 2;
                         }
                         qy += 2;
@@ -1128,6 +1211,7 @@ impl PartialEq for Fragments {
 #[allow(clippy::too_many_arguments)]
 fn emit_quad(
     setup: &Setup,
+    sample: &impl Fn(i64, i64) -> Option<Sample>,
     qx: i64,
     qy: i64,
     w: i64,
@@ -1145,7 +1229,7 @@ fn emit_quad(
         if x >= w || y >= h || x < setup.x0 || x > setup.x1 || y < setup.y0 || y > setup.y1 {
             continue;
         }
-        if let Some(s) = setup.sample(x, y) {
+        if let Some(s) = sample(x, y) {
             stats.pixels_covered += 1;
             let visible = depth.owner[y as usize * w as usize + x as usize] == (draw, triangle);
             if !visible {
@@ -1225,6 +1309,51 @@ mod tests {
             }
         }
         assert!(bands_checked > 20, "{bands_checked} bands with fragments");
+    }
+
+    proptest::proptest! {
+        /// The row spans find, for every pixel around each triangle's
+        /// bounding box, the sample the per-pixel definition finds (the same
+        /// sub-triangle, edge values and depth), for triangles anywhere
+        /// around the camera, clipped by the near plane into several.
+        #[test]
+        fn row_spans_give_every_pixel_its_sample(
+            corners in proptest::collection::vec(proptest::array::uniform3(-4.0f32..4.0), 3..9),
+            size in 5u32..40,
+        ) {
+            let vertices = corners
+                .iter()
+                .map(|&[x, y, z]| crate::mesh::Vertex {
+                    position: Vec3::new(x, y, z),
+                    normal: Vec3::Y,
+                    uv: glam::Vec2::ZERO,
+                    tangent: Vec3::X,
+                })
+                .collect();
+            let n = corners.len() as u32;
+            let indices = (1..n - 1).flat_map(|k| [0, k, k + 1]).collect();
+            let mesh = Mesh { vertices, indices };
+            let view_proj = glam::Mat4::perspective_rh(1.0, 1.0, 0.1, 20.0)
+                * glam::Mat4::look_at_rh(Vec3::new(0.5, 0.7, 2.0), Vec3::ZERO, Vec3::Y);
+            let camera = Camera { view_proj, width: size, height: size + 3 };
+            let options = RasterOptions { affine: false, cull_back_faces: false };
+            let band = Band { y0: 0, y1: i64::from(size + 3) - 1 };
+            for_each_triangle(&mesh, &camera, &options, None, band, |_, setup| {
+                for y in setup.y0 - 2..=setup.y1 + 2 {
+                    let spans = setup.spans(y);
+                    for x in setup.x0 - 2..=setup.x1 + 2 {
+                        let k = spans[..setup.nsubs].iter().position(|&(a, b)| a <= x && x <= b);
+                        let by_span = k.and_then(|k| {
+                            let sub = &setup.subs[k];
+                            setup.sample_of(k, sub, x, y, sub.edge_values(x, y))
+                        });
+                        let by_pixel = setup.sample(x, y);
+                        let key = |s: Option<Sample>| s.map(|s| (s.sub, s.e, s.depth.to_bits()));
+                        assert_eq!(key(by_span), key(by_pixel), "pixel ({x}, {y})");
+                    }
+                }
+            });
+        }
     }
 
     /// Parts sized wrong change nothing: too short, the bands spill and are
