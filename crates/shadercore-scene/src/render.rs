@@ -503,21 +503,29 @@ pub fn compose_on(
         let (y0, y1) = (rows.y0 as usize, rows.y1 as usize);
         for (d, o) in prepared.draws.iter().zip(outputs) {
             let Some(outputs) = o else { continue };
-            let chans: Vec<Option<&[f32]>> = (0..4).map(|r| outputs.register(r)).collect();
-            for (i, f) in d.fragments.in_rows(rows) {
+            let chans: [Option<&[f32]>; 4] = std::array::from_fn(|c| outputs.register(c as u8));
+            let visible = d.fragments.in_rows(rows).filter(|(i, f)| {
                 let y = f.y as usize;
-                if y < y0 || y > y1 || f.helper || outputs.killed[i] {
-                    continue;
+                y >= y0 && y <= y1 && !f.helper && !outputs.killed[*i]
+            });
+            if let [Some(r), Some(g), Some(b), Some(a)] = chans {
+                // Every channel written: four plain reads a pixel.
+                for (i, f) in visible {
+                    let p = (f.y as usize - y0) * w + f.x as usize;
+                    image[p] = [r[i], g[i], b[i], a[i]];
+                    covered[p] = true;
                 }
-                let p = (y - y0) * w + f.x as usize;
-                for (c, ch) in chans.iter().enumerate() {
-                    image[p][c] = match ch {
+            } else {
+                // A missing channel reads as 0, alpha as 1.
+                for (i, f) in visible {
+                    let p = (f.y as usize - y0) * w + f.x as usize;
+                    image[p] = std::array::from_fn(|c| match chans[c] {
                         Some(v) => v[i],
                         None if c == 3 => 1.0,
                         None => 0.0,
-                    };
+                    });
+                    covered[p] = true;
                 }
-                covered[p] = true;
             }
         }
     };
