@@ -69,9 +69,11 @@ pub fn to_u8(x: f32) -> u8 {
 /// to [0, 1], × 255, rounded half up.
 #[inline(always)]
 pub fn to_u8_x8(v: f32x8) -> i32x8 {
-    // Two compare-selects clamp to [0, 1] and send NaN to 0 (NaN > 0 is false).
-    let y = v.simd_gt(f32x8::splat(0.0)).select(v, f32x8::splat(0.0));
-    let y = y.simd_lt(f32x8::splat(1.0)).select(y, f32x8::splat(1.0)) * f32x8::splat(255.0);
+    // maxps and minps clamp to [0, 1]: maxps(v, 0) is its second operand, 0,
+    // where v is NaN (and where both are zeros), so NaN goes to 0. (Where
+    // wide's fast_max keeps a NaN instead, as NEON's does, the NaN reaches
+    // the truncation, which gives 0 there too; the exhaustive test checks.)
+    let y = v.fast_max(f32x8::splat(0.0)).fast_min(f32x8::splat(1.0)) * f32x8::splat(255.0);
     // Rounding half up is truncating y + ½, but for y just below ½, where
     // y + ½ rounds up to 1 (½ − 2⁻²⁵ + ½ is a tie, to even). Adding the float
     // below ½ instead keeps every y < ½ below 1, and it still carries each
