@@ -31,6 +31,28 @@ const P_F16: u8 = 1;
 const P_FAST: u8 = 2;
 
 /// The rounding every written value gets: to f16 and back under `P_F16`.
+/// `a > b ? a : b` lane by lane (false where either is NaN, so b): x86's
+/// maxps is exactly that, one instruction where a compare and a blend
+/// were; elsewhere, the compare and select.
+#[inline(always)]
+fn greater_or_second(a: f32x8, b: f32x8) -> f32x8 {
+    if cfg!(any(target_arch = "x86", target_arch = "x86_64")) {
+        a.fast_max(b)
+    } else {
+        a.simd_gt(b).select(a, b)
+    }
+}
+
+/// `a < b ? a : b` lane by lane: minps, as [`greater_or_second`] is maxps.
+#[inline(always)]
+fn less_or_second(a: f32x8, b: f32x8) -> f32x8 {
+    if cfg!(any(target_arch = "x86", target_arch = "x86_64")) {
+        a.fast_min(b)
+    } else {
+        a.simd_lt(b).select(a, b)
+    }
+}
+
 #[inline(always)]
 fn finish<const P: u8>(v: f32x8) -> f32x8 {
     if P == P_F16 {
@@ -1248,21 +1270,21 @@ impl Context {
                 self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, b, c]| a * b + c);
             }
             // A uniform bound that `Kernel::compile` found exact for a compare
-            // and a select takes two instructions instead of nine.
+            // and a select (`a > b ? a : b`, one maxps) takes one instruction
+            // instead of nine.
             Opcode::Min => match op.select_bounds {
-                0b10 => self.binary::<P, N, F>(op, |a, b| a.simd_lt(b).select(a, b)),
-                0b01 => self.binary::<P, N, F>(op, |a, b| b.simd_lt(a).select(b, a)),
+                0b10 => self.binary::<P, N, F>(op, less_or_second),
+                0b01 => self.binary::<P, N, F>(op, |a, b| less_or_second(b, a)),
                 _ => self.binary::<P, N, F>(op, m::min),
             },
             Opcode::Max => match op.select_bounds {
-                0b10 => self.binary::<P, N, F>(op, |a, b| a.simd_gt(b).select(a, b)),
-                0b01 => self.binary::<P, N, F>(op, |a, b| b.simd_gt(a).select(b, a)),
+                0b10 => self.binary::<P, N, F>(op, greater_or_second),
+                0b01 => self.binary::<P, N, F>(op, |a, b| greater_or_second(b, a)),
                 _ => self.binary::<P, N, F>(op, m::max),
             },
             Opcode::Clmp => match op.select_bounds {
                 0b110 => self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| {
-                    let y = a.simd_gt(lo).select(a, lo);
-                    y.simd_lt(hi).select(y, hi)
+                    less_or_second(greater_or_second(a, lo), hi)
                 }),
                 _ => self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
             },
