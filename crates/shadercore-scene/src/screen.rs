@@ -561,8 +561,15 @@ impl<'a> Raster<'a> {
         ctx.load_direct(kernel, group, first, job.active, job.helpers, true, |reg, dst| {
             let p = s.planes[reg as usize];
             let (v0, dx, dy) = (f32x8::splat(p.v0), f32x8::splat(p.dx), f32x8::splat(p.dy));
-            for ((out, &x), &y) in dst.iter_mut().zip(&rx).zip(&ry) {
-                *out = v0 + dx * x + dy * y;
+            let plane = |x: f32x8, y: f32x8| v0 + dx * x + dy * y;
+            match <&mut [f32x8; 8]>::try_from(&mut *dst) {
+                // 64 lanes: a loop of known length, without a test a chunk.
+                Ok(dst) => *dst = std::array::from_fn(|c| plane(rx[c], ry[c])),
+                Err(_) => {
+                    for ((out, &x), &y) in dst.iter_mut().zip(&rx).zip(&ry) {
+                        *out = plane(x, y);
+                    }
+                }
             }
         });
     }
