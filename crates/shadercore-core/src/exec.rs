@@ -772,12 +772,13 @@ impl Context {
     #[inline(always)]
     fn alu<const P: u8, const N: usize, const K: usize, const F: bool>(
         &mut self,
-        dst: u16,
-        whole: bool,
+        op: &MicroOp,
         srcs: [SrcRef; K],
         f: impl Fn([f32x8; K]) -> f32x8,
     ) {
-        if srcs.iter().all(|s| s.mods == 0) {
+        // `op.plain`: none of its sources has a modifier, so none of `srcs`.
+        let (dst, whole) = (op.dst, op.writes_whole);
+        if op.plain {
             self.alu_with::<P, N, K, false, F>(dst, whole, srcs, f)
         } else {
             self.alu_with::<P, N, K, true, F>(dst, whole, srcs, f)
@@ -895,12 +896,12 @@ impl Context {
 
     #[inline(always)]
     fn unary<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp, f: impl Fn(f32x8) -> f32x8) {
-        self.alu::<P, N, 1, F>(op.dst, op.writes_whole, [op.src[0]], |[a]| f(a));
+        self.alu::<P, N, 1, F>(op, [op.src[0]], |[a]| f(a));
     }
 
     #[inline(always)]
     fn binary<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp, f: impl Fn(f32x8, f32x8) -> f32x8) {
-        self.alu::<P, N, 2, F>(op.dst, op.writes_whole, [op.src[0], op.src[1]], |[a, b]| f(a, b));
+        self.alu::<P, N, 2, F>(op, [op.src[0], op.src[1]], |[a, b]| f(a, b));
     }
 
     /// [`Context::unary`] as a call, for the long polynomials (`exp2`, `log2`,
@@ -1132,11 +1133,11 @@ impl Context {
     fn derivative<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp, vertical: bool) {
         let a = op.src[0];
         if !self.quads {
-            self.alu::<P, N, 1, F>(op.dst, op.writes_whole, [a], |_| f32x8::splat(0.0));
+            self.alu::<P, N, 1, F>(op, [a], |_| f32x8::splat(0.0));
             return;
         }
         let other = if vertical { 2 } else { 1 };
-        self.alu::<P, N, 1, F>(op.dst, op.writes_whole, [a], |[v]| {
+        self.alu::<P, N, 1, F>(op, [a], |[v]| {
             let x = v.to_array();
             let mut out = [0.0f32; 8];
             for q in 0..2 {
@@ -1267,7 +1268,7 @@ impl Context {
             Opcode::Sub => self.binary::<P, N, F>(op, |a, b| a - b),
             Opcode::Mul => self.binary::<P, N, F>(op, |a, b| a * b),
             Opcode::Madd => {
-                self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, b, c]| a * b + c);
+                self.alu::<P, N, 3, F>(op, op.src, |[a, b, c]| a * b + c);
             }
             // A uniform bound that `Kernel::compile` found exact for a compare
             // and a select (`a > b ? a : b`, one maxps) takes one instruction
@@ -1283,10 +1284,8 @@ impl Context {
                 _ => self.binary::<P, N, F>(op, m::max),
             },
             Opcode::Clmp => match op.select_bounds {
-                0b110 => self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| {
-                    less_or_second(greater_or_second(a, lo), hi)
-                }),
-                _ => self.alu::<P, N, 3, F>(op.dst, op.writes_whole, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
+                0b110 => self.alu::<P, N, 3, F>(op, op.src, |[a, lo, hi]| less_or_second(greater_or_second(a, lo), hi)),
+                _ => self.alu::<P, N, 3, F>(op, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
             },
             Opcode::Rcp if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rcp),
             Opcode::Rsq if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rsq),
@@ -1306,7 +1305,7 @@ impl Context {
                 let [a, b, _] = op.src;
                 let (a1, a2) = (Self::component(a, 1), Self::component(a, 2));
                 let (b1, b2) = (Self::component(b, 1), Self::component(b, 2));
-                self.alu::<P, N, 6, F>(op.dst, op.writes_whole, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
+                self.alu::<P, N, 6, F>(op, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
                     (x0 * y0 + x1 * y1) + x2 * y2
                 });
             }

@@ -42,6 +42,9 @@ pub struct MicroOp {
     /// ([`shadercore_isa::live::whole_writes`]), so the executor skips the
     /// blend with the old values.
     pub writes_whole: bool,
+    /// No source has a modifier (`-`, `abs`): the ALU's one test for the
+    /// plain path, where checking each source's was a load and a test apiece.
+    pub plain: bool,
 }
 
 /// Whether a uniform `bound` of `max(x, bound)` (`upper` false) or
@@ -371,6 +374,7 @@ impl Kernel {
                 coord3: false,
                 select_bounds: 0,
                 writes_whole: whole[pc],
+                plain: true,
             };
             if let Some(Operand::Src(Src { base: SrcBase::Reg(r), .. })) = instr.operands.get(1) {
                 op.coord3 = instr.opcode.class() == shadercore_isa::OpClass::Tex && r.index + 2 < r.file.size();
@@ -388,6 +392,7 @@ impl Kernel {
                     }
                 }
             }
+            op.plain = op.src.iter().all(|s| s.mods == 0);
             ops.push(op);
         }
         for op in &mut ops {
