@@ -477,6 +477,9 @@ impl<'a> Raster<'a> {
     }
 
     /// The next block with a covered pixel, or `None` at the end of the bands.
+    // Inlined into the callers' job loops, which hoist its setup (66
+    // instructions a call out of line, spilling the block shape and masks).
+    #[inline(always)]
     fn next(&self, c: &mut Cursor) -> Option<Job> {
         let (bw, bh) = (self.block.width(), self.block.height());
         while c.band < c.end {
