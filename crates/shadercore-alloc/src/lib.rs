@@ -12,8 +12,8 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 
-/// Blocks this large or larger are advised: such a block holds at least one
-/// whole aligned huge page.
+/// Blocks this large or larger are advised, over the whole aligned huge
+/// pages they hold (a block of twice this always holds one).
 pub const LARGE: usize = 2 << 20;
 
 /// The system allocator with huge-page advice for large blocks.

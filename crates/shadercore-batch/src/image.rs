@@ -1,5 +1,6 @@
 //! PNG in (textures) and out (rendered outputs).
 
+use shadercore_core::math::vector::{greater_or_second, less_or_second};
 use shadercore_texture::{Texture, MAX_TEXTURE_SIZE};
 use std::io::Cursor;
 use wide::{f32x8, i32x8};
@@ -69,11 +70,8 @@ pub fn to_u8(x: f32) -> u8 {
 /// to [0, 1], × 255, rounded half up.
 #[inline(always)]
 pub fn to_u8_x8(v: f32x8) -> i32x8 {
-    // maxps and minps clamp to [0, 1]: maxps(v, 0) is its second operand, 0,
-    // where v is NaN (and where both are zeros), so NaN goes to 0. (Where
-    // wide's fast_max keeps a NaN instead, as NEON's does, the NaN reaches
-    // the truncation, which gives 0 there too; the exhaustive test checks.)
-    let y = v.fast_max(f32x8::splat(0.0)).fast_min(f32x8::splat(1.0)) * f32x8::splat(255.0);
+    // `v > 0 ? v : 0` is false for NaN, so NaN goes to 0 (maxps on x86).
+    let y = less_or_second(greater_or_second(v, f32x8::splat(0.0)), f32x8::splat(1.0)) * f32x8::splat(255.0);
     // Rounding half up is truncating y + ½, but for y just below ½, where
     // y + ½ rounds up to 1 (½ − 2⁻²⁵ + ½ is a tie, to even). Adding the float
     // below ½ instead keeps every y < ½ below 1, and it still carries each

@@ -31,28 +31,6 @@ const P_F16: u8 = 1;
 const P_FAST: u8 = 2;
 
 /// The rounding every written value gets: to f16 and back under `P_F16`.
-/// `a > b ? a : b` lane by lane (false where either is NaN, so b): x86's
-/// maxps is exactly that, one instruction where a compare and a blend
-/// were; elsewhere, the compare and select.
-#[inline(always)]
-fn greater_or_second(a: f32x8, b: f32x8) -> f32x8 {
-    if cfg!(any(target_arch = "x86", target_arch = "x86_64")) {
-        a.fast_max(b)
-    } else {
-        a.simd_gt(b).select(a, b)
-    }
-}
-
-/// `a < b ? a : b` lane by lane: minps, as [`greater_or_second`] is maxps.
-#[inline(always)]
-fn less_or_second(a: f32x8, b: f32x8) -> f32x8 {
-    if cfg!(any(target_arch = "x86", target_arch = "x86_64")) {
-        a.fast_min(b)
-    } else {
-        a.simd_lt(b).select(a, b)
-    }
-}
-
 #[inline(always)]
 fn finish<const P: u8>(v: f32x8) -> f32x8 {
     if P == P_F16 {
@@ -1274,17 +1252,19 @@ impl Context {
             // and a select (`a > b ? a : b`, one maxps) takes one instruction
             // instead of nine.
             Opcode::Min => match op.select_bounds {
-                0b10 => self.binary::<P, N, F>(op, less_or_second),
-                0b01 => self.binary::<P, N, F>(op, |a, b| less_or_second(b, a)),
+                0b10 => self.binary::<P, N, F>(op, m::less_or_second),
+                0b01 => self.binary::<P, N, F>(op, |a, b| m::less_or_second(b, a)),
                 _ => self.binary::<P, N, F>(op, m::min),
             },
             Opcode::Max => match op.select_bounds {
-                0b10 => self.binary::<P, N, F>(op, greater_or_second),
-                0b01 => self.binary::<P, N, F>(op, |a, b| greater_or_second(b, a)),
+                0b10 => self.binary::<P, N, F>(op, m::greater_or_second),
+                0b01 => self.binary::<P, N, F>(op, |a, b| m::greater_or_second(b, a)),
                 _ => self.binary::<P, N, F>(op, m::max),
             },
             Opcode::Clmp => match op.select_bounds {
-                0b110 => self.alu::<P, N, 3, F>(op, op.src, |[a, lo, hi]| less_or_second(greater_or_second(a, lo), hi)),
+                0b110 => {
+                    self.alu::<P, N, 3, F>(op, op.src, |[a, lo, hi]| m::less_or_second(m::greater_or_second(a, lo), hi))
+                }
                 _ => self.alu::<P, N, 3, F>(op, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
             },
             Opcode::Rcp if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rcp),

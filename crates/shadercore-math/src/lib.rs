@@ -447,6 +447,27 @@ pub mod vector {
         sincos_specials(x, r ^ flip)
     }
 
+    /// `a > b ? a : b` lane by lane (false where either is NaN, so b): what
+    /// a compare and a select give, and exactly x86's maxps, one instruction.
+    #[inline(always)]
+    pub fn greater_or_second(a: f32x8, b: f32x8) -> f32x8 {
+        if cfg!(any(target_arch = "x86", target_arch = "x86_64")) {
+            a.fast_max(b)
+        } else {
+            a.simd_gt(b).select(a, b)
+        }
+    }
+
+    /// `a < b ? a : b` lane by lane: minps, as [`greater_or_second`] is maxps.
+    #[inline(always)]
+    pub fn less_or_second(a: f32x8, b: f32x8) -> f32x8 {
+        if cfg!(any(target_arch = "x86", target_arch = "x86_64")) {
+            a.fast_min(b)
+        } else {
+            a.simd_lt(b).select(a, b)
+        }
+    }
+
     #[inline(always)]
     pub fn max(a: f32x8, b: f32x8) -> f32x8 {
         let equal = a & b;
@@ -779,6 +800,28 @@ pub mod fast {
         #[inline(always)]
         pub fn pow(a: f32x8, b: f32x8) -> f32x8 {
             crate::vector::pow_with(a, b, exp2, log2)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::vector::{greater_or_second, less_or_second};
+    use wide::f32x8;
+
+    /// The maxps/minps forms are the compare-and-select they stand for, bit
+    /// for bit, on every pair of special and ordinary values (NaN on either
+    /// side, both zeros, infinities), in both operand orders.
+    #[test]
+    fn or_second_forms_are_the_compare_and_select() {
+        let v = [f32::NAN, -f32::NAN, 0.0, -0.0, 1.0, -1.0, 0.5, f32::INFINITY, f32::NEG_INFINITY, f32::MIN_POSITIVE];
+        for &a in &v {
+            for &b in &v {
+                let (x, y) = (f32x8::splat(a), f32x8::splat(b));
+                let bits = |r: f32x8| r.to_array()[0].to_bits();
+                assert_eq!(bits(greater_or_second(x, y)), bits(x.simd_gt(y).select(x, y)), "{a} > {b}");
+                assert_eq!(bits(less_or_second(x, y)), bits(x.simd_lt(y).select(x, y)), "{a} < {b}");
+            }
         }
     }
 }

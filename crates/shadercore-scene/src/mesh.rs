@@ -454,18 +454,15 @@ impl Mesh {
         for (k, v) in self.vertices.iter().enumerate() {
             // The values are formatted only for the message: formatting every
             // vertex's took 1% of a large render's instructions, all serial.
-            let value = if !v.position.is_finite() {
-                ("position", v.position.to_string())
-            } else if !v.normal.is_finite() {
-                ("normal", v.normal.to_string())
-            } else if !v.uv.is_finite() {
-                ("uv", v.uv.to_string())
-            } else if !v.tangent.is_finite() {
-                ("tangent", v.tangent.to_string())
-            } else {
-                continue;
-            };
-            return Err(format!("mesh: vertex {k} has a non-finite {} {}", value.0, value.1));
+            let fields: [(&str, bool, &dyn std::fmt::Display); 4] = [
+                ("position", v.position.is_finite(), &v.position),
+                ("normal", v.normal.is_finite(), &v.normal),
+                ("uv", v.uv.is_finite(), &v.uv),
+                ("tangent", v.tangent.is_finite(), &v.tangent),
+            ];
+            if let Some((name, _, value)) = fields.iter().find(|f| !f.1) {
+                return Err(format!("mesh: vertex {k} has a non-finite {name} {value}"));
+            }
         }
         Ok(())
     }

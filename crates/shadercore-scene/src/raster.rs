@@ -372,14 +372,9 @@ impl SubTri {
         let (mut lo, mut hi) = (i128::from(self.x0), i128::from(self.x1));
         let py = i128::from(y * ONE + HALF);
         for e in &self.e {
-            // a·(ONE·x + HALF) + b·py + c + bias ≥ 0  ⟺  d·x ≥ r
-            let (a, d) = (i128::from(e.a), i128::from(e.a) * i128::from(ONE));
-            let r = -(a * i128::from(HALF) + i128::from(e.b) * py + i128::from(e.c) + i128::from(e.bias));
-            match d.signum() {
-                1 => lo = lo.max(-(-r).div_euclid(d)),
-                -1 => hi = hi.min((-r).div_euclid(-d)),
-                _ if r > 0 => return (1, 0),
-                _ => {}
+            let rest = i128::from(e.b) * py + i128::from(e.c) + i128::from(e.bias);
+            if !narrow_to_edge(i128::from(e.a), rest, i128::from(ONE), &mut lo, &mut hi) {
+                return (1, 0);
             }
         }
         if lo > hi {
@@ -405,6 +400,21 @@ impl SubTri {
             e.map(|e| e as f64 / area)
         }
     }
+}
+
+/// Narrows the pixel columns [lo, hi] to those x whose centres satisfy one
+/// edge, a·(scale·x + scale/2) + rest ≥ 0 (`rest`: the row's and constant
+/// terms; `scale` sub-pixels a pixel), exactly; false when no x can.
+#[inline]
+pub(crate) fn narrow_to_edge(a: i128, rest: i128, scale: i128, lo: &mut i128, hi: &mut i128) -> bool {
+    // d·x ≥ r with d = a·scale, r = −(a·scale/2 + rest).
+    let (d, r) = (a * scale, -(a * (scale / 2) + rest));
+    match d.signum() {
+        1 => *lo = (*lo).max(-(-r).div_euclid(d)),
+        -1 => *hi = (*hi).min((-r).div_euclid(-d)),
+        _ => return r <= 0,
+    }
+    true
 }
 
 enum Fate {
@@ -595,14 +605,9 @@ impl Setup {
             // `sample` finds by testing every sub-triangle's edges at every
             // pixel of the bounding box.
             let spans = self.spans(y);
-            let (mut lo, mut hi) = (i64::MAX, i64::MIN);
-            for &(a, b) in spans[..self.nsubs].iter().filter(|(a, b)| a <= b) {
-                (lo, hi) = (lo.min(a), hi.max(b));
-            }
+            let (lo, hi) = self.union(std::slice::from_ref(&spans));
             for x in lo.max(self.x0)..=hi.min(self.x1) {
-                let Some(s) = spans[..self.nsubs].iter().position(|&(a, b)| a <= x && x <= b) else { continue };
-                let sub = &self.subs[s];
-                if let Some(sample) = self.sample_of(s, sub, x, y, sub.edge_values(x, y)) {
+                if let Some(sample) = self.sample_in(&spans, x, y) {
                     f(y as usize * width + x as usize - base, sample);
                 }
             }
@@ -628,6 +633,23 @@ impl Setup {
             }
         }
         None
+    }
+
+    /// The columns some sub-triangle's span of any of `rows` holds, [lo, hi]
+    /// (empty when lo > hi).
+    fn union(&self, rows: &[[(i64, i64); MAX_POLY - 2]]) -> (i64, i64) {
+        let spans = rows.iter().flat_map(|spans| &spans[..self.nsubs]).filter(|(a, b)| a <= b);
+        spans.fold((i64::MAX, i64::MIN), |(lo, hi), &(a, b)| (lo.min(a), hi.max(b)))
+    }
+
+    /// Pixel (x, y)'s sample from its row's `spans`: the first sub-triangle
+    /// whose span holds x, as [`Setup::sample`] finds it edge by edge.
+    // Called per pixel: out of line it cost 7% more of a render.
+    #[inline(always)]
+    fn sample_in(&self, spans: &[(i64, i64); MAX_POLY - 2], x: i64, y: i64) -> Option<Sample> {
+        let k = spans[..self.nsubs].iter().position(|&(a, b)| a <= x && x <= b)?;
+        let sub = &self.subs[k];
+        self.sample_of(k, sub, x, y, sub.edge_values(x, y))
     }
 
     /// Pixel (x, y)'s sample in sub-triangle `s`, whose centre is inside it
@@ -998,24 +1020,11 @@ fn rasterize_sized(
             let row0 = (ty0 * tile).max(qy0);
             row_spans.clear();
             row_spans.extend((row0..=(ty1 * tile + tile - 1).min(setup.y1 + 1)).map(|y| setup.spans(y)));
-            // A pixel's sample from the spans: what `Setup::sample` finds
-            // by testing every sub-triangle's edges.
-            let sample = |x: i64, y: i64| {
-                let spans = row_spans.get(usize::try_from(y - row0).ok()?)?;
-                let k = spans[..setup.nsubs].iter().position(|&(a, b)| a <= x && x <= b)?;
-                let sub = &setup.subs[k];
-                setup.sample_of(k, sub, x, y, sub.edge_values(x, y))
-            };
+            let sample = |x: i64, y: i64| setup.sample_in(row_spans.get(usize::try_from(y - row0).ok()?)?, x, y);
             for ty in ty0..=ty1 {
                 // Only the tiles some row of this tile row's spans reaches.
                 let rows = ((ty * tile).max(row0) - row0) as usize..((ty * tile + tile) - row0).max(0) as usize;
-                let (lo, hi) = row_spans[rows.start.min(row_spans.len())..rows.end.min(row_spans.len())]
-                    .iter()
-                    .flat_map(|spans| &spans[..setup.nsubs])
-                    .fold(
-                        (i64::MAX, i64::MIN),
-                        |(lo, hi), &(a, b)| if a <= b { (lo.min(a), hi.max(b)) } else { (lo, hi) },
-                    );
+                let (lo, hi) = setup.union(&row_spans[rows.start.min(row_spans.len())..rows.end.min(row_spans.len())]);
                 if lo > hi {
                     continue;
                 }
@@ -1077,7 +1086,6 @@ fn rasterize_sized(
             r
         })
         .collect();
-    let bands = parts.iter().zip(&offsets).map(|((band, n, ..), &at)| (*band, at..at + n)).collect();
     Fragments { all, bands, runs, len }
 }
 
@@ -1133,8 +1141,8 @@ pub struct Fragments {
     /// Every band's fragments, band after band (unused slots between bands
     /// are possible, never referred to).
     all: Vec<Fragment>,
-    /// Each band's rows and its fragments' range of `all`.
-    bands: Vec<(Band, std::ops::Range<usize>)>,
+    /// Each band's rows.
+    bands: Vec<Band>,
     /// In the draw's order.
     runs: Vec<Run>,
     len: usize,
@@ -1185,7 +1193,7 @@ impl Fragments {
     /// Each band's rows, with its runs in the draw's order: (the index of
     /// the run's first fragment in that order, its fragments).
     pub fn by_band(&self) -> impl Iterator<Item = (Band, impl Iterator<Item = (usize, &[Fragment])> + '_)> + '_ {
-        self.bands.iter().enumerate().map(move |(b, (band, _))| {
+        self.bands.iter().enumerate().map(move |(b, band)| {
             (*band, self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.first, &self.all[r.start..r.end])))
         })
     }
@@ -1296,13 +1304,14 @@ mod tests {
                 for pool in [None, pool.as_ref()] {
                     for (d, m) in meshes.iter().enumerate() {
                         let f = rasterize_on(m, d as u32, &camera, &depth, &options, &mut RasterStats::default(), pool);
-                        for (band, range) in &f.bands {
+                        for (band, runs) in f.by_band() {
+                            let emitted: usize = runs.map(|(_, run)| run.len()).sum();
                             assert_eq!(
-                                range.len(),
-                                4 * emitted_quads(&depth, *band, d as u32),
+                                emitted,
+                                4 * emitted_quads(&depth, band, d as u32),
                                 "{scene} {width}x{height} draw {d} {band:?}"
                             );
-                            bands_checked += usize::from(!range.is_empty());
+                            bands_checked += usize::from(emitted > 0);
                         }
                     }
                 }

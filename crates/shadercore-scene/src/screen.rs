@@ -22,6 +22,7 @@
 //! - Bands of blocks run in parallel; every band's work and counts are the
 //!   same whatever the thread count, and counts are integer sums.
 
+use crate::raster::narrow_to_edge;
 use shadercore_batch::image::to_u8_x8;
 use shadercore_batch::json::{self, At, JsonError};
 use shadercore_core::cycle::{GroupStream, Observer};
@@ -266,16 +267,10 @@ impl Setup {
         let (mut lo, mut hi) = (i128::MIN, i128::MAX);
         let row = |y: u32| i128::from(y) * i128::from(SUBPIXEL) + i128::from(SUBPIXEL / 2);
         for &(a, b, c) in edges {
-            let (a, b, c) = (i128::from(a), i128::from(b), i128::from(c));
-            let (first, last) = (b * row(y0), b * row(y1 - 1));
-            let best_row = if every_row { first.min(last) } else { first.max(last) };
-            // a·(SUBPIXEL·x + SUBPIXEL/2) + best_row + c ≥ 0  ⟺  d·x ≥ r
-            let (d, r) = (a * i128::from(SUBPIXEL), -(a * i128::from(SUBPIXEL / 2) + best_row + c));
-            match d.signum() {
-                1 => lo = lo.max(-(-r).div_euclid(d)),
-                -1 => hi = hi.min((-r).div_euclid(-d)),
-                _ if r > 0 => return None,
-                _ => {}
+            let (first, last) = (i128::from(b) * row(y0), i128::from(b) * row(y1 - 1));
+            let row_term = if every_row { first.min(last) } else { first.max(last) };
+            if !narrow_to_edge(i128::from(a), row_term + i128::from(c), i128::from(SUBPIXEL), &mut lo, &mut hi) {
+                return None;
             }
         }
         let clamp = |v: i128| v.clamp(0, i128::from(u32::MAX)) as u32;
