@@ -472,31 +472,33 @@ impl Filter8 for Nearest8 {
     }
 }
 
-/// Eight lanes' RGBA as four channel vectors, by a transpose in registers
-/// rather than 32 scalar stores, which the loads of the channels as vectors
-/// had to wait for (store forwarding fails on a load that spans stores).
+/// Eight lanes' RGBA, given as pairs `[k | k + 4]` (k < 4), as four channel
+/// vectors, by a transpose in registers rather than 32 scalar stores, which
+/// the loads of the channels as vectors had to wait for (store forwarding
+/// fails on a load that spans stores).
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
 #[inline(always)]
-fn channels8(lanes: [wide::f32x4; 8]) -> [[f32; 8]; 4] {
+fn channels_of_pairs(pairs: [wide::f32x8; 4]) -> [[f32; 8]; 4] {
     use wide::{f32x4, f32x8};
     let mut rows = [f32x8::ZERO; 8];
-    for (row, rgba) in rows.iter_mut().zip(lanes) {
-        *row = wide::bytemuck::cast::<[f32x4; 2], f32x8>([rgba, f32x4::ZERO]);
+    for (k, pair) in pairs.into_iter().enumerate() {
+        let [low, high] = wide::bytemuck::cast::<f32x8, [f32x4; 2]>(pair);
+        rows[k] = wide::bytemuck::cast::<[f32x4; 2], f32x8>([low, f32x4::ZERO]);
+        rows[k + 4] = wide::bytemuck::cast::<[f32x4; 2], f32x8>([high, f32x4::ZERO]);
     }
     let t = f32x8::transpose(rows);
     [t[0].to_array(), t[1].to_array(), t[2].to_array(), t[3].to_array()]
 }
 
-/// [`channels8`] on AVX: lanes k and k + 4 side by side in one register,
-/// then a 4×4 transpose within each half, so that every channel is one
+/// [`channels_of_pairs`] on AVX: with lanes k and k + 4 side by side in
+/// one register, a 4×4 transpose within each half makes every channel one
 /// whole register and one whole store.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
 #[inline(always)]
-fn channels8(lanes: [wide::f32x4; 8]) -> [[f32; 8]; 4] {
+fn channels_of_pairs(pairs: [wide::f32x8; 4]) -> [[f32; 8]; 4] {
     use safe_arch::{m256, shuffle_m256, unpack_hi_m256, unpack_lo_m256};
     use wide::bytemuck::cast;
-    use wide::f32x4;
-    let pair = |k: usize| cast::<[f32x4; 2], m256>([lanes[k], lanes[k + 4]]);
+    let pair = |k: usize| cast::<wide::f32x8, m256>(pairs[k]);
     let (p0, p1, p2, p3) = (pair(0), pair(1), pair(2), pair(3));
     let (rg01, rg23) = (unpack_lo_m256(p0, p1), unpack_lo_m256(p2, p3));
     let (ba01, ba23) = (unpack_hi_m256(p0, p1), unpack_hi_m256(p2, p3));
@@ -679,16 +681,18 @@ fn wrap8(i: wide::i32x8, size: i32, wrap: Wrap) -> wide::i32x8 {
 /// One level's lookups for eight lanes: nearest texels, or bilinear taps
 /// addressed either way ([`Taps8`] or [`QuadTaps8`]).
 trait LevelTaps8 {
-    /// Lane `l`'s four channels, [`bilinear`]'s operations in its order
-    /// (or [`nearest`]'s texel).
-    fn filtered(&self, l: usize) -> wide::f32x4;
+    /// The four channels of lanes `k` and `k + 4` (k < 4) side by side,
+    /// `[k | k + 4]`: [`bilinear`]'s operations in its order (or
+    /// [`nearest`]'s texels). Two lanes in one register, so that every step
+    /// serves both.
+    fn filtered_pair(&self, k: usize) -> wide::f32x8;
 }
 
 /// Each lane's nearest texel ([`nearest8`]).
 impl LevelTaps8 for [[f32; 4]; 8] {
     #[inline(always)]
-    fn filtered(&self, l: usize) -> wide::f32x4 {
-        wide::f32x4::new(self[l])
+    fn filtered_pair(&self, k: usize) -> wide::f32x8 {
+        wide::bytemuck::cast([self[k], self[k + 4]])
     }
 }
 
@@ -696,17 +700,41 @@ impl LevelTaps8 for [[f32; 4]; 8] {
 /// one (`blend[l]` on `b`, `blend1[l]` = 1 − that on `a`), into `rgba`. All
 /// eight lanes, without a branch per lane: an inactive lane's addresses are
 /// wrapped into the level too, so it reads some texel, and the caller drops it.
+///
+/// By pairs of lanes k and k + 4 in one register, the layout
+/// [`channels_of_pairs`] transposes from: one blend for two lanes.
 #[inline(always)]
 fn filter_shared<T: LevelTaps8>(a: &T, b: Option<&T>, blend: &[f32; 8], blend1: &[f32; 8], rgba: &mut [[f32; 8]; 4]) {
-    let mut px = [wide::f32x4::ZERO; 8];
-    for (l, px) in px.iter_mut().enumerate() {
-        let near = a.filtered(l);
-        *px = match b {
-            Some(b) => blend_levels(near, b.filtered(l), blend[l], blend1[l]),
+    use wide::f32x8;
+    let (f, f1) = (f32x8::new(*blend), f32x8::new(*blend1));
+    let mut pairs = [f32x8::ZERO; 4];
+    for (k, pair) in pairs.iter_mut().enumerate() {
+        let near = a.filtered_pair(k);
+        // [`blend_levels`] on both lanes.
+        *pair = match b {
+            Some(b) => pair_splat(f1, k) * near + pair_splat(f, k) * b.filtered_pair(k),
             None => near,
         };
     }
-    *rgba = channels8(px);
+    *rgba = channels_of_pairs(pairs);
+}
+
+/// Lanes k and k + 4 (k < 4) of `x`, each four times: `[x_k ×4 | x_(k+4) ×4]`.
+#[inline(always)]
+fn pair_splat(x: wide::f32x8, k: usize) -> wide::f32x8 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        use safe_arch::{m256i, shuffle_av_f32_all_m256};
+        use wide::bytemuck::cast;
+        let (a, b) = (k as i32, k as i32 + 4);
+        cast(shuffle_av_f32_all_m256(cast(x), m256i::from([a, a, a, a, b, b, b, b])))
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    {
+        let x = x.to_array();
+        let (a, b) = (x[k], x[k + 4]);
+        wide::f32x8::new([a, a, a, a, b, b, b, b])
+    }
 }
 
 /// One level's bilinear taps for eight lanes: the four texels' indices
@@ -721,37 +749,38 @@ struct Taps8<'a> {
 /// Eight lanes' bilinear weights: the fractions s and t of the positions,
 /// and 1 − s and 1 − t, each taken once for the eight lanes.
 struct Weights8 {
-    s: [f32; 8],
-    t: [f32; 8],
-    s1: [f32; 8],
-    t1: [f32; 8],
+    s: wide::f32x8,
+    s1: wide::f32x8,
+    t: wide::f32x8,
+    t1: wide::f32x8,
 }
 
 impl Weights8 {
     #[inline(always)]
     fn of(p: &Positions8) -> Weights8 {
         let (s, t, one) = (p.x - p.fx, p.y - p.fy, wide::f32x8::splat(1.0));
-        Weights8 { s: s.to_array(), t: t.to_array(), s1: (one - s).to_array(), t1: (one - t).to_array() }
-    }
-
-    /// Lane `l`'s `[s, 1 − s, t, 1 − t]`.
-    #[inline(always)]
-    fn lane(&self, l: usize) -> [f32; 4] {
-        [self.s[l], self.s1[l], self.t[l], self.t1[l]]
+        Weights8 { s, s1: one - s, t, t1: one - t }
     }
 }
 
 impl LevelTaps8 for Taps8<'_> {
+    /// Each tap of both lanes in one register: [`lerp2`] on two lanes.
     #[inline(always)]
-    fn filtered(&self, l: usize) -> wide::f32x4 {
-        use wide::f32x4;
+    fn filtered_pair(&self, k: usize) -> wide::f32x8 {
+        use wide::bytemuck::cast;
+        use wide::f32x8;
         // The level is a power of two in texels and every index is wrapped
         // into it, so `& last` changes none; it lets the compiler drop the
         // bounds check (an eighth of the sampler's cost when it was `get`).
         let last = self.texels.len().wrapping_sub(1);
-        let fetch = |i: i32| f32x4::new(self.texels.get(i as usize & last).copied().unwrap_or([0.0; 4]));
-        let (p1, p3, p2, p4) = (fetch(self.at[0][l]), fetch(self.at[1][l]), fetch(self.at[2][l]), fetch(self.at[3][l]));
-        lerp2(p1, p3, p2, p4, self.w.lane(l))
+        let fetch = |i: i32| self.texels.get(i as usize & last).copied().unwrap_or([0.0; 4]);
+        let tap = |p: usize| cast::<[[f32; 4]; 2], f32x8>([fetch(self.at[p][k]), fetch(self.at[p][k + 4])]);
+        let (p1, p3, p2, p4) = (tap(0), tap(1), tap(2), tap(3));
+        let w = &self.w;
+        let (s, s1) = (pair_splat(w.s, k), pair_splat(w.s1, k));
+        let top = s1 * p1 + s * p3;
+        let bottom = s1 * p2 + s * p4;
+        pair_splat(w.t1, k) * top + pair_splat(w.t, k) * bottom
     }
 }
 
@@ -857,34 +886,41 @@ struct QuadTaps8<'a> {
     w: Weights8,
 }
 
-/// The record's `[p1 | p2]` and `[p3 | p4]` lerped by s give `[top | bottom]`.
+/// The record's `[p1 | p2]` and `[p3 | p4]` lerped by s give a lane's
+/// `[top | bottom]`; both lanes' tops and both bottoms, each in one
+/// register, are lerped by t together. Every lane's column and row are
+/// wrapped into the level's records, so `no_record` is never called; as a
+/// cold branch the check costs a compare a record, where `get(..).map_or(..)`
+/// took two conditional moves more (2.6% of diffuse_tex's instructions).
 impl LevelTaps8 for QuadTaps8<'_> {
     #[inline(always)]
-    fn filtered(&self, l: usize) -> wide::f32x4 {
+    fn filtered_pair(&self, k: usize) -> wide::f32x8 {
         use wide::bytemuck::cast;
         use wide::{f32x4, f32x8};
-        // Every lane's column and row are wrapped into the level's records,
-        // so `no_record` is never called; as a cold branch the check costs a
-        // compare a record, where `get(..).map_or(..)` took two conditional
-        // moves more (2.6% of diffuse_tex's instructions).
-        let q = match self.quads.get(self.at[l] as usize) {
-            Some(&q) => q,
-            None => no_record(),
+        let rows = |l: usize| {
+            let q = match self.quads.get(self.at[l] as usize) {
+                Some(q) => q,
+                None => no_record(),
+            };
+            let [lo, hi] = cast::<[[f32; 4]; 4], [f32x8; 2]>(q.0);
+            let (s, s1) = (self.w.s.to_array(), self.w.s1.to_array());
+            f32x8::splat(s1[l]) * lo + f32x8::splat(s[l]) * hi
         };
-        let [lo, hi] = cast::<[[f32; 4]; 4], [f32x8; 2]>(q.0);
-        let [s, s1, t, t1] = self.w.lane(l);
-        let rows = f32x8::splat(s1) * lo + f32x8::splat(s) * hi;
-        let [top, bottom] = cast::<f32x8, [f32x4; 2]>(rows);
-        f32x4::splat(t1) * top + f32x4::splat(t) * bottom
+        let [top_k, bottom_k] = cast::<f32x8, [f32x4; 2]>(rows(k));
+        let [top_m, bottom_m] = cast::<f32x8, [f32x4; 2]>(rows(k + 4));
+        let (tops, bottoms) =
+            (cast::<[f32x4; 2], f32x8>([top_k, top_m]), cast::<[f32x4; 2], f32x8>([bottom_k, bottom_m]));
+        pair_splat(self.w.t1, k) * tops + pair_splat(self.w.t, k) * bottoms
     }
 }
 
 /// What a record index outside the level would read (none is: see
 /// `QuadTaps8`'s `filtered`); cold, so that the check stays a branch.
 #[cold]
-fn no_record() -> Quad {
+fn no_record() -> &'static Quad {
     debug_assert!(false, "a footprint record index outside its level");
-    Quad([[0.0; 4]; 4])
+    static NONE: Quad = Quad([[0.0; 4]; 4]);
+    &NONE
 }
 
 /// The record column of integer position `i` (x0 or y0) on an axis of
