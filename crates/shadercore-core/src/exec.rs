@@ -1023,7 +1023,10 @@ impl Context {
         let mut active = exec;
         let mut texels = 0u64;
         let kind_index = Counts::sample_kind(&sampler, kind);
-        if !collect && shadercore_texture::sample8_applies(tex, &sampler) {
+        // Depth comparison (shadow maps) on eight lanes, reading the
+        // reference from the coordinate's third component.
+        let compare8 = !collect && shadercore_texture::sample8_compare_applies(tex, &sampler);
+        if compare8 || (!collect && shadercore_texture::sample8_applies(tex, &sampler)) {
             // Eight lanes at a time where the texture allows it; bit-identical
             // to the lane-by-lane loop below, which takes any lane left over.
             let mut r = shadercore_texture::Samples8::default();
@@ -1043,7 +1046,13 @@ impl Context {
                 let (u, v) = (lanes8(c_at), lanes8(c_at + stride));
                 let mut lam = [0.0f32; 8];
                 lam.copy_from_slice(&lambda[base..base + CHUNK]);
-                if !shadercore_texture::sample8_into(tex, &sampler, &u, &v, &lam, mask, &mut r) {
+                let sampled = if compare8 {
+                    let reference = lanes8(c_at + 2 * stride);
+                    shadercore_texture::sample8_compare_into(tex, &sampler, &u, &v, &reference, &lam, mask, &mut r)
+                } else {
+                    shadercore_texture::sample8_into(tex, &sampler, &u, &v, &lam, mask, &mut r)
+                };
+                if !sampled {
                     continue;
                 }
                 // Written as the ALU writes: whole under a full mask, else

@@ -369,6 +369,104 @@ pub fn sample8_into(
     }
 }
 
+/// Whether [`sample8_compare_into`] can serve `sampler` on `tex`: depth
+/// comparison (a shadow map's percentage-closer filtering) with bilinear
+/// filtering both ways, on a texture of one level that is not a cube map,
+/// each side a power of two unless it clamps.
+pub fn sample8_compare_applies(tex: &Texture, sampler: &Sampler) -> bool {
+    let base = tex.base();
+    let side = |size: u32, wrap: Wrap| wrap == Wrap::Clamp || size.is_power_of_two();
+    tex.kind() != TextureKind::Cube
+        && sampler.compare.is_some()
+        && sampler.min == Filter::Bilinear
+        && sampler.mag == Filter::Bilinear
+        && tex.levels() == 1
+        && side(base.width(), sampler.wrap_u)
+        && side(base.height(), sampler.wrap_v)
+}
+
+/// [`sample_texture`] with depth comparison for the lanes `mask` of eight at
+/// once, when [`sample8_compare_applies`]: lane l compares `reference[l]`
+/// with the depth of each of its four taps, and [`bilinear`] filters the
+/// passes (1) and failures (0) in its operations and order, so every lane's
+/// result is bit-identical. What lanes outside `mask` hold is not specified.
+/// False when a lane of `mask` is outside the ±2^30-texel window: sample
+/// those lanes one by one. One level and one filter: every lane reads four
+/// texels of the base level, whatever its LOD.
+#[allow(clippy::too_many_arguments)]
+pub fn sample8_compare_into(
+    tex: &Texture,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    reference: &[f32; 8],
+    lambda: &[f32; 8],
+    mask: u8,
+    out: &mut Samples8,
+) -> bool {
+    use wide::{f32x8, i32x8};
+    let Some(op) = sampler.compare else {
+        return false;
+    };
+    if mask == 0 {
+        *out = Samples8::EMPTY;
+        return true;
+    }
+    let img = tex.base();
+    let (w, h) = (img.width() as i32, img.height() as i32);
+    let p = positions8(u, v, i32x8::splat(w), i32x8::splat(h));
+    if p.inside & mask != mask {
+        return false;
+    }
+    let lod = final_lod8(sampler, lambda).to_array();
+    out.taps = [Filter::Bilinear.taps(); 8];
+    out.lod = lod;
+    out.minified = lod.map(|l| l > 0.0);
+    // The same LOD gives the same minification and LOD bucket.
+    let lead = lod[mask.trailing_zeros() as usize].to_bits();
+    out.shared = lanes8(mask).all(|l| lod[l].to_bits() == lead);
+    let (x0, y0) = (p.fx.trunc_int(), p.fy.trunc_int());
+    let one = i32x8::splat(1);
+    let (xi0, xi1) = (wrap8(x0, w, sampler.wrap_u), wrap8(x0 + one, w, sampler.wrap_u));
+    let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one, h, sampler.wrap_v));
+    let wv = i32x8::splat(w);
+    let (row0, row1) = (yi0 * wv, yi1 * wv);
+    let texels = img.texels();
+    // Every index is wrapped into the level (a lane outside `mask` too), so
+    // the fallback is never read.
+    let depth = |at: i32x8| {
+        let at = at.to_array();
+        f32x8::new(std::array::from_fn(|l| texels.get(at[l] as usize).map_or(0.0, |t| t[0])))
+    };
+    let r = f32x8::new(*reference);
+    let (pass, fail) = (f32x8::splat(1.0), f32x8::splat(0.0));
+    // `Compare::passes(reference, depth)` on eight lanes, as 1 or 0 (the
+    // compare's all-ones mask on 1.0's bits).
+    let value = |d: f32x8| match op {
+        Compare::Never => fail,
+        Compare::Less => r.simd_lt(d) & pass,
+        Compare::LessEqual => r.simd_le(d) & pass,
+        Compare::Equal => r.simd_eq(d) & pass,
+        Compare::NotEqual => r.simd_ne(d) & pass,
+        Compare::GreaterEqual => r.simd_ge(d) & pass,
+        Compare::Greater => r.simd_gt(d) & pass,
+        Compare::Always => pass,
+    };
+    let (p1, p3) = (value(depth(row0 + xi0)), value(depth(row0 + xi1)));
+    let (p2, p4) = (value(depth(row1 + xi0)), value(depth(row1 + xi1)));
+    let (s, t) = (p.x - p.fx, p.y - p.fy);
+    let (s1, t1) = (pass - s, pass - t);
+    let lerp = |p1: f32x8, p3: f32x8, p2: f32x8, p4: f32x8| {
+        let top = s1 * p1 + s * p3;
+        let bottom = s1 * p2 + s * p4;
+        t1 * top + t * bottom
+    };
+    // Red, green and blue are the filtered passes; alpha filters four ones.
+    let (shade, alpha) = (lerp(p1, p3, p2, p4), lerp(pass, pass, pass, pass));
+    out.rgba = [shade.to_array(), shade.to_array(), shade.to_array(), alpha.to_array()];
+    true
+}
+
 /// A filter within levels that [`sample8_with`] runs on eight lanes.
 trait Filter8 {
     /// Texels one level's lookup reads.

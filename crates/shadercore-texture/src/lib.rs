@@ -15,8 +15,9 @@ pub mod quads;
 pub mod sampler;
 
 pub use filter::{
-    final_lod, lod_from_derivatives, lod_from_derivatives8, sample, sample8, sample8_applies, sample8_into,
-    sample_texture, sample_texture_touching, wrap_index, Footprint, Footprints8, SampleResult, Samples8,
+    final_lod, lod_from_derivatives, lod_from_derivatives8, sample, sample8, sample8_applies, sample8_compare_applies,
+    sample8_compare_into, sample8_into, sample_texture, sample_texture_touching, wrap_index, Footprint, Footprints8,
+    SampleResult, Samples8,
 };
 pub use image::{Image, TextureError, MAX_TEXTURE_SIZE};
 pub use sampler::{Compare, Filter, FilterKind, MipMode, Sampler, Wrap};

@@ -6,8 +6,9 @@
 
 use proptest::prelude::*;
 use shadercore_texture::{
-    lod_from_derivatives, lod_from_derivatives8, sample8, sample8_applies, sample8_into, sample_texture, Filter,
-    Footprint, Footprints8, MipMode, Sampler, Samples8, Texture, Wrap,
+    lod_from_derivatives, lod_from_derivatives8, sample8, sample8_applies, sample8_compare_applies,
+    sample8_compare_into, sample8_into, sample_texture, Compare, Filter, Footprint, Footprints8, MipMode, Sampler,
+    Samples8, Texture, Wrap,
 };
 
 fn texture(log_w: u32, log_h: u32, seed: u32) -> Texture {
@@ -125,6 +126,107 @@ proptest! {
             }
         }
     }
+}
+
+/// A depth texture of `w` × `h` texels: depths in steps of 1/255, so that
+/// references land on them exactly, and with `nan` a NaN every 7 texels.
+fn depth_texture(w: u32, h: u32, seed: u32, nan: bool) -> Texture {
+    let depths: Vec<f32> = (0..w * h)
+        .map(|i| {
+            let x = i.wrapping_mul(2_654_435_761).wrapping_add(seed);
+            if nan && i % 7 == 3 {
+                f32::NAN
+            } else {
+                (x >> 8 & 0xff) as f32 / 255.0
+            }
+        })
+        .collect();
+    Texture::depth(w, h, &depths).unwrap()
+}
+
+fn compare() -> impl Strategy<Value = Compare> {
+    prop::sample::select(Compare::NAMES.map(|(_, op)| op).to_vec())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+    /// Depth comparison on eight lanes (shadow maps) against lane by lane:
+    /// every lane's value, taps, LOD and minification bit-identical, for
+    /// every comparison, on sides of any length under clamp and of powers of
+    /// two under every wrap, with references on the texels' depths, NaN and
+    /// ±Inf, and coordinates past the ±2^30-texel window, where it declines.
+    #[test]
+    fn eight_comparisons_equal_lane_by_lane(
+        (w, h) in prop_oneof![(1u32..40, 1u32..40), (0u32..6, 0u32..6).prop_map(|(a, b)| (1 << a, 1 << b))],
+        seed in any::<u32>(), nan in any::<bool>(),
+        wrap_u in wrap(), wrap_v in wrap(), op in compare(),
+        bias in prop_oneof![Just(0.0f32), -2.0f32..2.0],
+        u in prop::array::uniform8(coordinate()), v in prop::array::uniform8(coordinate()),
+        reference in prop::array::uniform8(prop_oneof![
+            4 => 0.0f32..1.0,
+            4 => (0u32..256).prop_map(|k| k as f32 / 255.0),
+            1 => prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(f32::NEG_INFINITY), Just(-0.0f32)],
+        ]),
+        lambda in prop::array::uniform8(prop_oneof![Just(0.0f32), -3.0f32..3.0, Just(f32::NAN)]),
+        mask in any::<u8>(),
+    ) {
+        let tex = depth_texture(w, h, seed, nan);
+        let sampler = Sampler {
+            mag: Filter::Bilinear, min: Filter::Bilinear, wrap_u, wrap_v, compare: Some(op), lod_bias: bias,
+            ..Sampler::default()
+        };
+        let covered = |size: u32, wrap: Wrap| wrap == Wrap::Clamp || size.is_power_of_two();
+        prop_assert_eq!(sample8_compare_applies(&tex, &sampler), covered(w, wrap_u) && covered(h, wrap_v));
+        if !sample8_compare_applies(&tex, &sampler) {
+            return Ok(());
+        }
+        // Into samples another call left behind, as the core reuses one.
+        let mut r = Samples8::default();
+        let (u2, v2, lambda2) = (v, u, lambda.map(|x| x + 1.5));
+        sample8_compare_into(&tex, &sampler, &u2, &v2, &reference, &lambda2, !mask, &mut r);
+        let sampled = sample8_compare_into(&tex, &sampler, &u, &v, &reference, &lambda, mask, &mut r);
+        let in_window = |x: f32| x.is_nan() || x.abs() < 1e7;
+        let expect = (0..8).filter(|l| mask >> l & 1 != 0).all(|l| in_window(u[l]) && in_window(v[l]));
+        prop_assert_eq!(sampled, expect);
+        if !sampled {
+            return Ok(());
+        }
+        for l in (0..8).filter(|l| mask >> l & 1 != 0) {
+            let want = sample_texture(&tex, &sampler, [u[l], v[l], reference[l]], lambda[l]);
+            let got = [r.rgba[0][l], r.rgba[1][l], r.rgba[2][l], r.rgba[3][l]];
+            prop_assert_eq!(got.map(f32::to_bits), want.rgba.map(f32::to_bits), "lane {}", l);
+            prop_assert_eq!((r.taps[l], r.lod[l].to_bits(), r.minified[l]), (want.taps, want.lod.to_bits(), want.minified));
+        }
+        if r.shared {
+            let first = mask.trailing_zeros() as usize;
+            for l in (0..8).filter(|l| mask >> l & 1 != 0) {
+                prop_assert_eq!(r.lod[l].to_bits(), r.lod[first].to_bits());
+            }
+        }
+    }
+}
+
+/// Comparison with nearest filtering, a mip chain or a cube map takes the
+/// lane-by-lane path, as does a side that is not a power of two unless it
+/// clamps.
+#[test]
+fn comparison_declines_what_it_does_not_cover() {
+    let tex = depth_texture(6, 5, 1, false);
+    let s = Sampler {
+        mag: Filter::Bilinear,
+        min: Filter::Bilinear,
+        compare: Some(Compare::LessEqual),
+        ..Sampler::default()
+    };
+    assert!(sample8_compare_applies(&tex, &Sampler { wrap_u: Wrap::Clamp, wrap_v: Wrap::Clamp, ..s }));
+    assert!(!sample8_compare_applies(&tex, &Sampler { wrap_u: Wrap::Repeat, wrap_v: Wrap::Clamp, ..s }));
+    let clamp = Sampler { wrap_u: Wrap::Clamp, wrap_v: Wrap::Clamp, ..s };
+    assert!(!sample8_compare_applies(&tex, &Sampler { min: Filter::Nearest, ..clamp }));
+    assert!(!sample8_compare_applies(&tex, &Sampler { mag: Filter::Nearest, ..clamp }));
+    assert!(!sample8_compare_applies(&tex, &Sampler { compare: None, ..clamp }));
+    // A colour texture compares its red channel; with a mip chain it declines.
+    assert!(sample8_compare_applies(&Texture::new(4, 4, vec![[0.5; 4]; 16]).unwrap(), &clamp));
+    assert!(!sample8_compare_applies(&texture(2, 2, 1), &clamp));
 }
 
 /// Sides that are not powers of two, and different filters within and
