@@ -1014,6 +1014,11 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
         }
     }
     let kept = done.len();
+    // Every row again at the end, in grid order, only for what needs them
+    // there: a resumed file rewritten, the JSON, the plot. Kept for nothing,
+    // building and freeing them was a serial 15 ms at the end of a
+    // 2432-point sweep on two threads.
+    let rows_at_end = kept > 0 || a.json.is_some() || a.plot.is_some();
     let todo: Vec<&Planned> =
         selected.iter().enumerate().filter(|(k, _)| !done.contains_key(k)).map(|(_, p)| p).collect();
     let todo_pos: Vec<usize> =
@@ -1100,7 +1105,9 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
                 match r {
                     Ok(stats) => {
                         lines.push_str(&csv_line(&row_of(p, &stats)));
-                        done.insert(todo_pos[next], stats);
+                        if rows_at_end {
+                            done.insert(todo_pos[next], stats);
+                        }
                     }
                     Err(e) => {
                         failure = Some(Failure(format!("point {} ({}): {e}", p.index, describe(&header, &p.params))));
@@ -1126,16 +1133,18 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
     if let Some(f) = failure {
         return Err(f);
     }
-    // In grid order, as an uninterrupted run writes it.
-    let rows: Vec<Vec<String>> = done.iter().map(|(&k, stats)| row_of(&selected[k], stats)).collect();
-    if kept > 0 {
-        let mut text = csv_line(&header);
-        for r in &rows {
-            text.push_str(&csv_line(r));
+    if rows_at_end {
+        // In grid order, as an uninterrupted run writes it.
+        let rows: Vec<Vec<String>> = done.iter().map(|(&k, stats)| row_of(&selected[k], stats)).collect();
+        if kept > 0 {
+            let mut text = csv_line(&header);
+            for r in &rows {
+                text.push_str(&csv_line(r));
+            }
+            crate::write_file(&a.out, text.as_bytes())?;
         }
-        crate::write_file(&a.out, text.as_bytes())?;
+        write_json_and_plot(&header, &rows, a.json.as_deref(), a.plot.as_deref())?;
     }
-    write_json_and_plot(&header, &rows, a.json.as_deref(), a.plot.as_deref())?;
     let shard = a.shard.map_or(String::new(), |s| format!(" (shard {}/{} of {total})", s.k, s.n));
     let resumed = if a.resume { format!("{kept} kept from the earlier run, ") } else { String::new() };
     println!(
