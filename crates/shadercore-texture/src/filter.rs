@@ -370,16 +370,14 @@ pub fn sample8_into(
 }
 
 /// Whether [`sample8_compare_into`] can serve `sampler` on `tex`: depth
-/// comparison (a shadow map's percentage-closer filtering) with bilinear
-/// filtering both ways, on a texture of one level that is not a cube map,
-/// each side a power of two unless it clamps.
+/// comparison (a shadow map's percentage-closer filtering, or its hard
+/// nearest form) with either filter each way, on a texture of one level that
+/// is not a cube map, each side a power of two unless it clamps.
 pub fn sample8_compare_applies(tex: &Texture, sampler: &Sampler) -> bool {
     let base = tex.base();
     let side = |size: u32, wrap: Wrap| wrap == Wrap::Clamp || size.is_power_of_two();
     tex.kind() != TextureKind::Cube
         && sampler.compare.is_some()
-        && sampler.min == Filter::Bilinear
-        && sampler.mag == Filter::Bilinear
         && tex.levels() == 1
         && side(base.width(), sampler.wrap_u)
         && side(base.height(), sampler.wrap_v)
@@ -387,12 +385,13 @@ pub fn sample8_compare_applies(tex: &Texture, sampler: &Sampler) -> bool {
 
 /// [`sample_texture`] with depth comparison for the lanes `mask` of eight at
 /// once, when [`sample8_compare_applies`]: lane l compares `reference[l]`
-/// with the depth of each of its four taps, and [`bilinear`] filters the
-/// passes (1) and failures (0) in its operations and order, so every lane's
-/// result is bit-identical. What lanes outside `mask` hold is not specified.
-/// False when a lane of `mask` is outside the ±2^30-texel window: sample
-/// those lanes one by one. One level and one filter: every lane reads four
-/// texels of the base level, whatever its LOD.
+/// with the depth of each of its taps, and its filter ([`nearest`] or
+/// [`bilinear`], the sampler's `min` where its LOD is above 0, else `mag`,
+/// as [`sample_face`] chooses) weighs the passes (1) and failures (0) in its
+/// operations and order, so every lane's result is bit-identical. What lanes
+/// outside `mask` hold is not specified. False when a lane of `mask` is
+/// outside the ±2^30-texel window: sample those lanes one by one. One level:
+/// every lane reads the base level, whatever its LOD.
 #[allow(clippy::too_many_arguments)]
 pub fn sample8_compare_into(
     tex: &Texture,
@@ -414,30 +413,30 @@ pub fn sample8_compare_into(
     }
     let img = tex.base();
     let (w, h) = (img.width() as i32, img.height() as i32);
-    let p = positions8(u, v, i32x8::splat(w), i32x8::splat(h));
-    if p.inside & mask != mask {
-        return false;
-    }
-    let lod = final_lod8(sampler, lambda).to_array();
-    out.taps = [Filter::Bilinear.taps(); 8];
+    let lod8 = final_lod8(sampler, lambda);
+    let lod = lod8.to_array();
+    // `sample_face` magnifies where the LOD is at most 0 (so a NaN minifies).
+    let minified = !(lod8.simd_le(f32x8::splat(0.0)).to_bitmask() as u8);
+    // The lanes whose filter (min where minified, else mag) is bilinear.
+    let bilinear_lanes = match (sampler.min, sampler.mag) {
+        (Filter::Bilinear, Filter::Bilinear) => 0xff,
+        (Filter::Nearest, Filter::Nearest) => 0,
+        (Filter::Bilinear, Filter::Nearest) => minified,
+        (Filter::Nearest, Filter::Bilinear) => !minified,
+    };
+    out.taps = match bilinear_lanes {
+        0xff => [Filter::Bilinear.taps(); 8],
+        0 => [Filter::Nearest.taps(); 8],
+        _ => std::array::from_fn(|l| {
+            if bilinear_lanes >> l & 1 != 0 { Filter::Bilinear } else { Filter::Nearest }.taps()
+        }),
+    };
     out.lod = lod;
-    out.minified = lod.map(|l| l > 0.0);
-    // The same LOD gives the same minification and LOD bucket.
+    out.minified = std::array::from_fn(|l| minified >> l & 1 != 0);
+    // The same LOD gives the same minification, filter and LOD bucket.
     let lead = lod[mask.trailing_zeros() as usize].to_bits();
     out.shared = lanes8(mask).all(|l| lod[l].to_bits() == lead);
-    let (x0, y0) = (p.fx.trunc_int(), p.fy.trunc_int());
-    let one = i32x8::splat(1);
-    let (xi0, xi1) = (wrap8(x0, w, sampler.wrap_u), wrap8(x0 + one, w, sampler.wrap_u));
-    let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one, h, sampler.wrap_v));
-    let wv = i32x8::splat(w);
-    let (row0, row1) = (yi0 * wv, yi1 * wv);
     let texels = img.texels();
-    // Every index is wrapped into the level (a lane outside `mask` too), so
-    // the fallback is never read.
-    let depth = |at: i32x8| {
-        let at = at.to_array();
-        f32x8::new(std::array::from_fn(|l| texels.get(at[l] as usize).map_or(0.0, |t| t[0])))
-    };
     let r = f32x8::new(*reference);
     let (pass, fail) = (f32x8::splat(1.0), f32x8::splat(0.0));
     // `Compare::passes(reference, depth)` on eight lanes, as 1 or 0 (the
@@ -452,19 +451,89 @@ pub fn sample8_compare_into(
         Compare::Greater => r.simd_gt(d) & pass,
         Compare::Always => pass,
     };
-    let (p1, p3) = (value(depth(row0 + xi0)), value(depth(row0 + xi1)));
-    let (p2, p4) = (value(depth(row1 + xi0)), value(depth(row1 + xi1)));
-    let (s, t) = (p.x - p.fx, p.y - p.fy);
-    let (s1, t1) = (pass - s, pass - t);
-    let lerp = |p1: f32x8, p3: f32x8, p2: f32x8, p4: f32x8| {
-        let top = s1 * p1 + s * p3;
-        let bottom = s1 * p2 + s * p4;
-        t1 * top + t * bottom
+    let at = Compared8 { texels, w, h, sampler, u, v };
+    let on_bilinear = bilinear_lanes & mask;
+    let filtered = if on_bilinear == mask {
+        at.bilinear(mask, value)
+    } else if on_bilinear == 0 {
+        at.nearest(mask, value)
+    } else {
+        // Lanes on both sides of LOD 0 with different filters: both, then
+        // each lane's own.
+        at.bilinear(on_bilinear, value).zip(at.nearest(mask & !on_bilinear, value)).map(|(b, n)| {
+            let lanes = i32x8::new(std::array::from_fn(|l| -((bilinear_lanes >> l & 1) as i32)));
+            let lanes: f32x8 = wide::bytemuck::cast(lanes);
+            (lanes.select(b.0, n.0), lanes.select(b.1, n.1))
+        })
     };
-    // Red, green and blue are the filtered passes; alpha filters four ones.
-    let (shade, alpha) = (lerp(p1, p3, p2, p4), lerp(pass, pass, pass, pass));
+    let Some((shade, alpha)) = filtered else {
+        return false;
+    };
     out.rgba = [shade.to_array(), shade.to_array(), shade.to_array(), alpha.to_array()];
     true
+}
+
+/// Eight lanes' comparison lookups on one level ([`sample8_compare_into`]):
+/// each filter's shade (the weighed passes) and alpha for the lanes `lanes`,
+/// or `None` if one of them is outside the ±2^30-texel window. `value` maps
+/// a tap's depths to 1 where the comparison passes and 0 where it fails.
+struct Compared8<'a> {
+    texels: &'a [[f32; 4]],
+    w: i32,
+    h: i32,
+    sampler: &'a Sampler,
+    u: &'a [f32; 8],
+    v: &'a [f32; 8],
+}
+
+impl Compared8<'_> {
+    /// The depths at eight indices, each wrapped into the level (a lane
+    /// outside the mask too), so the fallback is never read.
+    #[inline(always)]
+    fn depths(&self, at: wide::i32x8) -> wide::f32x8 {
+        let at = at.to_array();
+        wide::f32x8::new(std::array::from_fn(|l| self.texels.get(at[l] as usize).map_or(0.0, |t| t[0])))
+    }
+
+    /// [`bilinear`]'s operations in its order; alpha weighs four ones.
+    #[inline(always)]
+    fn bilinear(&self, lanes: u8, value: impl Fn(wide::f32x8) -> wide::f32x8) -> Option<(wide::f32x8, wide::f32x8)> {
+        use wide::{f32x8, i32x8};
+        let (w, h, sampler) = (self.w, self.h, self.sampler);
+        let p = positions8(self.u, self.v, i32x8::splat(w), i32x8::splat(h));
+        if p.inside & lanes != lanes {
+            return None;
+        }
+        let (x0, y0) = (p.fx.trunc_int(), p.fy.trunc_int());
+        let one = i32x8::splat(1);
+        let (xi0, xi1) = (wrap8(x0, w, sampler.wrap_u), wrap8(x0 + one, w, sampler.wrap_u));
+        let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one, h, sampler.wrap_v));
+        let (row0, row1) = (yi0 * i32x8::splat(w), yi1 * i32x8::splat(w));
+        let (p1, p3) = (value(self.depths(row0 + xi0)), value(self.depths(row0 + xi1)));
+        let (p2, p4) = (value(self.depths(row1 + xi0)), value(self.depths(row1 + xi1)));
+        let pass = f32x8::splat(1.0);
+        let (s, t) = (p.x - p.fx, p.y - p.fy);
+        let (s1, t1) = (pass - s, pass - t);
+        let lerp = |p1: f32x8, p3: f32x8, p2: f32x8, p4: f32x8| {
+            let top = s1 * p1 + s * p3;
+            let bottom = s1 * p2 + s * p4;
+            t1 * top + t * bottom
+        };
+        Some((lerp(p1, p3, p2, p4), lerp(pass, pass, pass, pass)))
+    }
+
+    /// [`nearest`]'s one tap; alpha is its 1.
+    #[inline(always)]
+    fn nearest(&self, lanes: u8, value: impl Fn(wide::f32x8) -> wide::f32x8) -> Option<(wide::f32x8, wide::f32x8)> {
+        use wide::{f32x8, i32x8};
+        let (w, h, sampler) = (self.w, self.h, self.sampler);
+        let (x, y, inside) = nearest_positions8(self.u, self.v, i32x8::splat(w), i32x8::splat(h));
+        if inside & lanes != lanes {
+            return None;
+        }
+        let (x, y) = (wrap8(x, w, sampler.wrap_u), wrap8(y, h, sampler.wrap_v));
+        Some((value(self.depths(y * i32x8::splat(w) + x)), f32x8::splat(1.0)))
+    }
 }
 
 /// A filter within levels that [`sample8_with`] runs on eight lanes.

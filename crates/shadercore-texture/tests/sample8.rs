@@ -36,6 +36,10 @@ fn wrap() -> impl Strategy<Value = Wrap> {
     prop_oneof![Just(Wrap::Repeat), Just(Wrap::Clamp), Just(Wrap::Mirror)]
 }
 
+fn filter() -> impl Strategy<Value = Filter> {
+    prop_oneof![Just(Filter::Nearest), Just(Filter::Bilinear)]
+}
+
 fn mip() -> impl Strategy<Value = MipMode> {
     prop_oneof![Just(MipMode::None), Just(MipMode::Nearest), Just(MipMode::Linear)]
 }
@@ -152,14 +156,16 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]
     /// Depth comparison on eight lanes (shadow maps) against lane by lane:
     /// every lane's value, taps, LOD and minification bit-identical, for
-    /// every comparison, on sides of any length under clamp and of powers of
-    /// two under every wrap, with references on the texels' depths, NaN and
-    /// ±Inf, and coordinates past the ±2^30-texel window, where it declines.
+    /// every comparison and either filter each way (so lanes on both sides
+    /// of LOD 0 can take different filters in one call), on sides of any
+    /// length under clamp and of powers of two under every wrap, with
+    /// references on the texels' depths, NaN and ±Inf, and coordinates past
+    /// the ±2^30-texel window, where it declines.
     #[test]
     fn eight_comparisons_equal_lane_by_lane(
         (w, h) in prop_oneof![(1u32..40, 1u32..40), (0u32..6, 0u32..6).prop_map(|(a, b)| (1 << a, 1 << b))],
         seed in any::<u32>(), nan in any::<bool>(),
-        wrap_u in wrap(), wrap_v in wrap(), op in compare(),
+        wrap_u in wrap(), wrap_v in wrap(), op in compare(), mag in filter(), min in filter(),
         bias in prop_oneof![Just(0.0f32), -2.0f32..2.0],
         u in prop::array::uniform8(coordinate()), v in prop::array::uniform8(coordinate()),
         reference in prop::array::uniform8(prop_oneof![
@@ -172,7 +178,7 @@ proptest! {
     ) {
         let tex = depth_texture(w, h, seed, nan);
         let sampler = Sampler {
-            mag: Filter::Bilinear, min: Filter::Bilinear, wrap_u, wrap_v, compare: Some(op), lod_bias: bias,
+            mag, min, wrap_u, wrap_v, compare: Some(op), lod_bias: bias,
             ..Sampler::default()
         };
         let covered = |size: u32, wrap: Wrap| wrap == Wrap::Clamp || size.is_power_of_two();
@@ -206,9 +212,9 @@ proptest! {
     }
 }
 
-/// Comparison with nearest filtering, a mip chain or a cube map takes the
-/// lane-by-lane path, as does a side that is not a power of two unless it
-/// clamps.
+/// Comparison on a mip chain or a cube map takes the lane-by-lane path, as
+/// does a side that is not a power of two unless it clamps; either filter
+/// each way is served.
 #[test]
 fn comparison_declines_what_it_does_not_cover() {
     let tex = depth_texture(6, 5, 1, false);
@@ -221,8 +227,9 @@ fn comparison_declines_what_it_does_not_cover() {
     assert!(sample8_compare_applies(&tex, &Sampler { wrap_u: Wrap::Clamp, wrap_v: Wrap::Clamp, ..s }));
     assert!(!sample8_compare_applies(&tex, &Sampler { wrap_u: Wrap::Repeat, wrap_v: Wrap::Clamp, ..s }));
     let clamp = Sampler { wrap_u: Wrap::Clamp, wrap_v: Wrap::Clamp, ..s };
-    assert!(!sample8_compare_applies(&tex, &Sampler { min: Filter::Nearest, ..clamp }));
-    assert!(!sample8_compare_applies(&tex, &Sampler { mag: Filter::Nearest, ..clamp }));
+    assert!(sample8_compare_applies(&tex, &Sampler { min: Filter::Nearest, ..clamp }));
+    assert!(sample8_compare_applies(&tex, &Sampler { mag: Filter::Nearest, ..clamp }));
+    assert!(sample8_compare_applies(&tex, &Sampler { mag: Filter::Nearest, min: Filter::Nearest, ..clamp }));
     assert!(!sample8_compare_applies(&tex, &Sampler { compare: None, ..clamp }));
     // A colour texture compares its red channel; with a mip chain it declines.
     assert!(sample8_compare_applies(&Texture::new(4, 4, vec![[0.5; 4]; 16]).unwrap(), &clamp));
