@@ -70,6 +70,35 @@ fn chunks<const N: usize>(regs: &[[Cell<f32x8>; N]], slot: u16) -> &[Cell<f32x8>
     }
 }
 
+/// Chunk `c` of a fused normalize ([`Context::normalize3`]): `slots` are
+/// t, a.x, a.y, a.z and the three destinations; `whole` each instruction's
+/// whole write. Each step reads and writes the cells, as the instructions
+/// one after the other would.
+#[inline(always)]
+fn normalize3_chunk<const P: u8, const F: bool>(
+    slots: [&Cell<f32x8>; 7],
+    whole: [bool; 5],
+    exec: u64,
+    c: usize,
+    lane_masks: &[f32x8; 8],
+) {
+    // A chunk with no running lane keeps its values.
+    if !F && (exec >> (c * CHUNK)) & 0xff == 0 {
+        return;
+    }
+    let write = |to: &Cell<f32x8>, v: f32x8, whole: bool| {
+        to.set(if F || whole { v } else { lane_masks[c].select(v, to.get()) });
+    };
+    let [t, x, y, z, o0, o1, o2] = slots;
+    let (x0, x1, x2) = (x.get(), y.get(), z.get());
+    write(t, finish::<P>((x0 * x0 + x1 * x1) + x2 * x2), whole[0]);
+    let r = if P == P_FAST { fast::vector::rsq(t.get()) } else { m::rsq(t.get()) };
+    write(t, finish::<P>(r), whole[1]);
+    write(o0, finish::<P>(x.get() * t.get()), whole[2]);
+    write(o1, finish::<P>(y.get() * t.get()), whole[3]);
+    write(o2, finish::<P>(z.get() * t.get()), whole[4]);
+}
+
 /// Out of line and taking the slot by value: a panic message formatted in
 /// place would make every ALU instruction store its operand slots to the
 /// stack first, for this path that a valid kernel never takes.
@@ -1215,7 +1244,8 @@ impl Context {
             // A straight ALU run within the budget goes in one step; anything
             // else (and a run that would pass the budget, to stop at its exact pc) one instruction at a time.
             if len > 1 && self.issued_in_group + len <= self.budget {
-                let ops = &kernel.ops[pc..end];
+                // Executed with its fused instructions; counted as its own.
+                let ops = kernel.blocks.fused(pc).unwrap_or(&kernel.ops[pc..end]);
                 // Packing needs a mask that leaves fewer chunks packed than the group's.
                 let packed = if self.full {
                     None
@@ -1290,6 +1320,7 @@ impl Context {
             Opcode::Sin => self.unary_outlined::<P, N, F>(op, m::sin),
             Opcode::Cos => self.unary_outlined::<P, N, F>(op, m::cos),
             Opcode::Pow => self.binary_outlined::<P, N, F>(op, m::pow),
+            Opcode::Dp3 if op.normalize.is_some() => self.normalize3::<P, N, F>(op),
             Opcode::Dp3 => {
                 let [a, b, _] = op.src;
                 let (a1, a2) = (Self::component(a, 1), Self::component(a, 2));
@@ -1310,6 +1341,43 @@ impl Context {
             Opcode::Ddy => self.derivative::<P, N, F>(op, true),
             // Not ALU instructions: `step_as` runs them.
             _ => debug_assert!(false, "{:?} is not an ALU instruction", op.opcode),
+        }
+    }
+
+    /// A fused normalize ([`Normalize3`](crate::kernel::Normalize3)): its
+    /// five instructions a chunk at a time, each reading and writing the
+    /// register file as it would alone, so slots that overlap read what they
+    /// would read in turn; the same operations in the same order as `dp3`,
+    /// `rsq` and `mul`, so the same bits.
+    #[inline(always)]
+    fn normalize3<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp) {
+        let Some(fused) = op.normalize else {
+            return;
+        };
+        let a = op.src[0].slot;
+        let [o0, o1, o2] = fused.outs;
+        let (exec, lane_masks) = (self.exec, &self.lane_masks);
+        if N > 1 {
+            // The chunk count known: each slot one `[Cell; N]` (one bounds
+            // check a slot, none a chunk), and the chunk loop unrolls.
+            let (regs, _) = Cell::from_mut(&mut self.regs[..]).as_slice_of_cells().as_chunks::<N>();
+            // Written out, not an array map: that was a call.
+            let at = |s: u16| chunks::<N>(regs, s);
+            let slots = [at(op.dst), at(a), at(a + 1), at(a + 2), at(o0), at(o1), at(o2)];
+            for c in 0..N {
+                normalize3_chunk::<P, F>(slots.map(|s| &s[c]), fused.whole, exec, c, lane_masks);
+            }
+        } else {
+            let n = if N == 0 { self.chunks } else { N };
+            let regs = Cell::from_mut(&mut self.regs[..]).as_slice_of_cells();
+            let slot = |s: u16| -> &[Cell<f32x8>] {
+                let at = s as usize * n;
+                &regs[at..at + n]
+            };
+            let slots = [slot(op.dst), slot(a), slot(a + 1), slot(a + 2), slot(o0), slot(o1), slot(o2)];
+            for c in 0..n {
+                normalize3_chunk::<P, F>(slots.map(|s| &s[c]), fused.whole, exec, c, lane_masks);
+            }
         }
     }
 

@@ -45,6 +45,42 @@ pub struct MicroOp {
     /// No source has a modifier (`-`, `abs`): the ALU's one test for the
     /// plain path, where checking each source's was a load and a test apiece.
     pub plain: bool,
+    /// Set only in a run's fused list ([`Blocks::fused`]): this `dp3` and the
+    /// four instructions after it normalize a vector ([`Normalize3`]).
+    pub normalize: Option<Normalize3>,
+}
+
+/// `dp3 t, a, a; rsq t, t; mul x, a.x, t; mul y, a.y, t; mul z, a.z, t`
+/// (every source plain), the `normalize` of shaders, run as one instruction:
+/// each chunk takes the five in their order, through the register file, so
+/// any overlap of t, a and x, y, z reads what five instructions would. It
+/// saves four dispatches and decodes a group.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Normalize3 {
+    /// The three `mul`s' destinations.
+    pub outs: [u16; 3],
+    /// Each of the five instructions' [`MicroOp::writes_whole`].
+    pub whole: [bool; 5],
+}
+
+impl Normalize3 {
+    /// The normalize that starts at `ops[0]`, if it does.
+    fn at(ops: &[MicroOp]) -> Option<Normalize3> {
+        let [dp3, rsq, muls @ ..] = ops.get(..5)? else {
+            return None;
+        };
+        let (t, a) = (dp3.dst, dp3.src[0].slot);
+        let plain = ops[..5].iter().all(|op| op.plain);
+        let is_rsq = rsq.opcode == Opcode::Rsq && rsq.dst == t && rsq.src[0].slot == t;
+        let is_dp3 = dp3.opcode == Opcode::Dp3 && dp3.src[1].slot == a;
+        let is_mul =
+            |k: usize, op: &MicroOp| op.opcode == Opcode::Mul && op.src[0].slot == a + k as u16 && op.src[1].slot == t;
+        let muls_ok = muls.iter().enumerate().all(|(k, op)| is_mul(k, op));
+        (plain && is_dp3 && is_rsq && muls_ok).then(|| Normalize3 {
+            outs: [muls[0].dst, muls[1].dst, muls[2].dst],
+            whole: std::array::from_fn(|k| ops[k].writes_whole),
+        })
+    }
 }
 
 /// Whether a uniform `bound` of `max(x, bound)` (`upper` false) or
@@ -118,6 +154,9 @@ pub struct Blocks {
     /// Per pc where a run starts: how it runs on its lanes packed together,
     /// where it may ([`PackPlan`]).
     plans: Vec<Option<Box<PackPlan>>>,
+    /// Per pc where a run starts: the run with its fused instructions
+    /// ([`Normalize3`]) where it has any.
+    fused: Vec<Option<Box<[MicroOp]>>>,
 }
 
 /// What a run needs to compute on its running lanes packed into as few
@@ -176,6 +215,25 @@ impl PackPlan {
     }
 }
 
+/// The run `ops` with each [`Normalize3`] as one instruction, if it has one.
+fn fuse(ops: &[MicroOp]) -> Option<Box<[MicroOp]>> {
+    let mut fused = Vec::with_capacity(ops.len());
+    let mut pc = 0;
+    while pc < ops.len() {
+        match Normalize3::at(&ops[pc..]) {
+            Some(n) => {
+                fused.push(MicroOp { normalize: Some(n), ..ops[pc] });
+                pc += 5;
+            }
+            None => {
+                fused.push(ops[pc]);
+                pc += 1;
+            }
+        }
+    }
+    (fused.len() < ops.len()).then(|| fused.into_boxed_slice())
+}
+
 impl Blocks {
     /// The runs of `ops`; `reads[pc]`: the register slots instruction pc
     /// reads; `kept(end)`: the slots that may be read after a run that ends
@@ -187,6 +245,7 @@ impl Blocks {
             opcodes: Vec::new(),
             alu_end: (0..ops.len() as u32).collect(),
             plans: vec![None; ops.len()],
+            fused: vec![None; ops.len()],
         };
         let mut start = 0;
         while start < ops.len() {
@@ -206,6 +265,7 @@ impl Blocks {
             blocks.alu_end[start..end].fill(end as u32);
             blocks.summary[start] = (first, blocks.opcodes.len() as u32);
             blocks.plans[start] = PackPlan::new(&ops[start..end], &reads[start..end], &kept(end)).map(Box::new);
+            blocks.fused[start] = fuse(&ops[start..end]);
             start = end;
         }
         blocks
@@ -240,6 +300,13 @@ impl Blocks {
     #[inline(always)]
     pub fn plan(&self, pc: usize) -> Option<&PackPlan> {
         self.plans[pc].as_deref()
+    }
+
+    /// The run that starts at `pc` with its fused instructions, where it has
+    /// any: what a whole run executes (its counts are the instructions').
+    #[inline(always)]
+    pub fn fused(&self, pc: usize) -> Option<&[MicroOp]> {
+        self.fused[pc].as_deref()
     }
 
     /// The opcodes of the run that starts at `pc`, with their numbers of instructions.
@@ -375,6 +442,7 @@ impl Kernel {
                 select_bounds: 0,
                 writes_whole: whole[pc],
                 plain: true,
+                normalize: None,
             };
             if let Some(Operand::Src(Src { base: SrcBase::Reg(r), .. })) = instr.operands.get(1) {
                 op.coord3 = instr.opcode.class() == shadercore_isa::OpClass::Tex && r.index + 2 < r.file.size();

@@ -87,6 +87,71 @@ proptest! {
     }
 }
 
+/// A program around one `normalize` (`dp3 t, a, a; rsq t, t; mul x, a.x, t;
+/// mul y, a.y, t; mul z, a.z, t`), which `Kernel::compile` fuses into one
+/// instruction: a from the inputs or the temporaries it first fills, t, x,
+/// y and z any temporaries (so they may overlap a and one another), the
+/// whole inside a divergent `if` or not, with more work after it. Some cases
+/// are near misses that must not fuse: a modifier on a source, two
+/// components swapped, or a `mul` by another register than t. Returns the
+/// text and whether it fuses.
+fn normalize_program() -> impl Strategy<Value = (String, bool)> {
+    let reg = || prop_oneof![(0u8..4).prop_map(|i| format!("v{i}")), (0u8..6).prop_map(|i| format!("r{i}"))];
+    let miss = prop_oneof![4 => Just(None), 1 => (0u8..3).prop_map(Some)];
+    (reg(), (0u8..6, 0u8..6, 0u8..6, 0u8..6), any::<bool>(), miss, any::<bool>()).prop_map(
+        |(a, (t, x, y, z), divergent, miss, after)| {
+            let (file, base) = a.split_at(1);
+            let base: u8 = base.parse().unwrap();
+            let comp = |k: u8| format!("{file}{}", base + k);
+            let mut text = String::new();
+            for i in 0..8 {
+                text += &format!("mov r{i}, v{}\n", (i + 3) % 8);
+            }
+            if divergent {
+                text += "if v7\n";
+            }
+            let neg = if miss == Some(0) { "-" } else { "" };
+            let (first, second) = if miss == Some(1) { (comp(1), comp(0)) } else { (comp(0), comp(1)) };
+            let by = if miss == Some(2) { format!("r{}", (t + 1) % 6) } else { format!("r{t}") };
+            text += &format!("dp3 r{t}, {a}, {a}\nrsq r{t}, r{t}\n");
+            text += &format!("mul r{x}, {first}, r{t}\nmul r{y}, {neg}{second}, r{t}\nmul r{z}, {}, {by}\n", comp(2));
+            if after {
+                text += &format!("add r{x}, r{x}, r{t}\n");
+            }
+            if divergent {
+                text += "endif\n";
+            }
+            for (o, r) in [x, y, z, t].iter().enumerate() {
+                text += &format!("mov o{o}, r{r}\n");
+            }
+            (text, miss.is_none())
+        },
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// A fused `normalize` computes what its five instructions compute, in
+    /// every precision, at every width (and packed), whatever registers it
+    /// overlaps, and is fused where it should be.
+    #[test]
+    fn fused_normalize_matches_the_interpreter(
+        (text, fuses) in normalize_program(),
+        batch in batch(),
+        lanes in 8usize..=64,
+        precision in prop::sample::select(PRECISIONS.to_vec()),
+    ) {
+        let program = assemble(&text);
+        let kernel = Kernel::compile(&program, &batch).unwrap();
+        let dp3 = kernel.ops.iter().position(|op| op.opcode == shadercore_isa::Opcode::Dp3).unwrap();
+        // The run holding the dp3 starts at or before it.
+        let fused = (0..=dp3).filter_map(|pc| kernel.blocks.fused(pc)).flatten().any(|op| op.normalize.is_some());
+        prop_assert_eq!(fused, fuses, "fused\n{}", text);
+        check(&program, &batch, lanes, precision)?;
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Running small programs in every mode.
 
