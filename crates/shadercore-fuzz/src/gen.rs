@@ -125,6 +125,24 @@ struct ProgramGen<'u, 'a> {
 }
 
 impl ProgramGen<'_, '_> {
+    /// `dp3 t, a, a; rsq t, t; mul x, a.x, t; mul y, a.y, t; mul z, a.z, t`,
+    /// which the core runs as one fused instruction, with any registers
+    /// (overlapping or not).
+    fn normalize(&mut self) -> Result<()> {
+        let a = read_reg(self.u, 3)?;
+        // Read back, so a temporary (an output is write-only).
+        let t = reg(RegFile::Temp, self.u.int_in_range(0..=7)?);
+        let (dp3, rsq, mul) = (Opcode::Dp3, Opcode::Rsq, Opcode::Mul);
+        let (va, vt) = (Operand::Src(Src::reg(a)), Operand::Src(Src::reg(t)));
+        self.out.push(Instruction::new(dp3, vec![Operand::Dst(t), va, va]));
+        self.out.push(Instruction::new(rsq, vec![Operand::Dst(t), vt]));
+        for k in 0..3 {
+            let out = Operand::Dst(dst(self.u, 1)?);
+            self.out.push(Instruction::new(mul, vec![out, Operand::Src(Src::reg(a.offset(k))), vt]));
+        }
+        Ok(())
+    }
+
     fn block(&mut self, depth: usize, loops: usize) -> Result<()> {
         let n = self.u.int_in_range(0u8..=6)?;
         for _ in 0..n {
@@ -132,11 +150,12 @@ impl ProgramGen<'_, '_> {
                 return Ok(());
             }
             match self.u.int_in_range(0u8..=15)? {
-                0..=7 => {
+                0..=6 => {
                     let op = *self.u.choose(&ALU_OPS)?;
                     let i = instruction(self.u, op)?;
                     self.out.push(i);
                 }
+                7 => self.normalize()?,
                 8 | 9 => {
                     let op = *self.u.choose(&[Opcode::Sample, Opcode::SampleL, Opcode::SampleB])?;
                     let i = instruction(self.u, op)?;

@@ -254,7 +254,8 @@ mod tests {
     use super::*;
 
     /// Random byte strings reach every comparison, on every batch shape, and
-    /// the generated programs use every opcode: the target tests what it claims.
+    /// the generated programs use every opcode and hold fused normalizes:
+    /// the target tests what it claims.
     #[test]
     fn random_bytes_reach_every_check() {
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
@@ -267,11 +268,17 @@ mod tests {
         let mut total = Reached::default();
         let mut shapes = std::collections::BTreeSet::new();
         let mut opcodes = std::collections::BTreeSet::new();
+        // Normalizes the core fuses (the generator writes the idiom).
+        let mut normalizes = 0;
         for _ in 0..400 {
             let len = 64 + (next() % 700) as usize;
             let data: Vec<u8> = (0..len).map(|_| next() as u8).collect();
             let case = Case::generate(&mut Unstructured::new(&data)).unwrap();
             opcodes.extend(case.program.instructions.iter().map(|i| i.opcode));
+            if let Ok(kernel) = Kernel::compile(&case.program, &case.batch) {
+                let fused = (0..kernel.ops.len()).filter_map(|pc| kernel.blocks.fused(pc)).flatten();
+                normalizes += fused.filter(|op| op.normalize.is_some()).count();
+            }
             shapes.insert(format!("{:?}", case.shape));
             let r = check(&case);
             total.modes_compared |= r.modes_compared;
@@ -293,5 +300,6 @@ mod tests {
         assert_eq!(shapes.len(), 4, "{shapes:?}");
         let missing: Vec<_> = shadercore_isa::Opcode::ALL.iter().filter(|o| !opcodes.contains(o)).collect();
         assert!(missing.is_empty(), "never generated: {missing:?}");
+        assert!(normalizes > 0, "no fused normalize was generated");
     }
 }
