@@ -87,22 +87,46 @@ proptest! {
     }
 }
 
-/// A program around one `normalize` (`dp3 t, a, a; rsq t, t; mul x, a.x, t;
-/// mul y, a.y, t; mul z, a.z, t`), which `Kernel::compile` fuses into one
-/// instruction: a from the inputs or the temporaries it first fills, t, x,
-/// y and z any temporaries (so they may overlap a and one another), the
-/// whole inside a divergent `if` or not, with more work after it. Some cases
-/// are near misses that must not fuse: a modifier on a source, two
-/// components swapped, or a `mul` by another register than t. Returns the
-/// text and whether it fuses.
-fn normalize_program() -> impl Strategy<Value = (String, bool)> {
+/// One `normalize` (`dp3 t, a, a; rsq t, t; mul x, a.x, t; mul y, a.y, t;
+/// mul z, a.z, t`): a from the inputs or the temporaries, t, x, y and z any
+/// temporaries (so they may overlap a and one another). `miss` makes it a
+/// near miss that must not fuse: 0 a modifier on a source, 1 two components
+/// swapped, 2 a `mul` by another register than t, 3 `rsq` writing another
+/// register, 4 `rsq` reading another, 5 `dp3` of a with another vector.
+fn normalize_text(a: &str, [t, x, y, z]: [u8; 4], miss: Option<u8>) -> String {
+    let (file, base) = a.split_at(1);
+    let base: u8 = base.parse().unwrap();
+    let comp = |k: u8| format!("{file}{}", base + k);
+    let other = (t + 1) % 6;
+    let neg = if miss == Some(0) { "-" } else { "" };
+    let (first, second) = if miss == Some(1) { (comp(1), comp(0)) } else { (comp(0), comp(1)) };
+    let by = if miss == Some(2) { format!("r{other}") } else { format!("r{t}") };
+    let rsq = match miss {
+        Some(3) => format!("rsq r{other}, r{t}"),
+        Some(4) => format!("rsq r{t}, r{other}"),
+        _ => format!("rsq r{t}, r{t}"),
+    };
+    let b = if miss == Some(5) { "v4".to_string() } else { a.to_string() };
+    format!(
+        "dp3 r{t}, {a}, {b}\n{rsq}\nmul r{x}, {first}, r{t}\nmul r{y}, {neg}{second}, r{t}\nmul r{z}, {}, {by}\n",
+        comp(2)
+    )
+}
+
+/// A program around a `normalize` (and, sometimes, a second one right after
+/// it), which `Kernel::compile` fuses into one instruction each: the whole
+/// inside a divergent `if` or not, with more work after it, and each of t,
+/// x, y and z of the first either read after the `if` (moved to an output)
+/// or dead there (overwritten), so that the five writes mix blends and whole
+/// writes under a divergent mask. Returns the text and how many normalizes
+/// fuse.
+fn normalize_program() -> impl Strategy<Value = (String, usize)> {
     let reg = || prop_oneof![(0u8..4).prop_map(|i| format!("v{i}")), (0u8..6).prop_map(|i| format!("r{i}"))];
-    let miss = prop_oneof![4 => Just(None), 1 => (0u8..3).prop_map(Some)];
-    (reg(), (0u8..6, 0u8..6, 0u8..6, 0u8..6), any::<bool>(), miss, any::<bool>()).prop_map(
-        |(a, (t, x, y, z), divergent, miss, after)| {
-            let (file, base) = a.split_at(1);
-            let base: u8 = base.parse().unwrap();
-            let comp = |k: u8| format!("{file}{}", base + k);
+    let regs = || prop::array::uniform4(0u8..6);
+    let miss = prop_oneof![3 => Just(None), 1 => (0u8..6).prop_map(Some)];
+    let second = prop::option::weighted(0.3, (reg(), regs()));
+    (reg(), regs(), any::<bool>(), miss, any::<bool>(), prop::array::uniform4(any::<bool>()), second).prop_map(
+        |(a, r, divergent, miss, after, live, second)| {
             let mut text = String::new();
             for i in 0..8 {
                 text += &format!("mov r{i}, v{}\n", (i + 3) % 8);
@@ -110,21 +134,37 @@ fn normalize_program() -> impl Strategy<Value = (String, bool)> {
             if divergent {
                 text += "if v7\n";
             }
-            let neg = if miss == Some(0) { "-" } else { "" };
-            let (first, second) = if miss == Some(1) { (comp(1), comp(0)) } else { (comp(0), comp(1)) };
-            let by = if miss == Some(2) { format!("r{}", (t + 1) % 6) } else { format!("r{t}") };
-            text += &format!("dp3 r{t}, {a}, {a}\nrsq r{t}, r{t}\n");
-            text += &format!("mul r{x}, {first}, r{t}\nmul r{y}, {neg}{second}, r{t}\nmul r{z}, {}, {by}\n", comp(2));
+            text += &normalize_text(&a, r, miss);
+            let mut fused = usize::from(miss.is_none());
+            if let Some((a2, r2)) = &second {
+                text += &normalize_text(a2, *r2, None);
+                fused += 1;
+            }
             if after {
-                text += &format!("add r{x}, r{x}, r{t}\n");
+                text += &format!("add r{}, r{}, r{}\n", r[1], r[1], r[0]);
             }
             if divergent {
                 text += "endif\n";
             }
-            for (o, r) in [x, y, z, t].iter().enumerate() {
-                text += &format!("mov o{o}, r{r}\n");
+            // t, x, y, z of the first: read after the `if`, or dead there.
+            let [t, x, y, z] = r;
+            let mut o = 0;
+            for (reg, live) in [x, y, z, t].into_iter().zip(live) {
+                if live {
+                    text += &format!("mov o{o}, r{reg}\n");
+                    o += 1;
+                }
             }
-            (text, miss.is_none())
+            for (reg, live) in [x, y, z, t].into_iter().zip(live) {
+                if !live {
+                    text += &format!("mov r{reg}, l(2.0)\n");
+                }
+            }
+            // The second normalize's results, so that they are checked too.
+            if let Some((_, [t2, x2, _, z2])) = second {
+                text += &format!("add o{o}, r{x2}, r{z2}\nmov o7, r{t2}\n");
+            }
+            (text, fused)
         },
     )
 }
@@ -133,21 +173,20 @@ proptest! {
     #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::default() })]
 
     /// A fused `normalize` computes what its five instructions compute, in
-    /// every precision, at every width (and packed), whatever registers it
-    /// overlaps, and is fused where it should be.
+    /// every precision, at every width (often a bundled one, and packed),
+    /// whatever registers it overlaps and whichever of its writes are whole,
+    /// and exactly the normalizes fuse.
     #[test]
     fn fused_normalize_matches_the_interpreter(
         (text, fuses) in normalize_program(),
         batch in batch(),
-        lanes in 8usize..=64,
+        lanes in prop_oneof![prop::sample::select(vec![8usize, 16, 32, 64]), 8usize..=64],
         precision in prop::sample::select(PRECISIONS.to_vec()),
     ) {
         let program = assemble(&text);
         let kernel = Kernel::compile(&program, &batch).unwrap();
-        let dp3 = kernel.ops.iter().position(|op| op.opcode == shadercore_isa::Opcode::Dp3).unwrap();
-        // The run holding the dp3 starts at or before it.
-        let fused = (0..=dp3).filter_map(|pc| kernel.blocks.fused(pc)).flatten().any(|op| op.normalize.is_some());
-        prop_assert_eq!(fused, fuses, "fused\n{}", text);
+        let fused = (0..kernel.ops.len()).filter_map(|pc| kernel.blocks.fused(pc)).flatten();
+        prop_assert_eq!(fused.filter(|op| op.normalize.is_some()).count(), fuses, "fused\n{}", text);
         check(&program, &batch, lanes, precision)?;
     }
 }
