@@ -275,3 +275,63 @@ fn counting_corner_cases() {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Depth comparison (a shadow map) through the core's `sample`, which
+    /// takes eight lanes at a time where it can, against the scalar texture
+    /// unit lane by lane: a list of quads whose coordinates shrink or stretch
+    /// the map (so that quads' LODs, from their coarse derivatives, fall on
+    /// both sides of 0, and a sampler whose `min` and `mag` differ filters
+    /// neighbouring quads differently), any comparison, filters and wraps,
+    /// NaN depths and infinite references. Every output bit for bit.
+    #[test]
+    fn depth_comparison_matches_the_scalar_sampler(
+        (tw, th) in (1u32..12, 1u32..12),
+        depths in prop::collection::vec(prop_oneof![9 => 0.0f32..1.0, 1 => Just(f32::NAN)], 144),
+        quads in 1usize..40,
+        steps in prop::collection::vec((0.002f32..0.5, 0.002f32..0.5), 40),
+        reference in prop::collection::vec(prop_oneof![9 => 0.0f32..1.0, 1 => Just(f32::INFINITY)], 160),
+        mag in prop_oneof![Just(Filter::Nearest), Just(Filter::Bilinear)],
+        min in prop_oneof![Just(Filter::Nearest), Just(Filter::Bilinear)],
+        wrap in prop_oneof![Just(Wrap::Clamp), Just(Wrap::Repeat), Just(Wrap::Mirror)],
+        op in prop::sample::select(shadercore_texture::Compare::NAMES.map(|(_, op)| op).to_vec()),
+        lanes in prop_oneof![prop::sample::select(vec![8usize, 16, 64]), 8usize..=64],
+    ) {
+        let n = 4 * quads;
+        // Quad q's lanes 0..4 at (x, y), (x + du, y), (x, y + dv), (x + du, y + dv).
+        let corner = |f: usize| {
+            let (q, k) = (f / 4, f % 4);
+            let (du, dv) = steps[q];
+            let (x, y) = (q as f32 * 0.37 - 2.0, q as f32 * 0.23 - 1.0);
+            (x + (k % 2) as f32 * du, y + (k / 2) as f32 * dv)
+        };
+        let mut batch = Batch::new(n);
+        batch.quad_helpers = Some(vec![false; n]);
+        batch.set_input(0, (0..n).map(|f| corner(f).0).collect());
+        batch.set_input(1, (0..n).map(|f| corner(f).1).collect());
+        batch.set_input(2, reference[..n].to_vec());
+        let tex = Texture::depth(tw, th, &depths[..(tw * th) as usize]).unwrap();
+        let sampler = Sampler { mag, min, wrap_u: wrap, wrap_v: wrap, compare: Some(op), ..Sampler::default() };
+        batch.textures[0] = Some(tex.clone());
+        batch.samplers[0] = Some(sampler);
+        let program = shadercore_isa::assemble("case.sasm", "sample o0, v0, t0, s0\n").unwrap().program;
+        let run = run_functional(&program, &batch, &RunConfig::new(lanes).unwrap()).unwrap();
+        for (f, &r) in reference[..n].iter().enumerate() {
+            // The core's coarse derivatives: the quad's lanes 1 and 2 less its lane 0.
+            let (b, (u, v)) = (f / 4 * 4, corner(f));
+            let ((u0, v0), (u1, v1), (u2, v2)) = (corner(b), corner(b + 1), corner(b + 2));
+            let footprint = shadercore_texture::Footprint { dudx: u1 - u0, dvdx: v1 - v0, dudy: u2 - u0, dvdy: v2 - v0 };
+            let lambda = shadercore_texture::lod_from_derivatives(footprint, tw, th);
+            let want = shadercore_texture::sample_texture(&tex, &sampler, [u, v, r], lambda).rgba;
+            for (k, want) in want.into_iter().enumerate() {
+                let got = run.outputs.values[k][f];
+                prop_assert!(
+                    got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                    "W = {}, fragment {}, channel {}: {:?}, the scalar sampler's {:?}", lanes, f, k, got, want
+                );
+            }
+        }
+    }
+}
