@@ -9,7 +9,7 @@
 use std::cell::Cell;
 
 use crate::batch::{interleave_rows, split_row_pair, Batch, ChunkSource, LaneSource, Layout, Span};
-use crate::kernel::{Kernel, MicroOp, PackPlan, SrcRef, ABS, NEG};
+use crate::kernel::{Kernel, MicroOp, Normalize3, PackPlan, SrcRef, ABS, NEG};
 use crate::math::vector as m;
 use crate::math::{f16, fast};
 use crate::pack;
@@ -70,6 +70,22 @@ fn chunks<const N: usize>(regs: &[[Cell<f32x8>; N]], slot: u16) -> &[Cell<f32x8>
     }
 }
 
+/// `dp3`'s sum, in its order: what the instruction and the fused normalize compute.
+#[inline(always)]
+fn dot3([x0, x1, x2]: [f32x8; 3], [y0, y1, y2]: [f32x8; 3]) -> f32x8 {
+    (x0 * y0 + x1 * y1) + x2 * y2
+}
+
+/// `rsq` in precision `P`: the fast approximation under `P_FAST`.
+#[inline(always)]
+fn rsq<const P: u8>(x: f32x8) -> f32x8 {
+    if P == P_FAST {
+        fast::vector::rsq(x)
+    } else {
+        m::rsq(x)
+    }
+}
+
 /// Chunk `c` of a fused normalize ([`Context::normalize3`]): `slots` are
 /// t, a.x, a.y, a.z and the three destinations; `whole` each instruction's
 /// whole write. Each step reads and writes the cells, as the instructions
@@ -90,10 +106,9 @@ fn normalize3_chunk<const P: u8, const F: bool>(
         to.set(if F || whole { v } else { lane_masks[c].select(v, to.get()) });
     };
     let [t, x, y, z, o0, o1, o2] = slots;
-    let (x0, x1, x2) = (x.get(), y.get(), z.get());
-    write(t, finish::<P>((x0 * x0 + x1 * x1) + x2 * x2), whole[0]);
-    let r = if P == P_FAST { fast::vector::rsq(t.get()) } else { m::rsq(t.get()) };
-    write(t, finish::<P>(r), whole[1]);
+    let a = [x.get(), y.get(), z.get()];
+    write(t, finish::<P>(dot3(a, a)), whole[0]);
+    write(t, finish::<P>(rsq::<P>(t.get())), whole[1]);
     write(o0, finish::<P>(x.get() * t.get()), whole[2]);
     write(o1, finish::<P>(y.get() * t.get()), whole[3]);
     write(o2, finish::<P>(z.get() * t.get()), whole[4]);
@@ -1307,28 +1322,29 @@ impl Context {
                 _ => self.alu::<P, N, 3, F>(op, op.src, |[a, lo, hi]| m::min(m::max(a, lo), hi)),
             },
             Opcode::Rcp if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rcp),
-            Opcode::Rsq if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::rsq),
             Opcode::Sqrt if P == P_FAST => self.unary::<P, N, F>(op, fast::vector::sqrt),
             Opcode::Exp2 if P == P_FAST => self.unary_outlined::<P, N, F>(op, fast::vector::exp2),
             Opcode::Log2 if P == P_FAST => self.unary_outlined::<P, N, F>(op, fast::vector::log2),
             Opcode::Pow if P == P_FAST => self.binary_outlined::<P, N, F>(op, fast::vector::pow),
             Opcode::Rcp => self.unary::<P, N, F>(op, |a| f32x8::splat(1.0) / a),
-            Opcode::Rsq => self.unary::<P, N, F>(op, m::rsq),
+            Opcode::Rsq => self.unary::<P, N, F>(op, rsq::<P>),
             Opcode::Sqrt => self.unary::<P, N, F>(op, |a| a.sqrt()),
             Opcode::Exp2 => self.unary_outlined::<P, N, F>(op, m::exp2),
             Opcode::Log2 => self.unary_outlined::<P, N, F>(op, m::log2),
             Opcode::Sin => self.unary_outlined::<P, N, F>(op, m::sin),
             Opcode::Cos => self.unary_outlined::<P, N, F>(op, m::cos),
             Opcode::Pow => self.binary_outlined::<P, N, F>(op, m::pow),
-            Opcode::Dp3 if op.normalize.is_some() => self.normalize3::<P, N, F>(op),
-            Opcode::Dp3 => {
-                let [a, b, _] = op.src;
-                let (a1, a2) = (Self::component(a, 1), Self::component(a, 2));
-                let (b1, b2) = (Self::component(b, 1), Self::component(b, 2));
-                self.alu::<P, N, 6, F>(op, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
-                    (x0 * y0 + x1 * y1) + x2 * y2
-                });
-            }
+            Opcode::Dp3 => match op.normalize {
+                Some(fused) => self.normalize3::<P, N, F>(op, fused),
+                None => {
+                    let [a, b, _] = op.src;
+                    let (a1, a2) = (Self::component(a, 1), Self::component(a, 2));
+                    let (b1, b2) = (Self::component(b, 1), Self::component(b, 2));
+                    self.alu::<P, N, 6, F>(op, [a, a1, a2, b, b1, b2], |[x0, x1, x2, y0, y1, y2]| {
+                        dot3([x0, x1, x2], [y0, y1, y2])
+                    });
+                }
+            },
             Opcode::Floor => self.unary::<P, N, F>(op, m::floor),
             Opcode::Fract => self.unary::<P, N, F>(op, m::fract),
             Opcode::Slt => self.binary::<P, N, F>(op, |a, b| m::bool(a.simd_lt(b))),
@@ -1344,16 +1360,13 @@ impl Context {
         }
     }
 
-    /// A fused normalize ([`Normalize3`](crate::kernel::Normalize3)): its
+    /// A fused normalize ([`Normalize3`]): its
     /// five instructions a chunk at a time, each reading and writing the
     /// register file as it would alone, so slots that overlap read what they
     /// would read in turn; the same operations in the same order as `dp3`,
     /// `rsq` and `mul`, so the same bits.
     #[inline(always)]
-    fn normalize3<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp) {
-        let Some(fused) = op.normalize else {
-            return;
-        };
+    fn normalize3<const P: u8, const N: usize, const F: bool>(&mut self, op: &MicroOp, fused: Normalize3) {
         let a = op.src[0].slot;
         let [o0, o1, o2] = fused.outs;
         let (exec, lane_masks) = (self.exec, &self.lane_masks);

@@ -309,6 +309,11 @@ impl Blocks {
         self.fused[pc].as_deref()
     }
 
+    /// How many normalizes the runs' fused lists hold ([`Normalize3`]).
+    pub fn fused_normalizes(&self) -> usize {
+        self.fused.iter().flatten().flat_map(|run| run.iter()).filter(|op| op.normalize.is_some()).count()
+    }
+
     /// The opcodes of the run that starts at `pc`, with their numbers of instructions.
     #[inline(always)]
     pub fn opcodes(&self, pc: usize) -> &[(Opcode, u32)] {

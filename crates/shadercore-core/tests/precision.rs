@@ -185,8 +185,7 @@ proptest! {
     ) {
         let program = assemble(&text);
         let kernel = Kernel::compile(&program, &batch).unwrap();
-        let fused = (0..kernel.ops.len()).filter_map(|pc| kernel.blocks.fused(pc)).flatten();
-        prop_assert_eq!(fused.filter(|op| op.normalize.is_some()).count(), fuses, "fused\n{}", text);
+        prop_assert_eq!(kernel.blocks.fused_normalizes(), fuses, "fused\n{}", text);
         check(&program, &batch, lanes, precision)?;
     }
 }

@@ -276,8 +276,7 @@ mod tests {
             let case = Case::generate(&mut Unstructured::new(&data)).unwrap();
             opcodes.extend(case.program.instructions.iter().map(|i| i.opcode));
             if let Ok(kernel) = Kernel::compile(&case.program, &case.batch) {
-                let fused = (0..kernel.ops.len()).filter_map(|pc| kernel.blocks.fused(pc)).flatten();
-                normalizes += fused.filter(|op| op.normalize.is_some()).count();
+                normalizes += kernel.blocks.fused_normalizes();
             }
             shapes.insert(format!("{:?}", case.shape));
             let r = check(&case);

@@ -412,7 +412,6 @@ pub fn sample8_compare_into(
         return true;
     }
     let img = tex.base();
-    let (w, h) = (img.width() as i32, img.height() as i32);
     let lod8 = final_lod8(sampler, lambda);
     let lod = lod8.to_array();
     // `sample_face` magnifies where the LOD is at most 0 (so a NaN minifies).
@@ -436,7 +435,6 @@ pub fn sample8_compare_into(
     // The same LOD gives the same minification, filter and LOD bucket.
     let lead = lod[mask.trailing_zeros() as usize].to_bits();
     out.shared = lanes8(mask).all(|l| lod[l].to_bits() == lead);
-    let texels = img.texels();
     let r = f32x8::new(*reference);
     let (pass, fail) = (f32x8::splat(1.0), f32x8::splat(0.0));
     // `Compare::passes(reference, depth)` on eight lanes, as 1 or 0 (the
@@ -451,7 +449,7 @@ pub fn sample8_compare_into(
         Compare::Greater => r.simd_gt(d) & pass,
         Compare::Always => pass,
     };
-    let at = Compared8 { texels, w, h, sampler, u, v };
+    let at = Compared8 { img, sampler, u, v };
     let on_bilinear = bilinear_lanes & mask;
     let filtered = if on_bilinear == mask {
         at.bilinear(mask, value)
@@ -473,14 +471,13 @@ pub fn sample8_compare_into(
     true
 }
 
-/// Eight lanes' comparison lookups on one level ([`sample8_compare_into`]):
-/// each filter's shade (the weighed passes) and alpha for the lanes `lanes`,
-/// or `None` if one of them is outside the ±2^30-texel window. `value` maps
-/// a tap's depths to 1 where the comparison passes and 0 where it fails.
+/// Eight lanes' comparison lookups on one level ([`sample8_compare_into`]),
+/// addressed as colour lookups are ([`taps8`], [`nearest_at8`]): each
+/// filter's shade (the weighed passes) and alpha for the lanes `lanes`, or
+/// `None` if one of them is outside the ±2^30-texel window. `value` maps a
+/// tap's depths to 1 where the comparison passes and 0 where it fails.
 struct Compared8<'a> {
-    texels: &'a [[f32; 4]],
-    w: i32,
-    h: i32,
+    img: &'a Image,
     sampler: &'a Sampler,
     u: &'a [f32; 8],
     v: &'a [f32; 8],
@@ -490,49 +487,25 @@ impl Compared8<'_> {
     /// The depths at eight indices, each wrapped into the level (a lane
     /// outside the mask too), so the fallback is never read.
     #[inline(always)]
-    fn depths(&self, at: wide::i32x8) -> wide::f32x8 {
-        let at = at.to_array();
-        wide::f32x8::new(std::array::from_fn(|l| self.texels.get(at[l] as usize).map_or(0.0, |t| t[0])))
+    fn depths(&self, at: [i32; 8]) -> wide::f32x8 {
+        let texels = self.img.texels();
+        wide::f32x8::new(std::array::from_fn(|l| texels.get(at[l] as usize).map_or(0.0, |t| t[0])))
     }
 
     /// [`bilinear`]'s operations in its order; alpha weighs four ones.
     #[inline(always)]
     fn bilinear(&self, lanes: u8, value: impl Fn(wide::f32x8) -> wide::f32x8) -> Option<(wide::f32x8, wide::f32x8)> {
-        use wide::{f32x8, i32x8};
-        let (w, h, sampler) = (self.w, self.h, self.sampler);
-        let p = positions8(self.u, self.v, i32x8::splat(w), i32x8::splat(h));
-        if p.inside & lanes != lanes {
-            return None;
-        }
-        let (x0, y0) = (p.fx.trunc_int(), p.fy.trunc_int());
-        let one = i32x8::splat(1);
-        let (xi0, xi1) = (wrap8(x0, w, sampler.wrap_u), wrap8(x0 + one, w, sampler.wrap_u));
-        let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one, h, sampler.wrap_v));
-        let (row0, row1) = (yi0 * i32x8::splat(w), yi1 * i32x8::splat(w));
-        let (p1, p3) = (value(self.depths(row0 + xi0)), value(self.depths(row0 + xi1)));
-        let (p2, p4) = (value(self.depths(row1 + xi0)), value(self.depths(row1 + xi1)));
-        let pass = f32x8::splat(1.0);
-        let (s, t) = (p.x - p.fx, p.y - p.fy);
-        let (s1, t1) = (pass - s, pass - t);
-        let lerp = |p1: f32x8, p3: f32x8, p2: f32x8, p4: f32x8| {
-            let top = s1 * p1 + s * p3;
-            let bottom = s1 * p2 + s * p4;
-            t1 * top + t * bottom
-        };
-        Some((lerp(p1, p3, p2, p4), lerp(pass, pass, pass, pass)))
+        let taps = taps8(self.img, self.sampler, self.u, self.v, lanes)?;
+        let [p1, p3, p2, p4] = taps.at.map(|at| value(self.depths(at)));
+        let pass = wide::f32x8::splat(1.0);
+        Some((taps.w.lerp(p1, p3, p2, p4), taps.w.lerp(pass, pass, pass, pass)))
     }
 
     /// [`nearest`]'s one tap; alpha is its 1.
     #[inline(always)]
     fn nearest(&self, lanes: u8, value: impl Fn(wide::f32x8) -> wide::f32x8) -> Option<(wide::f32x8, wide::f32x8)> {
-        use wide::{f32x8, i32x8};
-        let (w, h, sampler) = (self.w, self.h, self.sampler);
-        let (x, y, inside) = nearest_positions8(self.u, self.v, i32x8::splat(w), i32x8::splat(h));
-        if inside & lanes != lanes {
-            return None;
-        }
-        let (x, y) = (wrap8(x, w, sampler.wrap_u), wrap8(y, h, sampler.wrap_v));
-        Some((value(self.depths(y * i32x8::splat(w) + x)), f32x8::splat(1.0)))
+        let at = nearest_at8(self.img, self.sampler, self.u, self.v, lanes)?;
+        Some((value(self.depths(at)), wide::f32x8::splat(1.0)))
     }
 }
 
@@ -769,21 +742,29 @@ fn levels_per_lane(sampler: &Sampler, lod: &[f32; 8], last: usize, mask: u8, per
 /// outside `mask` read some texel of the level.
 #[inline(always)]
 fn nearest8(img: &Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask: u8) -> Option<[[f32; 4]; 8]> {
-    use wide::i32x8;
     if !is_pow2(img) {
         return None;
     }
+    let at = nearest_at8(img, sampler, u, v, mask)?;
+    // Every index is wrapped into the level; `& last` lets the bounds check go.
+    let texels = img.texels();
+    let last = texels.len().wrapping_sub(1);
+    Some(std::array::from_fn(|l| texels.get(at[l] as usize & last).copied().unwrap_or([0.0; 4])))
+}
+
+/// The texel indices [`nearest`] reads for eight lanes on level `img`,
+/// wrapped into it (each side a power of two, or clamped), or `None` when a
+/// lane of `mask` is outside the ±2^30 window.
+#[inline(always)]
+fn nearest_at8(img: &Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask: u8) -> Option<[i32; 8]> {
+    use wide::i32x8;
     let (w, h) = (img.width() as i32, img.height() as i32);
     let (x, y, inside) = nearest_positions8(u, v, i32x8::splat(w), i32x8::splat(h));
     if inside & mask != mask {
         return None;
     }
     let (x, y) = (wrap8(x, w, sampler.wrap_u), wrap8(y, h, sampler.wrap_v));
-    let at = (y * i32x8::splat(w) + x).to_array();
-    // Every index is wrapped into the level; `& last` lets the bounds check go.
-    let texels = img.texels();
-    let last = texels.len().wrapping_sub(1);
-    Some(std::array::from_fn(|l| texels.get(at[l] as usize & last).copied().unwrap_or([0.0; 4])))
+    Some((y * i32x8::splat(w) + x).to_array())
 }
 
 /// The lanes `mask` of (u, v), each read with nearest filtering on its own
@@ -927,6 +908,15 @@ impl Weights8 {
     fn of(p: &Positions8) -> Weights8 {
         let (s, t, one) = (p.x - p.fx, p.y - p.fy, wide::f32x8::splat(1.0));
         Weights8 { s, s1: one - s, t, t1: one - t }
+    }
+
+    /// [`bilinear`]'s weighting of each lane's four taps (one value a lane
+    /// in each of p1, p3, p2, p4), in its order.
+    #[inline(always)]
+    fn lerp(&self, p1: wide::f32x8, p3: wide::f32x8, p2: wide::f32x8, p4: wide::f32x8) -> wide::f32x8 {
+        let top = self.s1 * p1 + self.s * p3;
+        let bottom = self.s1 * p2 + self.s * p4;
+        self.t1 * top + self.t * bottom
     }
 }
 
