@@ -495,10 +495,20 @@ impl Compared8<'_> {
     /// [`bilinear`]'s operations in its order; alpha weighs four ones.
     #[inline(always)]
     fn bilinear(&self, lanes: u8, value: impl Fn(wide::f32x8) -> wide::f32x8) -> Option<(wide::f32x8, wide::f32x8)> {
-        let taps = taps8(self.img, self.sampler, self.u, self.v, lanes)?;
-        let [p1, p3, p2, p4] = taps.at.map(|at| value(self.depths(at)));
-        let pass = wide::f32x8::splat(1.0);
-        Some((taps.w.lerp(p1, p3, p2, p4), taps.w.lerp(pass, pass, pass, pass)))
+        use wide::i32x8;
+        // `taps8`'s addressing, in registers: through its `Taps8` (index
+        // arrays and weights returned in an Option) a shadow render ran 1%
+        // more instructions.
+        let (w, h, p) = level_positions8(self.img, self.u, self.v, lanes)?;
+        let (x0, y0) = (p.fx.trunc_int(), p.fy.trunc_int());
+        let one = i32x8::splat(1);
+        let (xi0, xi1) = (wrap8(x0, w, self.sampler.wrap_u), wrap8(x0 + one, w, self.sampler.wrap_u));
+        let (yi0, yi1) = (wrap8(y0, h, self.sampler.wrap_v), wrap8(y0 + one, h, self.sampler.wrap_v));
+        let (row0, row1) = (yi0 * i32x8::splat(w), yi1 * i32x8::splat(w));
+        let tap = |at: i32x8| value(self.depths(at.to_array()));
+        let (p1, p3, p2, p4) = (tap(row0 + xi0), tap(row0 + xi1), tap(row1 + xi0), tap(row1 + xi1));
+        let (weights, pass) = (Weights8::of(&p), wide::f32x8::splat(1.0));
+        Some((weights.lerp(p1, p3, p2, p4), weights.lerp(pass, pass, pass, pass)))
     }
 
     /// [`nearest`]'s one tap; alpha is its 1.
