@@ -322,3 +322,31 @@ fn exp2_and_log2_edges() {
         assert_eq!(scalar::log2(2f32.powi(k)), k as f32, "log2(2^{k})");
     }
 }
+
+/// Every f32 through the vector exp2, log2, sin and cos (f32 and the fast
+/// precision's) against the scalar specification, bit for bit: the proptests
+/// above sample the space, this covers it (`cargo test --release -p
+/// shadercore-core --test integration math_props:: -- --ignored`, about
+/// five minutes).
+#[test]
+#[ignore]
+fn unary_vector_equals_scalar_exhaustive() {
+    use shadercore_core::math::fast;
+    type Pair = (&'static str, fn(f32x8) -> f32x8, fn(f32) -> f32);
+    let functions: [Pair; 6] = [
+        ("exp2", vector::exp2, scalar::exp2),
+        ("log2", vector::log2, scalar::log2),
+        ("sin", vector::sin, scalar::sin),
+        ("cos", vector::cos, scalar::cos),
+        ("fast exp2", fast::vector::exp2, fast::scalar::exp2),
+        ("fast log2", fast::vector::log2, fast::scalar::log2),
+    ];
+    for (name, v, s) in functions {
+        for base in (0..=u32::MAX).step_by(8) {
+            let xs: [f32; 8] = std::array::from_fn(|k| f32::from_bits(base + k as u32));
+            let got = bits(v(f32x8::from(xs)).to_array());
+            let want = bits(xs.map(s));
+            assert_eq!(got, want, "{name}({xs:?})");
+        }
+    }
+}

@@ -310,11 +310,12 @@ pub mod vector {
     /// [`scalar::exp2_with`](super::scalar) over eight lanes.
     #[inline(always)]
     pub(crate) fn exp2_with(x: f32x8, poly: &[f32]) -> f32x8 {
-        let nan = x.simd_ne(x);
-        let big = x.simd_ge(splat(128.0));
-        let tiny = x.simd_lt(splat(-150.0));
-        let xc = nan.select(splat(0.0), x);
-        let xc = xc.max(splat(-150.0)).min(splat(128.0));
+        // Clamped to [-150, 128], the arithmetic itself gives the scalar's
+        // limits, so they need no selects: at 128, f = 0, p = 1 and
+        // 2^64·2^64 overflows to +Inf; at -150, 2^-75·2^-75 = 2^-150 rounds
+        // (to even) to +0. maxps and minps (`fast_max`, `fast_min`) return
+        // the bound where x is NaN; that lane takes x back at the end.
+        let xc = x.fast_max(splat(-150.0)).fast_min(splat(128.0));
         let n = floor(xc + splat(0.5));
         let f = xc - n;
         let mut p = splat(poly[0]);
@@ -322,13 +323,12 @@ pub mod vector {
             p = p * f + splat(c);
         }
         let p = splat(1.0) + p * f;
-        let ni = n.trunc_int();
+        // n is an integer in [-150, 128]: the plain conversion, no saturation.
+        let ni = n.fast_trunc_int();
         let n1 = ni >> 1;
         let n2 = ni - n1;
         let r = p * pow2i(n1) * pow2i(n2);
-        let r = big.select(splat(f32::INFINITY), r);
-        let r = tiny.select(splat(0.0), r);
-        nan.select(x, r)
+        x.simd_ne(x).select(x, r)
     }
 
     /// [`scalar::log2_reduce`](super::scalar) over eight lanes: (u, e); the
@@ -350,10 +350,10 @@ pub mod vector {
     /// log2's results for NaN, negatives (NaN), 0 (−Inf) and +Inf (+Inf), over `r`.
     #[inline(always)]
     pub(crate) fn log2_specials(x: f32x8, r: f32x8) -> f32x8 {
-        let invalid = x.simd_ne(x) | x.simd_lt(splat(0.0));
         let r = x.simd_eq(splat(0.0)).select(splat(f32::NEG_INFINITY), r);
         let r = x.simd_eq(splat(f32::INFINITY)).select(x, r);
-        invalid.select(splat(f32::NAN), r)
+        // False for NaN and for negatives (-0 is 0): one compare for both.
+        x.simd_ge(splat(0.0)).select(r, splat(f32::NAN))
     }
 
     #[inline(always)]
@@ -392,7 +392,8 @@ pub mod vector {
     fn sincos_reduce(x: f32x8) -> (f32x8, i32x8) {
         let a = abs(x);
         let a = a.simd_le(splat(SIN_T24M1)).select(a, splat(0.0));
-        let j = (splat(FOPI) * a).trunc_int();
+        // FOPI·a < 2^25 here: the plain conversion, no saturation.
+        let j = (splat(FOPI) * a).fast_trunc_int();
         let odd = j & i32x8::splat(1);
         let y = f32x8::from_i32x8(j) + f32x8::from_i32x8(odd);
         let j = (j + odd) & i32x8::splat(7);
