@@ -302,14 +302,59 @@ pub mod vector {
         bytemuck_cast((k + i32x8::splat(127)) << 23)
     }
 
+    /// Eight copies of each coefficient, for [`opaque`].
+    pub(crate) const fn splats<const K: usize>(c: [f32; K]) -> [[f32; 8]; K] {
+        let mut out = [[0.0; 8]; K];
+        let mut k = 0;
+        while k < K {
+            out[k] = [c[k]; 8];
+            k += 1;
+        }
+        out
+    }
+
+    static EXP2_V: [[f32; 8]; 6] = splats(EXP2_P);
+    static LOG2_V: [[f32; 8]; 9] = splats(LOG2_P);
+
+    /// A table of splatted coefficients behind a reference the compiler
+    /// cannot see through, so that each is an operand read from memory
+    /// (`vmulps mem, ...`) instead of a broadcast into a register of its own
+    /// before the instruction: the polynomials have more constants than
+    /// AVX2 has registers, and LLVM rebroadcast most of them on every chunk.
+    #[inline(always)]
+    pub(crate) fn opaque<T>(table: &'static T) -> &'static T {
+        std::hint::black_box(table)
+    }
+
+    /// sin's and cos's constants, splatted, for [`opaque`].
+    struct SinCos {
+        t24m1: [f32; 8],
+        fopi: [f32; 8],
+        dp: [[f32; 8]; 3],
+        losth: [f32; 8],
+        pio4f: [f32; 8],
+        sin_p: [[f32; 8]; 3],
+        cos_p: [[f32; 8]; 3],
+    }
+
+    static SINCOS_V: SinCos = SinCos {
+        t24m1: [SIN_T24M1; 8],
+        fopi: [FOPI; 8],
+        dp: splats([DP1, DP2, DP3]),
+        losth: [SIN_LOSSTH; 8],
+        pio4f: [PIO4F; 8],
+        sin_p: splats(SIN_P),
+        cos_p: splats(COS_P),
+    };
+
     #[inline(always)]
     pub fn exp2(x: f32x8) -> f32x8 {
-        exp2_with(x, &EXP2_P)
+        exp2_with(x, opaque(&EXP2_V))
     }
 
     /// [`scalar::exp2_with`](super::scalar) over eight lanes.
     #[inline(always)]
-    pub(crate) fn exp2_with(x: f32x8, poly: &[f32]) -> f32x8 {
+    pub(crate) fn exp2_with<const K: usize>(x: f32x8, poly: &[[f32; 8]; K]) -> f32x8 {
         // Clamped to [-150, 128], the arithmetic itself gives the scalar's
         // limits, so they need no selects: at 128, f = 0, p = 1 and
         // 2^64·2^64 overflows to +Inf; at -150, 2^-75·2^-75 = 2^-150 rounds
@@ -318,9 +363,9 @@ pub mod vector {
         let xc = x.fast_max(splat(-150.0)).fast_min(splat(128.0));
         let n = floor(xc + splat(0.5));
         let f = xc - n;
-        let mut p = splat(poly[0]);
+        let mut p = f32x8::from(poly[0]);
         for &c in &poly[1..] {
-            p = p * f + splat(c);
+            p = p * f + f32x8::from(c);
         }
         let p = splat(1.0) + p * f;
         // n is an integer in [-150, 128]: the plain conversion, no saturation.
@@ -360,9 +405,10 @@ pub mod vector {
     pub fn log2(x: f32x8) -> f32x8 {
         let (m, e) = log2_reduce(x);
         let z = m * m;
-        let mut p = splat(LOG2_P[0]);
-        for &c in &LOG2_P[1..] {
-            p = p * m + splat(c);
+        let poly = opaque(&LOG2_V);
+        let mut p = f32x8::from(poly[0]);
+        for &c in &poly[1..] {
+            p = p * m + f32x8::from(c);
         }
         let y = m * (z * p) - splat(0.5) * z;
         let mut r = y * splat(LOG2EA);
@@ -389,29 +435,30 @@ pub mod vector {
     /// [`scalar::sin`](super::scalar)'s reduction over eight lanes: (z, j, a),
     /// with lanes that are NaN, infinite or beyond 2^24 - 1 computed on 0.
     #[inline(always)]
-    fn sincos_reduce(x: f32x8) -> (f32x8, i32x8) {
+    fn sincos_reduce(x: f32x8, k: &SinCos) -> (f32x8, i32x8) {
+        let v = f32x8::from;
         let a = abs(x);
-        let a = a.simd_le(splat(SIN_T24M1)).select(a, splat(0.0));
+        let a = a.simd_le(v(k.t24m1)).select(a, splat(0.0));
         // FOPI·a < 2^25 here: the plain conversion, no saturation.
-        let j = (splat(FOPI) * a).fast_trunc_int();
+        let j = (v(k.fopi) * a).fast_trunc_int();
         let odd = j & i32x8::splat(1);
         let y = f32x8::from_i32x8(j) + f32x8::from_i32x8(odd);
         let j = (j + odd) & i32x8::splat(7);
-        let exact = ((a - y * splat(DP1)) - y * splat(DP2)) - y * splat(DP3);
-        let z = a.simd_gt(splat(SIN_LOSSTH)).select(a - y * splat(PIO4F), exact);
+        let exact = ((a - y * v(k.dp[0])) - y * v(k.dp[1])) - y * v(k.dp[2]);
+        let z = a.simd_gt(v(k.losth)).select(a - y * v(k.pio4f), exact);
         (z, j)
     }
 
     #[inline(always)]
-    fn sin_poly(z: f32x8) -> f32x8 {
-        let zz = z * z;
-        ((splat(SIN_P[0]) * zz + splat(SIN_P[1])) * zz + splat(SIN_P[2])) * zz * z + z
+    fn sin_poly(z: f32x8, k: &SinCos) -> f32x8 {
+        let (zz, p) = (z * z, |i: usize| f32x8::from(k.sin_p[i]));
+        ((p(0) * zz + p(1)) * zz + p(2)) * zz * z + z
     }
 
     #[inline(always)]
-    fn cos_poly(z: f32x8) -> f32x8 {
-        let zz = z * z;
-        let y = ((splat(COS_P[0]) * zz + splat(COS_P[1])) * zz + splat(COS_P[2])) * zz * zz;
+    fn cos_poly(z: f32x8, k: &SinCos) -> f32x8 {
+        let (zz, p) = (z * z, |i: usize| f32x8::from(k.cos_p[i]));
+        let y = ((p(0) * zz + p(1)) * zz + p(2)) * zz * zz;
         let y = y - splat(0.5) * zz;
         y + splat(1.0)
     }
@@ -433,17 +480,19 @@ pub mod vector {
 
     #[inline(always)]
     pub fn sin(x: f32x8) -> f32x8 {
-        let (z, j) = sincos_reduce(x);
-        let r = bit_mask(j, 1).select(cos_poly(z), sin_poly(z));
+        let k = opaque(&SINCOS_V);
+        let (z, j) = sincos_reduce(x, k);
+        let r = bit_mask(j, 1).select(cos_poly(z, k), sin_poly(z, k));
         let flip = (bit_mask(j, 2) & splat(-0.0)) ^ (x & splat(-0.0));
         sincos_specials(x, r ^ flip)
     }
 
     #[inline(always)]
     pub fn cos(x: f32x8) -> f32x8 {
-        let (z, j) = sincos_reduce(x);
+        let k = opaque(&SINCOS_V);
+        let (z, j) = sincos_reduce(x, k);
         let swap = bit_mask(j, 1);
-        let r = swap.select(sin_poly(z), cos_poly(z));
+        let r = swap.select(sin_poly(z, k), cos_poly(z, k));
         let flip = (bit_mask(j, 2) ^ swap) & splat(-0.0);
         sincos_specials(x, r ^ flip)
     }
@@ -785,15 +834,19 @@ pub mod fast {
 
         #[inline(always)]
         pub fn exp2(x: f32x8) -> f32x8 {
-            crate::vector::exp2_with(x, &EXP2_P)
+            crate::vector::exp2_with(x, crate::vector::opaque(&EXP2_V))
         }
+
+        static EXP2_V: [[f32; 8]; 3] = crate::vector::splats(EXP2_P);
+        static LOG2_V: [[f32; 8]; 5] = crate::vector::splats(LOG2_Q);
 
         #[inline(always)]
         pub fn log2(x: f32x8) -> f32x8 {
             let (u, e) = crate::vector::log2_reduce(x);
-            let mut q = splat(LOG2_Q[0]);
-            for &c in &LOG2_Q[1..] {
-                q = q * u + splat(c);
+            let poly = crate::vector::opaque(&LOG2_V);
+            let mut q = f32x8::from(poly[0]);
+            for &c in &poly[1..] {
+                q = q * u + f32x8::from(c);
             }
             crate::vector::log2_specials(x, u * q + f32x8::from_i32x8(e))
         }
