@@ -135,6 +135,9 @@ impl Counts {
             self.helper_lane_ops += len * (mask & helpers).count_ones() as u64;
             return issuing;
         }
+        if groups.block_lanes == 8 {
+            return self.lanes_of_bytes(len, mask, helpers, groups.union & present);
+        }
         let mut issuing = 0;
         let mut lanes = 0;
         for &g in &groups.masks {
@@ -148,6 +151,39 @@ impl Counts {
         self.lane_ops += len * active.count_ones() as u64;
         self.helper_lane_ops += len * (active & helpers).count_ones() as u64;
         issuing
+    }
+
+    /// [`Counts::lanes_of_groups`] for groups that are the aligned bytes of
+    /// the mask (8-lane groups bundled, the common case), with the groups'
+    /// lanes in `present`: each byte's count at once (SWAR), and one
+    /// histogram entry when every group issuing has the same count, as in a
+    /// branch that splits each group alike.
+    #[inline(always)]
+    fn lanes_of_bytes(&mut self, len: u64, mask: u64, helpers: u64, present: u64) -> u64 {
+        const LOW: u64 = 0x0101_0101_0101_0101;
+        // Bytes count at most 8, so adding 0x7f carries into no neighbour.
+        let nonzero = |counts: u64| ((counts + 0x7f * LOW) >> 7) & LOW;
+        let issuing = nonzero(byte_counts(present));
+        if issuing == 0 {
+            return 0;
+        }
+        let lanes = issuing * 0xff;
+        let counts = byte_counts(mask) & lanes;
+        let first = (counts >> issuing.trailing_zeros()) & 0xff;
+        if counts == first * issuing {
+            self.active_lanes_histogram[first as usize] += len * issuing.count_ones() as u64;
+        } else {
+            let mut bytes = issuing;
+            while bytes != 0 {
+                let at = bytes.trailing_zeros();
+                bytes &= bytes - 1;
+                self.active_lanes_histogram[((counts >> at) & 0xff) as usize] += len;
+            }
+        }
+        let active = mask & lanes;
+        self.lane_ops += len * active.count_ones() as u64;
+        self.helper_lane_ops += len * (active & helpers).count_ones() as u64;
+        issuing.count_ones() as u64
     }
 
     /// A branch under `exec` that `taken` of its lanes take: uniform when
@@ -280,6 +316,14 @@ impl Bundle {
         // of w lanes times a w-bit run stays in the block).
         (w != 0 && mask == (mask & lows).wrapping_mul((1u64 << w) - 1)).then(|| ((mask & lows).count_ones() as u64, w))
     }
+}
+
+/// Each byte of `x`'s count of set bits, in that byte.
+#[inline(always)]
+fn byte_counts(x: u64) -> u64 {
+    let x = x - ((x >> 1) & 0x5555_5555_5555_5555);
+    let x = (x & 0x3333_3333_3333_3333) + ((x >> 2) & 0x3333_3333_3333_3333);
+    (x + (x >> 4)) & 0x0f0f_0f0f_0f0f_0f0f
 }
 
 /// The statistics of a run, in the shape of the output contract.
