@@ -323,14 +323,14 @@ fn exp2_and_log2_edges() {
     }
 }
 
-/// Every f32 through the vector exp2, log2, sin and cos (f32 and the fast
-/// precision's) against the scalar specification, bit for bit: the proptests
-/// above sample the space, this covers it (`cargo test --release -p
-/// shadercore-core --test integration math_props:: -- --ignored`, about
-/// five minutes).
+/// Every f32 through the vector exp2, log2, sin and cos, and the fast
+/// precision's exp2 and log2, against the scalar specification, bit for bit:
+/// the proptests above sample the space, this covers it (`cargo test
+/// --release -p shadercore-core --test integration math_props:: -- --ignored`,
+/// about five minutes; with `RUSTFLAGS=""` it checks the SSE2 build).
 #[test]
 #[ignore]
-fn unary_vector_equals_scalar_exhaustive() {
+fn transcendentals_vector_equal_scalar_exhaustive() {
     use shadercore_core::math::fast;
     type Pair = (&'static str, fn(f32x8) -> f32x8, fn(f32) -> f32);
     let functions: [Pair; 6] = [
@@ -346,7 +346,7 @@ fn unary_vector_equals_scalar_exhaustive() {
             let xs: [f32; 8] = std::array::from_fn(|k| f32::from_bits(base + k as u32));
             let got = bits(v(f32x8::from(xs)).to_array());
             let want = bits(xs.map(s));
-            assert_eq!(got, want, "{name}({xs:?})");
+            assert_eq!(got, want, "{name} of the bits {:08x?}", bits(xs));
         }
     }
 }

@@ -313,8 +313,14 @@ pub mod vector {
         out
     }
 
-    static EXP2_V: [[f32; 8]; 6] = splats(EXP2_P);
-    static LOG2_V: [[f32; 8]; 9] = splats(LOG2_P);
+    /// A table aligned to 32 bytes, so that no coefficient of eight f32s
+    /// straddles a cache line (and SSE2, which cannot take an unaligned
+    /// memory operand, may still fold the load).
+    #[repr(C, align(32))]
+    pub(crate) struct Aligned<T>(pub(crate) T);
+
+    static EXP2_V: Aligned<[[f32; 8]; 6]> = Aligned(splats(EXP2_P));
+    static LOG2_V: Aligned<[[f32; 8]; 9]> = Aligned(splats(LOG2_P));
 
     /// A table of splatted coefficients behind a reference the compiler
     /// cannot see through, so that each is an operand read from memory
@@ -326,12 +332,13 @@ pub mod vector {
         std::hint::black_box(table)
     }
 
-    /// sin's and cos's constants, splatted, for [`opaque`].
+    /// sin's and cos's constants, splatted, for [`opaque`] (aligned as [`Aligned`]).
+    #[repr(C, align(32))]
     struct SinCos {
         t24m1: [f32; 8],
         fopi: [f32; 8],
         dp: [[f32; 8]; 3],
-        losth: [f32; 8],
+        lossth: [f32; 8],
         pio4f: [f32; 8],
         sin_p: [[f32; 8]; 3],
         cos_p: [[f32; 8]; 3],
@@ -341,7 +348,7 @@ pub mod vector {
         t24m1: [SIN_T24M1; 8],
         fopi: [FOPI; 8],
         dp: splats([DP1, DP2, DP3]),
-        losth: [SIN_LOSSTH; 8],
+        lossth: [SIN_LOSSTH; 8],
         pio4f: [PIO4F; 8],
         sin_p: splats(SIN_P),
         cos_p: splats(COS_P),
@@ -349,18 +356,22 @@ pub mod vector {
 
     #[inline(always)]
     pub fn exp2(x: f32x8) -> f32x8 {
-        exp2_with(x, opaque(&EXP2_V))
+        exp2_with(x, &opaque(&EXP2_V).0)
     }
 
     /// [`scalar::exp2_with`](super::scalar) over eight lanes.
     #[inline(always)]
     pub(crate) fn exp2_with<const K: usize>(x: f32x8, poly: &[[f32; 8]; K]) -> f32x8 {
-        // Clamped to [-150, 128], the arithmetic itself gives the scalar's
-        // limits, so they need no selects: at 128, f = 0, p = 1 and
-        // 2^64·2^64 overflows to +Inf; at -150, 2^-75·2^-75 = 2^-150 rounds
-        // (to even) to +0. maxps and minps (`fast_max`, `fast_min`) return
-        // the bound where x is NaN; that lane takes x back at the end.
-        let xc = x.fast_max(splat(-150.0)).fast_min(splat(128.0));
+        // Clamped to 128 above, the arithmetic itself gives the scalar's
+        // limit there, with no select: f = 0, p = 1 and 2^64·2^64 overflows
+        // to +Inf. Lanes below -150 (which give +0) compute on 0 instead of
+        // on a bound: there the last product would underflow, and an
+        // underflow is a microcode assist on x86 (`pow(0, b)`, and lanes an
+        // `if` masks off, hit it). On x86, minps (`fast_min`) returns the
+        // bound where x is NaN; elsewhere the lane may stay NaN. Either way
+        // it takes x back at the end.
+        let tiny = x.simd_lt(splat(-150.0));
+        let xc = tiny.select(splat(0.0), x.fast_min(splat(128.0)));
         let n = floor(xc + splat(0.5));
         let f = xc - n;
         let mut p = f32x8::from(poly[0]);
@@ -368,11 +379,13 @@ pub mod vector {
             p = p * f + f32x8::from(c);
         }
         let p = splat(1.0) + p * f;
-        // n is an integer in [-150, 128]: the plain conversion, no saturation.
+        // n is an integer in [-150, 128] (or, off x86, NaN in a NaN lane,
+        // which the end replaces): the plain conversion, no saturation.
         let ni = n.fast_trunc_int();
         let n1 = ni >> 1;
         let n2 = ni - n1;
         let r = p * pow2i(n1) * pow2i(n2);
+        let r = tiny.select(splat(0.0), r);
         x.simd_ne(x).select(x, r)
     }
 
@@ -405,7 +418,7 @@ pub mod vector {
     pub fn log2(x: f32x8) -> f32x8 {
         let (m, e) = log2_reduce(x);
         let z = m * m;
-        let poly = opaque(&LOG2_V);
+        let poly = &opaque(&LOG2_V).0;
         let mut p = f32x8::from(poly[0]);
         for &c in &poly[1..] {
             p = p * m + f32x8::from(c);
@@ -432,20 +445,20 @@ pub mod vector {
         one.select(splat(1.0), r)
     }
 
-    /// [`scalar::sin`](super::scalar)'s reduction over eight lanes: (z, j, a),
+    /// [`scalar::sin`](super::scalar)'s reduction over eight lanes: (z, j),
     /// with lanes that are NaN, infinite or beyond 2^24 - 1 computed on 0.
     #[inline(always)]
     fn sincos_reduce(x: f32x8, k: &SinCos) -> (f32x8, i32x8) {
-        let v = f32x8::from;
+        let load = f32x8::from;
         let a = abs(x);
-        let a = a.simd_le(v(k.t24m1)).select(a, splat(0.0));
+        let a = a.simd_le(load(k.t24m1)).select(a, splat(0.0));
         // FOPI·a < 2^25 here: the plain conversion, no saturation.
-        let j = (v(k.fopi) * a).fast_trunc_int();
+        let j = (load(k.fopi) * a).fast_trunc_int();
         let odd = j & i32x8::splat(1);
         let y = f32x8::from_i32x8(j) + f32x8::from_i32x8(odd);
         let j = (j + odd) & i32x8::splat(7);
-        let exact = ((a - y * v(k.dp[0])) - y * v(k.dp[1])) - y * v(k.dp[2]);
-        let z = a.simd_gt(v(k.losth)).select(a - y * v(k.pio4f), exact);
+        let exact = ((a - y * load(k.dp[0])) - y * load(k.dp[1])) - y * load(k.dp[2]);
+        let z = a.simd_gt(load(k.lossth)).select(a - y * load(k.pio4f), exact);
         (z, j)
     }
 
@@ -763,6 +776,7 @@ pub mod fast {
     /// The same functions over eight lanes, bit-identical to [`scalar`].
     pub mod vector {
         use super::*;
+        use crate::vector::{splats, Aligned};
         use wide::{f32x8, u32x8};
 
         #[inline(always)]
@@ -834,16 +848,16 @@ pub mod fast {
 
         #[inline(always)]
         pub fn exp2(x: f32x8) -> f32x8 {
-            crate::vector::exp2_with(x, crate::vector::opaque(&EXP2_V))
+            crate::vector::exp2_with(x, &crate::vector::opaque(&EXP2_V).0)
         }
 
-        static EXP2_V: [[f32; 8]; 3] = crate::vector::splats(EXP2_P);
-        static LOG2_V: [[f32; 8]; 5] = crate::vector::splats(LOG2_Q);
+        static EXP2_V: Aligned<[[f32; 8]; 3]> = Aligned(splats(EXP2_P));
+        static LOG2_V: Aligned<[[f32; 8]; 5]> = Aligned(splats(LOG2_Q));
 
         #[inline(always)]
         pub fn log2(x: f32x8) -> f32x8 {
             let (u, e) = crate::vector::log2_reduce(x);
-            let poly = crate::vector::opaque(&LOG2_V);
+            let poly = &crate::vector::opaque(&LOG2_V).0;
             let mut q = f32x8::from(poly[0]);
             for &c in &poly[1..] {
                 q = q * u + f32x8::from(c);
