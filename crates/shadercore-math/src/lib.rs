@@ -50,6 +50,11 @@ pub mod scalar {
         f32::from_bits(((k + 127) as u32) << 23)
     }
 
+    /// `poly` (highest power first) at x by Horner's rule, in its order.
+    pub(crate) fn horner(poly: &[f32], x: f32) -> f32 {
+        poly[1..].iter().fold(poly[0], |p, &c| p * x + c)
+    }
+
     pub fn exp2(x: f32) -> f32 {
         exp2_with(x, &EXP2_P)
     }
@@ -68,11 +73,7 @@ pub mod scalar {
         }
         let n = (x + 0.5).floor();
         let f = x - n;
-        let mut p = poly[0];
-        for &c in &poly[1..] {
-            p = p * f + c;
-        }
-        let p = 1.0 + p * f;
+        let p = 1.0 + horner(poly, f) * f;
         let n = n as i32;
         let n1 = n >> 1;
         let n2 = n - n1;
@@ -110,11 +111,7 @@ pub mod scalar {
             Err(special) => return special,
         };
         let z = m * m;
-        let mut p = LOG2_P[0];
-        for &c in &LOG2_P[1..] {
-            p = p * m + c;
-        }
-        let y = m * (z * p) - 0.5 * z;
+        let y = m * (z * horner(&LOG2_P, m)) - 0.5 * z;
         let mut r = y * LOG2EA;
         r += m * LOG2EA;
         r += y;
@@ -328,12 +325,18 @@ pub mod vector {
     /// before the instruction: the polynomials have more constants than
     /// AVX2 has registers, and LLVM rebroadcast most of them on every chunk.
     #[inline(always)]
-    pub(crate) fn opaque<T>(table: &'static T) -> &'static T {
-        std::hint::black_box(table)
+    pub(crate) fn opaque<T>(table: &'static Aligned<T>) -> &'static T {
+        &std::hint::black_box(table).0
     }
 
-    /// sin's and cos's constants, splatted, for [`opaque`] (aligned as [`Aligned`]).
-    #[repr(C, align(32))]
+    /// [`scalar::horner`](super::scalar) over eight lanes, on splatted
+    /// coefficients.
+    #[inline(always)]
+    pub(crate) fn horner<const K: usize>(poly: &[[f32; 8]; K], x: f32x8) -> f32x8 {
+        poly[1..].iter().fold(f32x8::from(poly[0]), |p, &c| p * x + f32x8::from(c))
+    }
+
+    /// sin's and cos's constants, splatted, for [`opaque`].
     struct SinCos {
         t24m1: [f32; 8],
         fopi: [f32; 8],
@@ -344,7 +347,7 @@ pub mod vector {
         cos_p: [[f32; 8]; 3],
     }
 
-    static SINCOS_V: SinCos = SinCos {
+    static SINCOS_V: Aligned<SinCos> = Aligned(SinCos {
         t24m1: [SIN_T24M1; 8],
         fopi: [FOPI; 8],
         dp: splats([DP1, DP2, DP3]),
@@ -352,11 +355,11 @@ pub mod vector {
         pio4f: [PIO4F; 8],
         sin_p: splats(SIN_P),
         cos_p: splats(COS_P),
-    };
+    });
 
     #[inline(always)]
     pub fn exp2(x: f32x8) -> f32x8 {
-        exp2_with(x, &opaque(&EXP2_V).0)
+        exp2_with(x, opaque(&EXP2_V))
     }
 
     /// [`scalar::exp2_with`](super::scalar) over eight lanes.
@@ -374,11 +377,7 @@ pub mod vector {
         let xc = tiny.select(splat(0.0), x.fast_min(splat(128.0)));
         let n = floor(xc + splat(0.5));
         let f = xc - n;
-        let mut p = f32x8::from(poly[0]);
-        for &c in &poly[1..] {
-            p = p * f + f32x8::from(c);
-        }
-        let p = splat(1.0) + p * f;
+        let p = splat(1.0) + horner(poly, f) * f;
         // n is an integer in [-150, 128] (or, off x86, NaN in a NaN lane,
         // which the end replaces): the plain conversion, no saturation.
         let ni = n.fast_trunc_int();
@@ -418,12 +417,7 @@ pub mod vector {
     pub fn log2(x: f32x8) -> f32x8 {
         let (m, e) = log2_reduce(x);
         let z = m * m;
-        let poly = &opaque(&LOG2_V).0;
-        let mut p = f32x8::from(poly[0]);
-        for &c in &poly[1..] {
-            p = p * m + f32x8::from(c);
-        }
-        let y = m * (z * p) - splat(0.5) * z;
+        let y = m * (z * horner(opaque(&LOG2_V), m)) - splat(0.5) * z;
         let mut r = y * splat(LOG2EA);
         r += m * splat(LOG2EA);
         r += y;
@@ -761,11 +755,7 @@ pub mod fast {
                 Ok(r) => r,
                 Err(special) => return special,
             };
-            let mut q = LOG2_Q[0];
-            for &c in &LOG2_Q[1..] {
-                q = q * u + c;
-            }
-            u * q + e as f32
+            u * crate::scalar::horner(&LOG2_Q, u) + e as f32
         }
 
         pub fn pow(a: f32, b: f32) -> f32 {
@@ -776,7 +766,7 @@ pub mod fast {
     /// The same functions over eight lanes, bit-identical to [`scalar`].
     pub mod vector {
         use super::*;
-        use crate::vector::{splats, Aligned};
+        use crate::vector::{horner, opaque, splats, Aligned};
         use wide::{f32x8, u32x8};
 
         #[inline(always)]
@@ -848,7 +838,7 @@ pub mod fast {
 
         #[inline(always)]
         pub fn exp2(x: f32x8) -> f32x8 {
-            crate::vector::exp2_with(x, &crate::vector::opaque(&EXP2_V).0)
+            crate::vector::exp2_with(x, opaque(&EXP2_V))
         }
 
         static EXP2_V: Aligned<[[f32; 8]; 3]> = Aligned(splats(EXP2_P));
@@ -857,12 +847,7 @@ pub mod fast {
         #[inline(always)]
         pub fn log2(x: f32x8) -> f32x8 {
             let (u, e) = crate::vector::log2_reduce(x);
-            let poly = &crate::vector::opaque(&LOG2_V).0;
-            let mut q = f32x8::from(poly[0]);
-            for &c in &poly[1..] {
-                q = q * u + f32x8::from(c);
-            }
-            crate::vector::log2_specials(x, u * q + f32x8::from_i32x8(e))
+            crate::vector::log2_specials(x, u * horner(opaque(&LOG2_V), u) + f32x8::from_i32x8(e))
         }
 
         #[inline(always)]

@@ -403,7 +403,7 @@ pub fn sample8_compare_into(
     mask: u8,
     out: &mut Samples8,
 ) -> bool {
-    use wide::{f32x8, i32x8};
+    use wide::f32x8;
     let Some(op) = sampler.compare else {
         return false;
     };
@@ -415,7 +415,8 @@ pub fn sample8_compare_into(
     let lod8 = final_lod8(sampler, lambda);
     let lod = lod8.to_array();
     // `sample_face` magnifies where the LOD is at most 0 (so a NaN minifies).
-    let minified = !(lod8.simd_le(f32x8::splat(0.0)).to_bitmask() as u8);
+    let magnified = lod8.simd_le(f32x8::splat(0.0));
+    let minified = !(magnified.to_bitmask() as u8);
     // The lanes whose filter (min where minified, else mag) is bilinear.
     let bilinear_lanes = match (sampler.min, sampler.mag) {
         (Filter::Bilinear, Filter::Bilinear) => 0xff,
@@ -456,13 +457,12 @@ pub fn sample8_compare_into(
     } else if on_bilinear == 0 {
         at.nearest(mask, value)
     } else {
-        // Lanes on both sides of LOD 0 with different filters: both, then
-        // each lane's own.
-        at.bilinear(on_bilinear, value).zip(at.nearest(mask & !on_bilinear, value)).map(|(b, n)| {
-            let lanes = i32x8::new(std::array::from_fn(|l| -((bilinear_lanes >> l & 1) as i32)));
-            let lanes: f32x8 = wide::bytemuck::cast(lanes);
-            (lanes.select(b.0, n.0), lanes.select(b.1, n.1))
-        })
+        // Lanes on both sides of LOD 0 with different filters (min and mag
+        // differ): both, then each lane's own.
+        let bilinear = if sampler.mag == Filter::Bilinear { magnified } else { !magnified };
+        at.bilinear(on_bilinear, value)
+            .zip(at.nearest(mask & !on_bilinear, value))
+            .map(|(b, n)| (bilinear.select(b.0, n.0), bilinear.select(b.1, n.1)))
     };
     let Some((shade, alpha)) = filtered else {
         return false;
