@@ -1,7 +1,7 @@
 //! The system allocator, asking Linux for transparent huge pages behind
 //! every block of [`LARGE`] bytes or more.
 //!
-//! A render keeps about 100 bytes a pixel (fragments, their bound columns,
+//! A render keeps 60–100 bytes a pixel (fragments, their bound columns,
 //! the float image). On 4 KiB pages, faulting those pages in and unmapping
 //! them cost a third of a one-thread render's time, and the unmapping at
 //! exit is serial. With `transparent_hugepage` in `madvise` mode (Debian's

@@ -176,7 +176,7 @@ pub fn reference_image(scene: &Scene, prepared: &Prepared) -> Result<Vec<Option<
             return Err(format!("{}: the reference needs {needs} light(s), the scene has {}", m.path, lights.len()));
         }
         let surf = surface(m);
-        let frags: Vec<_> = draw.fragments.iter().copied().collect();
+        let frags: Vec<_> = draw.fragments.iter().collect();
         assert_eq!(frags.len() % 4, 0, "fragments come in quads of 4");
         for (i, f) in frags.iter().enumerate() {
             if f.helper {

@@ -139,10 +139,10 @@ pub struct RasterOptions {
     pub cull_back_faces: bool,
 }
 
-/// One fragment (lane) of a 2×2 quad.
-// Zeroable: a draw's fragments are one zeroed allocation (fresh pages, on
-// huge pages behind the binary's allocator) that the bands fill in parallel.
-#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Zeroable)]
+/// One fragment (lane) of a 2×2 quad, with every value the rasterizer can
+/// interpolate: what [`Fragments::iter`] gives (values the draw did not keep,
+/// [`Kept`], read as 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fragment {
     pub x: u32,
     pub y: u32,
@@ -157,6 +157,63 @@ pub struct Fragment {
     pub tangent: Vec3,
     pub draw: u32,
     pub triangle: u32,
+}
+
+/// Which interpolated values a draw's fragments keep: bit k for component k
+/// of the rasterizer's attributes (world_pos 0..3, normal 3..6, uv 6..8,
+/// tangent 8..11), bit 11 for depth. A draw keeps what its program reads, so
+/// the rasterizer computes and stores only that (a fragment's record was 68
+/// bytes with everything, and their fresh pages were a third of a large
+/// render's time).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Kept(u16);
+
+impl Kept {
+    pub const NONE: Kept = Kept(0);
+    pub const WORLD_POS: Kept = Kept(0b111);
+    pub const NORMAL: Kept = Kept(0b111 << 3);
+    pub const UV: Kept = Kept(0b11 << 6);
+    pub const TANGENT: Kept = Kept(0b111 << 8);
+    pub const DEPTH: Kept = Kept(1 << NATTR);
+    pub const ALL: Kept = Kept((1 << (NATTR + 1)) - 1);
+
+    pub const fn union(self, other: Kept) -> Kept {
+        Kept(self.0 | other.0)
+    }
+
+    pub const fn contains(self, other: Kept) -> bool {
+        self.0 & other.0 == other.0
+    }
+
+    /// Values a fragment stores.
+    fn len(self) -> usize {
+        self.0.count_ones() as usize
+    }
+
+    /// Where component `c` (of [`NATTR`], or [`NATTR`] for depth) lies among
+    /// a fragment's stored values, if it is kept.
+    fn slot(self, c: usize) -> Option<usize> {
+        (self.0 & (1 << c) != 0).then(|| (self.0 & ((1 << c) - 1)).count_ones() as usize)
+    }
+}
+
+/// Everything, as [`rasterize_on`] keeps.
+impl Default for Kept {
+    fn default() -> Self {
+        Kept::ALL
+    }
+}
+
+/// Where a fragment is: its pixel, and whether it is a helper lane (outside
+/// the triangle or the image, or hidden). Pixels are below
+/// [`MAX_DIMENSION`] + 2, so they fit 16 bits.
+// Zeroable: a draw's positions are one zeroed allocation (fresh pages, on
+// huge pages behind the binary's allocator) that the bands fill in parallel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, bytemuck::Zeroable)]
+pub struct Pos {
+    pub x: u16,
+    pub y: u16,
+    pub helper: bool,
 }
 
 /// The final depth of every pixel and the `(draw, triangle)` that owns it.
@@ -664,24 +721,34 @@ impl Setup {
 
     /// Depth and varyings at a pixel from the sub-triangle's edge values
     /// (barycentrics may be outside [0, 1] for helper lanes).
-    fn varyings(&self, sub: &SubTri, x: i64, y: i64, e: [i64; 3], affine: bool) -> (f64, [f64; NATTR]) {
+    /// The depth at (x, y); the `kept` attributes (not depth), in order and
+    /// rounded to f32, go to the front of `out`.
+    fn varyings(
+        &self,
+        sub: &SubTri,
+        (x, y): (i64, i64),
+        e: [i64; 3],
+        affine: bool,
+        kept: Kept,
+        out: &mut [f32],
+    ) -> f64 {
         let b = sub.barycentrics(x, y, e);
         let v = sub.v.map(|k| &self.verts[k]);
         let depth = b[0] * v[0].z + b[1] * v[1].z + b[2] * v[2].z;
-        let mut out = [0.0; NATTR];
+        let attributes = (0..NATTR).filter(|&k| kept.0 & (1 << k) != 0);
         if affine {
-            for (k, o) in out.iter_mut().enumerate() {
-                *o = b[0] * v[0].a[k] + b[1] * v[1].a[k] + b[2] * v[2].a[k];
+            for (k, o) in attributes.zip(out) {
+                *o = to_f32(b[0] * v[0].a[k] + b[1] * v[1].a[k] + b[2] * v[2].a[k]);
             }
         } else {
             // Inside the triangle Σ bᵢ/wᵢ ≥ min 1/wᵢ; a helper lane beyond the
             // horizon would extrapolate it to ≤ 0, so it is clamped.
             let den = (b[0] * v[0].inv_w + b[1] * v[1].inv_w + b[2] * v[2].inv_w).max(0.5 * self.min_inv_w);
-            for (k, o) in out.iter_mut().enumerate() {
-                *o = (b[0] * v[0].aw[k] + b[1] * v[1].aw[k] + b[2] * v[2].aw[k]) / den;
+            for (k, o) in attributes.zip(out) {
+                *o = to_f32((b[0] * v[0].aw[k] + b[1] * v[1].aw[k] + b[2] * v[2].aw[k]) / den);
             }
         }
-        (depth, out)
+        depth
     }
 }
 
@@ -951,12 +1018,7 @@ pub fn rasterize(
     rasterize_on(mesh, draw, camera, depth, options, stats, None).into_vec()
 }
 
-/// [`rasterize`], each band of [`bands`] on one of `pool`'s threads. A band
-/// emits, triangle by triangle, the quads of its rows of tiles. The bands'
-/// vectors are kept as they are (no copy joins them); their runs (one
-/// triangle's quads in one band) are put in triangle order and, within a
-/// triangle, band order (top to bottom), which is the serial tile order, so
-/// [`Fragments::iter`] and the counts are the same whatever the pool.
+/// [`rasterize_kept`] keeping every value.
 pub fn rasterize_on(
     mesh: &Mesh,
     draw: u32,
@@ -966,12 +1028,33 @@ pub fn rasterize_on(
     stats: &mut RasterStats,
     pool: Option<&rayon::ThreadPool>,
 ) -> Fragments {
+    rasterize_kept(mesh, draw, camera, depth, options, Kept::ALL, stats, pool)
+}
+
+/// [`rasterize`], interpolating only the values `kept` names, each band of
+/// [`bands`] on one of `pool`'s threads. A band
+/// emits, triangle by triangle, the quads of its rows of tiles. The bands'
+/// vectors are kept as they are (no copy joins them); their runs (one
+/// triangle's quads in one band) are put in triangle order and, within a
+/// triangle, band order (top to bottom), which is the serial tile order, so
+/// [`Fragments::iter`] and the counts are the same whatever the pool.
+#[allow(clippy::too_many_arguments)]
+pub fn rasterize_kept(
+    mesh: &Mesh,
+    draw: u32,
+    camera: &Camera,
+    depth: &DepthBuffer,
+    options: &RasterOptions,
+    kept: Kept,
+    stats: &mut RasterStats,
+    pool: Option<&rayon::ThreadPool>,
+) -> Fragments {
     // One allocation for every band's fragments, each band's part at its
     // final size: grown by doubling, band by band, the copies' fresh pages
     // were two thirds of a large render's page faults, and bands of a few
     // megabytes each could not sit on whole huge pages.
     let sizes = |band| 4 * emitted_quads(depth, band, draw);
-    rasterize_sized(mesh, draw, camera, depth, options, stats, pool, sizes)
+    rasterize_sized(mesh, draw, camera, depth, options, kept, stats, pool, sizes)
 }
 
 /// [`rasterize_on`] with each band's part of the allocation `size(band)`
@@ -983,25 +1066,31 @@ fn rasterize_sized(
     camera: &Camera,
     depth: &DepthBuffer,
     options: &RasterOptions,
+    kept: Kept,
     stats: &mut RasterStats,
     pool: Option<&rayon::ThreadPool>,
     size: impl Fn(Band) -> usize + Sync + Send,
 ) -> Fragments {
     if camera.validate().is_err() || !depth.matches(camera) {
-        return Fragments::default();
+        return Fragments { kept, draw, ..Fragments::default() };
     }
+    let stride = kept.len();
     let (w, h) = (i64::from(camera.width), i64::from(camera.height));
     let tile = i64::from(TILE_SIZE);
     let bands = bands(camera.height, pool);
     let first = bands[0];
     let sizes = map_bands(pool, bands.clone(), size);
-    let mut all: Vec<Fragment> = bytemuck::allocation::zeroed_vec(sizes.iter().sum());
+    let total = sizes.iter().sum::<usize>();
+    let mut all: Vec<Pos> = bytemuck::allocation::zeroed_vec(total);
+    let mut values: Vec<f32> = vec![0.0; total * stride];
     let mut items = Vec::with_capacity(bands.len());
-    let mut rest = &mut all[..];
+    let (mut rest, mut rest_values) = (&mut all[..], &mut values[..]);
     for (&band, &size) in bands.iter().zip(&sizes) {
         let (part, tail) = std::mem::take(&mut rest).split_at_mut(size);
-        items.push((band, BandOut { part, n: 0, spill: Vec::new() }));
+        let (part_values, tail_values) = std::mem::take(&mut rest_values).split_at_mut(size * stride);
+        items.push((band, BandOut { part, part_values, n: 0, spill: Vec::new(), spill_values: Vec::new(), kept }));
         rest = tail;
+        rest_values = tail_values;
     }
     // Per band: how many fragments it emitted (any beyond its part spilled),
     // the (triangle, end) of each triangle's run, and its counts.
@@ -1044,7 +1133,7 @@ fn rasterize_sized(
                 runs.push((t, out.n));
             }
         });
-        (band, out.n, out.spill, runs, tri_stats, quad_stats)
+        (band, out.n, (out.spill, out.spill_values), runs, tri_stats, quad_stats)
     });
     // Counts: the first band's per-triangle ones, then every band's quad counts, in band order.
     let mut quad_stats = RasterStats::default();
@@ -1057,22 +1146,26 @@ fn rasterize_sized(
     // than its part holds (emitted_quads counts exactly what emit_quad
     // emits, so it never has), the bands are joined anew, spills included.
     let mut offsets: Vec<usize> = sizes.iter().scan(0, |at, &size| Some(std::mem::replace(at, *at + size))).collect();
-    if parts.iter().any(|p| !p.2.is_empty()) {
-        let mut joined = Vec::with_capacity(parts.iter().map(|p| p.1).sum());
-        for ((part, at), (_, n, spill, ..)) in sizes.iter().zip(&mut offsets).zip(&parts) {
+    if parts.iter().any(|p| !p.2 .0.is_empty()) {
+        let n = parts.iter().map(|p| p.1).sum::<usize>();
+        let (mut joined, mut joined_values) = (Vec::with_capacity(n), Vec::with_capacity(n * stride));
+        for ((part, at), (_, n, (spill, spill_values), ..)) in sizes.iter().zip(&mut offsets).zip(&parts) {
             let start = joined.len();
-            joined.extend_from_slice(&all[*at..*at + (*n).min(*part)]);
+            let kept_here = *at..*at + (*n).min(*part);
+            joined_values.extend_from_slice(&values[kept_here.start * stride..kept_here.end * stride]);
+            joined.extend_from_slice(&all[kept_here]);
             joined.extend_from_slice(spill);
+            joined_values.extend_from_slice(spill_values);
             *at = start;
         }
-        all = joined;
+        (all, values) = (joined, joined_values);
     }
     // Order: triangle by triangle, each band's run of it in band order.
     let mut order: Vec<(u32, Run)> = Vec::new();
     for (b, (_, _, _, runs, _, _)) in parts.iter().enumerate() {
         let mut start = offsets[b];
         for &(t, end) in runs {
-            order.push((t, Run { band: b, start, end: offsets[b] + end, first: 0 }));
+            order.push((t, Run { band: b, start, end: offsets[b] + end, first: 0, triangle: t }));
             start = offsets[b] + end;
         }
     }
@@ -1086,22 +1179,33 @@ fn rasterize_sized(
             r
         })
         .collect();
-    Fragments { all, bands, runs, len }
+    Fragments { all, values, kept, draw, bands, runs, len }
 }
 
 /// Where a band writes its fragments: its part of the draw's allocation,
-/// then, past the part's end, a vector of its own.
+/// then, past the part's end, vectors of its own.
 struct BandOut<'a> {
-    part: &'a mut [Fragment],
+    part: &'a mut [Pos],
+    part_values: &'a mut [f32],
     n: usize,
-    spill: Vec<Fragment>,
+    spill: Vec<Pos>,
+    spill_values: Vec<f32>,
+    kept: Kept,
 }
 
 impl BandOut<'_> {
-    fn push(&mut self, f: Fragment) {
+    /// A fragment at `pos` with its kept values.
+    fn push(&mut self, pos: Pos, values: &[f32]) {
         match self.part.get_mut(self.n) {
-            Some(slot) => *slot = f,
-            None => self.spill.push(f),
+            Some(slot) => {
+                *slot = pos;
+                let at = self.n * values.len();
+                self.part_values[at..at + values.len()].copy_from_slice(values);
+            }
+            None => {
+                self.spill.push(pos);
+                self.spill_values.extend_from_slice(values);
+            }
         }
         self.n += 1;
     }
@@ -1134,13 +1238,18 @@ fn emitted_quads(depth: &DepthBuffer, band: Band, draw: u32) -> usize {
     quads
 }
 
-/// One draw's fragments as [`rasterize_on`]'s bands left them: each band's
-/// in its own vector, with the runs that put them in the draw's order.
+/// One draw's fragments as [`rasterize_kept`]'s bands left them: each band's
+/// in its own part of one allocation, with the runs that put them in the
+/// draw's order. A fragment is its [`Pos`] and its [`Kept`] values.
 #[derive(Clone, Debug, Default)]
 pub struct Fragments {
     /// Every band's fragments, band after band (unused slots between bands
     /// are possible, never referred to).
-    all: Vec<Fragment>,
+    all: Vec<Pos>,
+    /// Fragment `i`'s kept values at `values[i * stride..][..stride]`.
+    values: Vec<f32>,
+    kept: Kept,
+    draw: u32,
     /// Each band's rows.
     bands: Vec<Band>,
     /// In the draw's order.
@@ -1148,13 +1257,69 @@ pub struct Fragments {
     len: usize,
 }
 
-/// `all[start..end]`, band `band`'s, the draw's fragments `first..first + end - start`.
+/// `all[start..end]`, band `band`'s quads of triangle `triangle`, the draw's
+/// fragments `first..first + end - start`.
 #[derive(Clone, Copy, Debug)]
 struct Run {
     band: usize,
     start: usize,
     end: usize,
     first: usize,
+    triangle: u32,
+}
+
+/// Consecutive fragments of one run, in the draw's order.
+#[derive(Clone, Copy, Debug)]
+pub struct FragmentSlice<'a> {
+    pub pos: &'a [Pos],
+    values: &'a [f32],
+    kept: Kept,
+    draw: u32,
+    triangle: u32,
+}
+
+impl<'a> FragmentSlice<'a> {
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Component `c` of every fragment ([`Kept`]'s numbering: 0..11 the
+    /// attributes, 11 depth), or `None` if the draw did not keep it.
+    pub fn component(&self, c: usize) -> Option<impl Iterator<Item = f32> + 'a> {
+        let slot = self.kept.slot(c)?;
+        let stride = self.kept.len();
+        Some(self.values.iter().skip(slot).step_by(stride.max(1)).copied())
+    }
+
+    /// Fragment `i` with every value (0 for those not kept).
+    pub fn get(&self, i: usize) -> Fragment {
+        let p = self.pos[i];
+        let stride = self.kept.len();
+        let stored = &self.values[i * stride..i * stride + stride];
+        let value = |c: usize| self.kept.slot(c).map_or(0.0, |k| stored[k]);
+        let v3 = |c: usize| Vec3::new(value(c), value(c + 1), value(c + 2));
+        Fragment {
+            x: u32::from(p.x),
+            y: u32::from(p.y),
+            depth: value(NATTR),
+            helper: p.helper,
+            world_pos: v3(0),
+            normal: v3(3),
+            uv: Vec2::new(value(6), value(7)),
+            tangent: v3(8),
+            draw: self.draw,
+            triangle: self.triangle,
+        }
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = Fragment> + 'a {
+        let this = *self;
+        (0..self.len()).map(move |i| this.get(i))
+    }
 }
 
 impl Fragments {
@@ -1166,46 +1331,59 @@ impl Fragments {
         self.len == 0
     }
 
-    /// Every fragment, in the draw's order.
-    pub fn iter(&self) -> impl Iterator<Item = &Fragment> + '_ {
-        self.runs.iter().flat_map(|r| &self.all[r.start..r.end])
+    /// The values each fragment keeps.
+    pub fn kept(&self) -> Kept {
+        self.kept
     }
 
-    /// The fragments in the draw's order, in one vector (no copy when they
-    /// are already in that order, as one band's are).
-    pub fn into_vec(mut self) -> Vec<Fragment> {
-        if self.all.len() == self.len && self.runs.iter().all(|r| r.start == r.first) {
-            std::mem::take(&mut self.all)
-        } else {
-            self.iter().copied().collect()
+    fn slice(&self, r: &Run, range: std::ops::Range<usize>) -> FragmentSlice<'_> {
+        let stride = self.kept.len();
+        FragmentSlice {
+            pos: &self.all[range.clone()],
+            values: &self.values[range.start * stride..range.end * stride],
+            kept: self.kept,
+            draw: self.draw,
+            triangle: r.triangle,
         }
     }
 
+    /// Every fragment, in the draw's order.
+    pub fn iter(&self) -> impl Iterator<Item = Fragment> + '_ {
+        self.runs.iter().flat_map(|r| self.slice(r, r.start..r.end).iter())
+    }
+
+    /// The fragments in the draw's order, in one vector.
+    pub fn into_vec(self) -> Vec<Fragment> {
+        self.iter().collect()
+    }
+
     /// The fragments `range` of the draw's order, as slices in that order.
-    pub fn slices(&self, range: std::ops::Range<usize>) -> impl Iterator<Item = &[Fragment]> + '_ {
+    pub fn slices(&self, range: std::ops::Range<usize>) -> impl Iterator<Item = FragmentSlice<'_>> + '_ {
         let k = self.runs.partition_point(|r| r.first + (r.end - r.start) <= range.start);
         self.runs[k..].iter().map_while(move |r| {
             let (a, b) = (range.start.max(r.first), range.end.min(r.first + r.end - r.start));
-            (a < b).then(|| &self.all[r.start + a - r.first..r.start + b - r.first])
+            (a < b).then(|| self.slice(r, r.start + a - r.first..r.start + b - r.first))
         })
     }
 
     /// Each band's rows, with its runs in the draw's order: (the index of
     /// the run's first fragment in that order, its fragments).
-    pub fn by_band(&self) -> impl Iterator<Item = (Band, impl Iterator<Item = (usize, &[Fragment])> + '_)> + '_ {
+    pub fn by_band(&self) -> impl Iterator<Item = (Band, impl Iterator<Item = (usize, FragmentSlice<'_>)> + '_)> + '_ {
         self.bands.iter().enumerate().map(move |(b, band)| {
-            (*band, self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.first, &self.all[r.start..r.end])))
+            (
+                *band,
+                self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.first, self.slice(r, r.start..r.end))),
+            )
         })
     }
-}
 
-impl Fragments {
-    /// The fragments of the bands that meet rows `rows`, with their index in
-    /// the draw's order (a band's helper lanes may lie below its rows).
-    pub fn in_rows(&self, rows: Band) -> impl Iterator<Item = (usize, &Fragment)> + '_ {
+    /// The positions of the fragments of the bands that meet rows `rows`,
+    /// with their index in the draw's order (a band's helper lanes may lie
+    /// below its rows).
+    pub fn in_rows(&self, rows: Band) -> impl Iterator<Item = (usize, Pos)> + '_ {
         self.by_band()
             .filter(move |(band, _)| band.y1 >= rows.y0 && band.y0 <= rows.y1)
-            .flat_map(|(_, runs)| runs.flat_map(|(first, run)| (first..).zip(run)))
+            .flat_map(|(_, runs)| runs.flat_map(|(first, run)| (first..).zip(run.pos.iter().copied())))
     }
 }
 
@@ -1253,31 +1431,26 @@ fn emit_quad(
     stats.quads += 1;
     stats.fragments += visible;
     stats.helper_lanes += 4 - visible;
+    let kept = out.kept;
+    let n = kept.len();
+    // The kept attributes, then depth if kept (its bit is the highest).
+    let mut values = [0.0f32; NATTR + 1];
     for (&(sample, visible), &(x, y)) in lanes.iter().zip(&pixels) {
-        let (d, a) = match sample {
+        let d = match sample {
             Some(s) => {
-                let (_, a) = setup.varyings(&setup.subs[s.sub], x, y, s.e, options.affine);
-                (s.depth, a)
+                setup.varyings(&setup.subs[s.sub], (x, y), s.e, options.affine, kept, &mut values);
+                s.depth
             }
             None => {
                 let sub = &setup.subs[setup.reference];
-                let (d, a) = setup.varyings(sub, x, y, sub.edge_values(x, y), options.affine);
-                (to_f32(d), a)
+                to_f32(setup.varyings(sub, (x, y), sub.edge_values(x, y), options.affine, kept, &mut values))
             }
         };
-        let a = a.map(to_f32);
-        out.push(Fragment {
-            x: x as u32,
-            y: y as u32,
-            depth: d,
-            helper: !visible,
-            world_pos: Vec3::new(a[0], a[1], a[2]),
-            normal: Vec3::new(a[3], a[4], a[5]),
-            uv: Vec2::new(a[6], a[7]),
-            tangent: Vec3::new(a[8], a[9], a[10]),
-            draw,
-            triangle,
-        });
+        if kept.contains(Kept::DEPTH) {
+            values[n - 1] = d;
+        }
+        // Pixels are in [0, MAX_DIMENSION + 1]: quads start inside the image.
+        out.push(Pos { x: x as u16, y: y as u16, helper: !visible }, &values[..n]);
     }
 }
 
@@ -1377,20 +1550,24 @@ mod tests {
         let depth = depth_prepass_on(&meshes, &camera, &options, None);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().ok();
         for pool in [None, pool.as_ref()] {
+            // Spilled parts carry the values a fragment keeps, however many.
             for (d, m) in meshes.iter().enumerate() {
-                let mut want_stats = RasterStats::default();
-                let want = rasterize_on(m, d as u32, &camera, &depth, &options, &mut want_stats, pool);
-                let exact = |band| 4 * emitted_quads(&depth, band, d as u32);
-                for k in 0..3 {
-                    let size = |b| [0, exact(b) / 2, exact(b) + 13][k];
-                    let mut got_stats = RasterStats::default();
-                    let got = rasterize_sized(m, d as u32, &camera, &depth, &options, &mut got_stats, pool, size);
-                    assert!(got == want, "draw {d}, sizing {k}");
-                    assert_eq!(got.len(), want.len());
-                    assert_eq!(got_stats, want_stats);
-                    assert_eq!(got.iter().copied().collect::<Vec<_>>(), got.into_vec(), "draw {d}, sizing {k}");
+                for kept in [Kept::ALL, Kept::UV.union(Kept::DEPTH), Kept::NONE] {
+                    let mut want_stats = RasterStats::default();
+                    let want = rasterize_kept(m, d as u32, &camera, &depth, &options, kept, &mut want_stats, pool);
+                    let exact = |band| 4 * emitted_quads(&depth, band, d as u32);
+                    for k in 0..3 {
+                        let size = |b| [0, exact(b) / 2, exact(b) + 13][k];
+                        let mut got_stats = RasterStats::default();
+                        let got =
+                            rasterize_sized(m, d as u32, &camera, &depth, &options, kept, &mut got_stats, pool, size);
+                        assert!(got == want, "draw {d}, sizing {k}, {kept:?}");
+                        assert_eq!(got.len(), want.len());
+                        assert_eq!(got_stats, want_stats);
+                        assert_eq!(got.iter().collect::<Vec<_>>(), got.into_vec(), "draw {d}, sizing {k}");
+                    }
+                    assert!(!want.is_empty() || d > 0);
                 }
-                assert!(!want.is_empty() || d > 0);
             }
         }
     }

@@ -3,7 +3,7 @@
 //! the core per draw with the fragments bound to the program's registers by
 //! the program's binding directives.
 
-use crate::raster::{self, Camera, DepthBuffer, Fragment, Fragments, RasterOptions, RasterStats};
+use crate::raster::{self, Camera, DepthBuffer, FragmentSlice, Fragments, Kept, RasterOptions, RasterStats};
 use crate::scene::{Light, LightKind, Scene, TextureSource};
 use glam::{Mat4, Vec3};
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, Observer};
@@ -65,22 +65,51 @@ pub const VARYINGS: [(&str, usize); 10] = [
     ("depth", 1),
 ];
 
+/// The rasterizer's component ([`Kept`]'s numbering) behind component `k`
+/// of varying `name`, or `None` for the screen position (every fragment's
+/// [`raster::Pos`]) and names that are not varyings.
+fn component(name: &str, k: usize) -> Option<usize> {
+    match name {
+        "world_pos" | "worldPos" | "position" => Some(k),
+        "normal" => Some(3 + k),
+        "uv" | "texcoord" => Some(6 + k),
+        "tangent" => Some(8 + k),
+        "depth" => Some(11),
+        _ => None,
+    }
+}
+
+/// The values the rasterizer must keep for `program`'s `.in` bindings.
+fn kept_for(program: &Program) -> Kept {
+    program.bindings.iter().filter(|b| b.kind == BindingKind::In).fold(Kept::NONE, |kept, b| {
+        let group = match component(&b.name, 0) {
+            Some(0) => Kept::WORLD_POS,
+            Some(3) => Kept::NORMAL,
+            Some(6) => Kept::UV,
+            Some(8) => Kept::TANGENT,
+            Some(_) => Kept::DEPTH,
+            None => Kept::NONE,
+        };
+        kept.union(group)
+    })
+}
+
 /// Component `k` of varying `name` of each fragment of `fragments`, into `out`.
-fn fill_varying(out: &mut [f32], fragments: &[Fragment], name: &str, k: usize) {
-    // The name is matched once per slice; each loop below is then a plain gather.
-    fn fill(out: &mut [f32], fragments: &[Fragment], get: impl Fn(&Fragment) -> f32) {
-        for (x, f) in out.iter_mut().zip(fragments) {
-            *x = get(f);
+fn fill_varying(out: &mut [f32], fragments: FragmentSlice, name: &str, k: usize) {
+    fn fill(out: &mut [f32], values: impl Iterator<Item = f32>) {
+        for (x, v) in out.iter_mut().zip(values) {
+            *x = v;
         }
     }
-    match name {
-        "world_pos" | "worldPos" | "position" => fill(out, fragments, |f| f.world_pos[k]),
-        "normal" => fill(out, fragments, |f| f.normal[k]),
-        "uv" | "texcoord" => fill(out, fragments, |f| f.uv[k]),
-        "tangent" => fill(out, fragments, |f| f.tangent[k]),
-        "screen" | "screen_pos" if k == 0 => fill(out, fragments, |f| f.x as f32 + 0.5),
-        "screen" | "screen_pos" => fill(out, fragments, |f| f.y as f32 + 0.5),
-        _ => fill(out, fragments, |f| f.depth),
+    match (name, component(name, k)) {
+        (_, Some(c)) => {
+            // `kept_for` kept every component a binding names.
+            if let Some(values) = fragments.component(c) {
+                fill(out, values);
+            }
+        }
+        ("screen" | "screen_pos", None) if k == 0 => fill(out, fragments.pos.iter().map(|p| f32::from(p.x) + 0.5)),
+        _ => fill(out, fragments.pos.iter().map(|p| f32::from(p.y) + 0.5)),
     }
 }
 
@@ -203,8 +232,9 @@ pub fn prepare_on(
     let mut draws = Vec::new();
     let mut lights_used = std::collections::BTreeSet::new();
     for (i, d) in scene.meshes.iter().enumerate() {
+        let kept = programs[d.material].as_ref().map_or(Kept::NONE, kept_for);
         let fragments =
-            raster::rasterize_on(&d.mesh, i as u32, &camera, &depth, &options_raster, &mut raster_stats, pool);
+            raster::rasterize_kept(&d.mesh, i as u32, &camera, &depth, &options_raster, kept, &mut raster_stats, pool);
         let program = programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
         let batch =
             bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used, pool).map_err(|e| {
@@ -296,8 +326,8 @@ fn bind(
         let fill = |(start, helpers, mut outs): (usize, &mut [bool], Vec<&mut [f32]>)| {
             let mut at = 0;
             for piece in fragments.slices(start..start + helpers.len()) {
-                for (h, f) in helpers[at..].iter_mut().zip(piece) {
-                    *h = f.helper;
+                for (h, p) in helpers[at..].iter_mut().zip(piece.pos) {
+                    *h = p.helper;
                 }
                 for (out, &(_, name, k)) in outs.iter_mut().zip(&columns) {
                     fill_varying(&mut out[at..at + piece.len()], piece, name, k);
@@ -505,20 +535,20 @@ pub fn compose_on(
             let Some(outputs) = o else { continue };
             let chans: [Option<&[f32]>; 4] = std::array::from_fn(|c| outputs.register(c as u8));
             let visible = d.fragments.in_rows(rows).filter(|(i, f)| {
-                let y = f.y as usize;
+                let y = usize::from(f.y);
                 y >= y0 && y <= y1 && !f.helper && !outputs.killed[*i]
             });
             if let [Some(r), Some(g), Some(b), Some(a)] = chans {
                 // Every channel written: four plain reads a pixel.
                 for (i, f) in visible {
-                    let p = (f.y as usize - y0) * w + f.x as usize;
+                    let p = (usize::from(f.y) - y0) * w + usize::from(f.x);
                     image[p] = [r[i], g[i], b[i], a[i]];
                     covered[p] = true;
                 }
             } else {
                 // A missing channel reads as 0, alpha as 1.
                 for (i, f) in visible {
-                    let p = (f.y as usize - y0) * w + f.x as usize;
+                    let p = (usize::from(f.y) - y0) * w + usize::from(f.x);
                     image[p] = std::array::from_fn(|c| match chans[c] {
                         Some(v) => v[i],
                         None if c == 3 => 1.0,

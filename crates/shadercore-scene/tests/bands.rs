@@ -4,9 +4,10 @@
 //! shipped scenes at their own sizes and at sizes that are no multiple of the
 //! tile size.
 
+use glam::{Vec2, Vec3};
 use shadercore_scene::raster::{
-    bands, coverage_counts_on, depth_prepass_on, rasterize_on, Camera, Fragment, Fragments, RasterOptions, RasterStats,
-    TILE_SIZE,
+    bands, coverage_counts_on, depth_prepass_on, rasterize_kept, rasterize_on, Camera, Fragment, Fragments, Kept,
+    RasterOptions, RasterStats, TILE_SIZE,
 };
 use shadercore_scene::scene::load_scene;
 use std::path::Path;
@@ -74,13 +75,42 @@ fn banded_rasterization_matches_the_serial_one() {
                     for (d, m) in meshes.iter().enumerate() {
                         let f = rasterize_on(m, d as u32, &camera, &depth, &options, &mut s2, Some(p));
                         assert!(f == fragments[d], "{what}: the fragments of draw {d}");
-                        check_views(&f, &fragments[d].iter().copied().collect::<Vec<_>>(), &what);
+                        check_views(&f, &fragments[d].iter().collect::<Vec<_>>(), &what);
                     }
                     assert_eq!(s2, stats, "{what}: counts");
+                    // Keeping some values: the same fragments with the same
+                    // bits in those, 0 in the others, and the same counts.
+                    let mut s3 = RasterStats::default();
+                    for (kept, (d, m)) in [Kept::NORMAL.union(Kept::DEPTH), Kept::UV, Kept::NONE]
+                        .iter()
+                        .cycle()
+                        .zip(meshes.iter().enumerate())
+                    {
+                        let f = rasterize_kept(m, d as u32, &camera, &depth, &options, *kept, &mut s3, Some(p));
+                        assert_eq!(f.kept(), *kept);
+                        let want = fragments[d].iter().map(|w| Fragment {
+                            depth: if kept.contains(Kept::DEPTH) { w.depth } else { 0.0 },
+                            world_pos: if kept.contains(Kept::WORLD_POS) { w.world_pos } else { Vec3::ZERO },
+                            normal: if kept.contains(Kept::NORMAL) { w.normal } else { Vec3::ZERO },
+                            uv: if kept.contains(Kept::UV) { w.uv } else { Vec2::ZERO },
+                            tangent: if kept.contains(Kept::TANGENT) { w.tangent } else { Vec3::ZERO },
+                            ..w
+                        });
+                        let same = f.iter().zip(want).all(|(g, w)| bits(&g) == bits(&w));
+                        assert!(same && f.len() == fragments[d].len(), "{what}: draw {d} keeping {kept:?}");
+                    }
+                    assert_eq!(s3, stats, "{what}: counts keeping some values");
                 }
             }
         }
     }
+}
+
+/// A fragment's place and its values' bits (so that -0 and NaN compare as themselves).
+fn bits(f: &Fragment) -> ((u32, u32, bool, u32, u32), Vec<u32>) {
+    let values =
+        [&[f.depth][..], &f.world_pos.to_array(), &f.normal.to_array(), &f.uv.to_array(), &f.tangent.to_array()];
+    ((f.x, f.y, f.helper, f.draw, f.triangle), values.concat().into_iter().map(f32::to_bits).collect())
 }
 
 /// `f`'s banded views against the serial order `want`: any range as slices,
@@ -89,17 +119,17 @@ fn check_views(f: &Fragments, want: &[Fragment], what: &str) {
     let n = want.len();
     for a in (0..=n).step_by((n / 7).max(1)) {
         let b = (a + n / 5 + 1).min(n);
-        let got: Vec<Fragment> = f.slices(a..b).flatten().copied().collect();
+        let got: Vec<Fragment> = f.slices(a..b).flat_map(|s| s.iter()).collect();
         assert!(got == want[a..b], "{what}: fragments {a}..{b}");
     }
     let mut placed: Vec<Option<Fragment>> = vec![None; n];
     for (rows, runs) in f.by_band() {
         for (first, run) in runs {
-            for (i, fr) in (first..).zip(run) {
+            for (i, fr) in (first..).zip(run.iter()) {
                 // (A helper lane of the last quad row may lie below the image.)
                 let inside = (rows.y0..=rows.y1).contains(&i64::from(fr.y));
                 assert!(inside || fr.helper, "{what}: fragment {i} outside its band");
-                assert!(placed[i].replace(*fr).is_none(), "{what}: fragment {i} in two runs");
+                assert!(placed[i].replace(fr).is_none(), "{what}: fragment {i} in two runs");
             }
         }
     }
