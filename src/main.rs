@@ -999,7 +999,7 @@ fn cmd_render(
     threads: Option<u64>,
 ) -> Result<(), Failure> {
     use shadercore_scene::raster::RasterOptions;
-    use shadercore_scene::render::{prepare_on, render_on, RenderOptions};
+    use shadercore_scene::render::{compose_rgba8_on, prepare_on, shade_on, RenderOptions};
     let s = settings(core)?;
     if matches!(s.mode, Mode::Analytical | Mode::Sampled) {
         return Err(Failure(
@@ -1028,34 +1028,18 @@ fn cmd_render(
     let mut rec = trace::Recorder::new(recorded, usize::MAX);
     let start = std::time::Instant::now();
     let mut rendered =
-        render_on(&scene, &prepared, &options, &mut rec, (threads > 1).then_some(&pool)).map_err(Failure)?;
+        shade_on(&scene, &prepared, &options, &mut rec, (threads > 1).then_some(&pool)).map_err(Failure)?;
     let shading_seconds = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
     let (w, h) = (prepared.width, prepared.height);
-    let png = match image {
-        Some(_) => {
-            let mut rgba = vec![0u8; rendered.image.len() * 4];
-            pool.install(|| {
-                use rayon::prelude::*;
-                const SPAN: usize = 1 << 14;
-                rgba.par_chunks_mut(SPAN * 4)
-                    .zip(rendered.image.par_chunks(SPAN))
-                    .for_each(|(out, pixels)| shadercore_batch::image::rgba8_into(pixels, out));
-            });
-            Some(rgba)
-        }
-        None => None,
-    };
-    // The fragments, their bound batches and the float image (about 100 bytes
-    // a pixel) are freed on a thread of their own, while this one encodes and
-    // writes: the kernel's unmapping of them is serial, and left to the exit
-    // it was a twentieth of a two-thread render. What is left reads only:
+    // Composed only for an image, and straight to its bytes.
+    let png = image.map(|_| compose_rgba8_on(&scene, &prepared, &rendered.outputs, (threads > 1).then_some(&pool)));
+    // The fragments, their bound batches and outputs (60-100 bytes a pixel)
+    // are freed on a thread of their own, while this one encodes and writes:
+    // the kernel's unmapping of them is serial, and left to the exit it was
+    // a twentieth of a two-thread render. What is left reads only:
     let drawn: Vec<(usize, bool)> = prepared.draws.iter().map(|d| (d.material, !d.fragments.is_empty())).collect();
-    let heavy = (
-        std::mem::take(&mut prepared.draws),
-        std::mem::take(&mut rendered.image),
-        std::mem::take(&mut rendered.covered),
-    );
+    let heavy = (std::mem::take(&mut prepared.draws), std::mem::take(&mut rendered.outputs));
     let freeing = std::thread::spawn(move || drop(heavy));
     let png = match png {
         Some(rgba) => Some(shadercore_batch::image::encode_png(w, h, &rgba)?),
@@ -1118,7 +1102,7 @@ fn cmd_render(
     println!("shading: {shading_seconds:.4} s on {used} thread(s) (the core's work; not parsing, rasterizing or PNG encoding)");
     println!(
         "other work: {preparing_seconds:.4} s shadow maps, depth pre-pass, rasterization and binding, \
-         {encoding_seconds:.4} s PNG encoding, on {threads} thread(s)"
+         {encoding_seconds:.4} s compositing and PNG encoding, on {threads} thread(s)"
     );
     // A thread that panicked freeing memory has nothing to report.
     let _ = freeing.join();

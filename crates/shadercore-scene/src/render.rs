@@ -6,10 +6,12 @@
 use crate::raster::{self, Camera, DepthBuffer, FragmentSlice, Fragments, Kept, RasterOptions, RasterStats};
 use crate::scene::{Light, LightKind, Scene, TextureSource};
 use glam::{Mat4, Vec3};
+use shadercore_batch::image::to_u8_x8;
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, Observer};
 use shadercore_core::{Batch, Kernel, RunConfig, Stats};
 use shadercore_isa::{BindingKind, Program};
 use shadercore_texture::Texture;
+use wide::f32x8;
 
 /// How to render.
 #[derive(Clone, Debug)]
@@ -455,6 +457,28 @@ pub fn render_on(
     observer: &mut impl Observer,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<Rendered, String> {
+    let Shaded { outputs, stats, cycle } = shade_on(scene, prepared, options, observer, pool)?;
+    let (image, covered) = compose_on(scene, prepared, &outputs, pool);
+    Ok(Rendered { image, covered, stats, cycle })
+}
+
+/// Every draw's outputs and what they cost, before compositing.
+pub struct Shaded {
+    /// Draw k's outputs, `None` for a draw with no fragments.
+    pub outputs: Vec<Option<shadercore_core::Outputs>>,
+    pub stats: Stats,
+    pub cycle: Option<CycleStats>,
+}
+
+/// [`render_on`]'s shading, without compositing: what [`compose_on`] and
+/// [`compose_rgba8_on`] take.
+pub fn shade_on(
+    scene: &Scene,
+    prepared: &Prepared,
+    options: &RenderOptions,
+    observer: &mut impl Observer,
+    pool: Option<&rayon::ThreadPool>,
+) -> Result<Shaded, String> {
     let mut stats = Stats::empty(options.run.lanes);
     let mut cycle: Option<CycleStats> = None;
     let mut all_outputs = Vec::with_capacity(prepared.draws.len());
@@ -490,8 +514,7 @@ pub fn render_on(
         }
         all_outputs.push(Some(outputs));
     }
-    let (image, covered) = compose_on(scene, prepared, &all_outputs, pool);
-    Ok(Rendered { image, covered, stats, cycle })
+    Ok(Shaded { outputs: all_outputs, stats, cycle })
 }
 
 /// Composes an image from each draw's outputs (`outputs[k]` for draw k; `None`
@@ -530,35 +553,89 @@ pub fn compose_on(
         .collect();
     let band = |((rows, image), covered): ((raster::Band, &mut [[f32; 4]]), &mut [bool])| {
         image.fill(scene.background);
-        let (y0, y1) = (rows.y0 as usize, rows.y1 as usize);
-        for (d, o) in prepared.draws.iter().zip(outputs) {
-            let Some(outputs) = o else { continue };
-            let chans: [Option<&[f32]>; 4] = std::array::from_fn(|c| outputs.register(c as u8));
-            let visible = d.fragments.in_rows(rows).filter(|(i, f)| {
-                let y = usize::from(f.y);
-                y >= y0 && y <= y1 && !f.helper && !outputs.killed[*i]
-            });
-            if let [Some(r), Some(g), Some(b), Some(a)] = chans {
-                // Every channel written: four plain reads a pixel.
-                for (i, f) in visible {
-                    let p = (usize::from(f.y) - y0) * w + usize::from(f.x);
-                    image[p] = [r[i], g[i], b[i], a[i]];
-                    covered[p] = true;
-                }
-            } else {
-                // A missing channel reads as 0, alpha as 1.
-                for (i, f) in visible {
-                    let p = (usize::from(f.y) - y0) * w + usize::from(f.x);
-                    image[p] = std::array::from_fn(|c| match chans[c] {
-                        Some(v) => v[i],
-                        None if c == 3 => 1.0,
-                        None => 0.0,
-                    });
-                    covered[p] = true;
-                }
-            }
-        }
+        compose_band(prepared, outputs, rows, |p, px| {
+            image[p] = px;
+            covered[p] = true;
+        })
     };
     raster::map_bands(pool, parts, band);
     (image, covered)
+}
+/// Every draw's visible fragments in rows `rows`, in draw order: `put(p,
+/// rgba)` for each, `p` counted from the first pixel of the first row.
+#[inline(always)]
+fn compose_band(
+    prepared: &Prepared,
+    outputs: &[Option<shadercore_core::Outputs>],
+    rows: raster::Band,
+    mut put: impl FnMut(usize, [f32; 4]),
+) {
+    let w = prepared.width as usize;
+    let (y0, y1) = (rows.y0 as usize, rows.y1 as usize);
+    for (d, o) in prepared.draws.iter().zip(outputs) {
+        let Some(outputs) = o else { continue };
+        let chans: [Option<&[f32]>; 4] = std::array::from_fn(|c| outputs.register(c as u8));
+        let visible = d.fragments.in_rows(rows).filter(|(i, f)| {
+            let y = usize::from(f.y);
+            y >= y0 && y <= y1 && !f.helper && !outputs.killed[*i]
+        });
+        let at = |f: raster::Pos| (usize::from(f.y) - y0) * w + usize::from(f.x);
+        if let [Some(r), Some(g), Some(b), Some(a)] = chans {
+            // Every channel written: four plain reads a pixel.
+            for (i, f) in visible {
+                put(at(f), [r[i], g[i], b[i], a[i]]);
+            }
+        } else {
+            // A missing channel reads as 0, alpha as 1.
+            for (i, f) in visible {
+                let px = std::array::from_fn(|c| match chans[c] {
+                    Some(v) => v[i],
+                    None if c == 3 => 1.0,
+                    None => 0.0,
+                });
+                put(at(f), px);
+            }
+        }
+    }
+}
+
+/// [`compose_on`] straight to RGBA8 bytes (row-major, 4 a pixel), each
+/// channel as [`shadercore_batch::image::rgba8_into`] converts the float
+/// image ([`to_u8_x8`], two pixels at a time), without the float image: a
+/// pixel is 4 bytes here where the float image held 16, and the fresh pages
+/// cost more than the conversion.
+pub fn compose_rgba8_on(
+    scene: &Scene,
+    prepared: &Prepared,
+    outputs: &[Option<shadercore_core::Outputs>],
+    pool: Option<&rayon::ThreadPool>,
+) -> Vec<u8> {
+    let (w, h) = (prepared.width as usize, prepared.height as usize);
+    let mut rgba = vec![[0u8; 4]; w * h];
+    let bands = raster::bands(prepared.height, pool);
+    let parts: Vec<_> = bands.iter().copied().zip(raster::split_rows(&mut rgba, w, &bands)).collect();
+    let to_bytes = |pair: [[f32; 4]; 2]| -> [[u8; 4]; 2] {
+        let lanes: [f32; 8] = bytemuck::cast(pair);
+        bytemuck::cast(to_u8_x8(f32x8::new(lanes)).to_array().map(|b| b as u8))
+    };
+    let background = to_bytes([scene.background; 2])[0];
+    let band = |(rows, out): (raster::Band, &mut [[u8; 4]])| {
+        out.fill(background);
+        // One pixel waiting for a second, to convert them together.
+        let mut waiting: Option<(usize, [f32; 4])> = None;
+        compose_band(prepared, outputs, rows, |p, px| match waiting.take() {
+            None => waiting = Some((p, px)),
+            Some((q, qx)) => {
+                // In this order, so a pixel written twice keeps the later value.
+                let [a, b] = to_bytes([qx, px]);
+                out[q] = a;
+                out[p] = b;
+            }
+        });
+        if let Some((q, qx)) = waiting {
+            out[q] = to_bytes([qx, qx])[0];
+        }
+    };
+    raster::map_bands(pool, parts, band);
+    bytemuck::cast_vec(rgba)
 }

@@ -135,3 +135,35 @@ fn check_views(f: &Fragments, want: &[Fragment], what: &str) {
     }
     assert!(placed.iter().zip(want).all(|(p, w)| p.as_ref() == Some(w)), "{what}: the bands' runs");
 }
+
+/// The render composed straight to RGBA8 is the float image converted by
+/// `rgba8_into`, byte for byte, with and without a pool, on scenes with
+/// several materials, textures and shadow maps, and with backgrounds that
+/// clamp, round on a tie and are NaN.
+#[test]
+fn rgba8_compose_is_the_float_image_converted() {
+    use shadercore_core::cycle::NoObserver;
+    use shadercore_scene::render::{compose_on, compose_rgba8_on, prepare_on, shade_on, RenderOptions};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let pools = [None, Some(pool(3))];
+    for scene in ["tests/data/scenes/two_programs.scene.json", "programs/scenes/shadow.scene.json"] {
+        let mut s = load_scene(&root.join(scene)).unwrap();
+        for background in [s.background, [-0.5, 0.5 / 255.0, 2.0, f32::NAN], [254.5 / 255.0, 1.0, 0.0, -0.0]] {
+            s.background = background;
+            for p in &pools {
+                let options = RenderOptions {
+                    run: shadercore_core::RunConfig::new(8).unwrap(),
+                    cycle: None,
+                    raster: RasterOptions { affine: false, cull_back_faces: false },
+                };
+                let prepared = prepare_on(&s, &options, p.as_ref()).unwrap();
+                let shaded = shade_on(&s, &prepared, &options, &mut NoObserver, p.as_ref()).unwrap();
+                let (image, _) = compose_on(&s, &prepared, &shaded.outputs, p.as_ref());
+                let mut want = vec![0u8; image.len() * 4];
+                shadercore_batch::image::rgba8_into(&image, &mut want);
+                let got = compose_rgba8_on(&s, &prepared, &shaded.outputs, p.as_ref());
+                assert!(got == want, "{scene}, background {background:?}, pool {}", p.is_some());
+            }
+        }
+    }
+}
