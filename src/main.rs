@@ -396,6 +396,7 @@ fn install_panic_hook() {
 }
 
 fn main() -> ExitCode {
+    shadercore_alloc::reuse_freed_memory();
     install_panic_hook();
     let cli = Cli::parse();
     let result = match cli.command {
@@ -1024,6 +1025,10 @@ fn cmd_render(
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let start = std::time::Instant::now();
     let mut prepared = prepare_on(&scene, &options, (threads > 1).then_some(&pool)).map_err(Failure)?;
+    // Bound: compositing reads only the positions, and the outputs and image can reuse the values' memory.
+    for d in &mut prepared.draws {
+        d.fragments.drop_values();
+    }
     let preparing_seconds = start.elapsed().as_secs_f64();
     let mut rec = trace::Recorder::new(recorded, usize::MAX);
     let start = std::time::Instant::now();

@@ -8,7 +8,8 @@
 //! default) the kernel backs a region with 2 MiB pages only where asked to;
 //! this allocator asks, for large blocks only, so small ones stay as dense
 //! as before. Elsewhere (other systems, `never` mode) it is the system
-//! allocator unchanged. Nothing here changes what the program computes.
+//! allocator unchanged. [`reuse_freed_memory`] has glibc keep freed blocks
+//! for reuse. Nothing here changes what the program computes.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 
@@ -77,6 +78,28 @@ fn advise(p: *mut u8, len: usize) {
 #[cfg(not(target_os = "linux"))]
 fn advise(_: *mut u8, _: usize) {}
 
+/// Asks glibc's malloc to keep freed blocks of up to 32 MiB for reuse
+/// instead of handing them back to the kernel: blocks that large come from
+/// the heap rather than from a mapping of their own, and the heap is never
+/// trimmed. A fresh page costs its fault and the kernel's zeroing (1.6 GB/s
+/// on this class of machine, and poorly on two threads at once), a reused
+/// one a memset (30 GB/s). Call it before the first large allocation; it is
+/// a no-op off glibc. Nothing here changes what the program computes.
+pub fn reuse_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // glibc caps the mmap threshold at half its 64 MiB heap size.
+        const THRESHOLD: libc::c_int = 32 << 20;
+        #[allow(unsafe_code)]
+        // SAFETY: mallopt only sets allocator parameters; both are valid
+        // values for these parameters, and a refusal (0) changes nothing.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, THRESHOLD);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, libc::c_int::MAX);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -100,5 +123,20 @@ mod tests {
         assert_eq!(v[99], 99u64.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let small: Vec<u8> = (0..=255).collect();
         assert_eq!(small.iter().map(|&b| b as u32).sum::<u32>(), 255 * 128);
+    }
+
+    /// With freed blocks kept for reuse, a zeroed block that takes the
+    /// memory of a freed one is still all zeros, at every size up to the
+    /// 32 MiB threshold and past it.
+    #[test]
+    fn reused_blocks_come_back_zeroed() {
+        reuse_freed_memory();
+        for size in [LARGE, 5 << 20, 31 << 20, 40 << 20] {
+            let dirty = vec![0xa5u8; size];
+            assert_eq!(dirty[size - 1], 0xa5);
+            drop(dirty);
+            let zeroed = vec![0u8; size - 4096];
+            assert!(zeroed.iter().all(|&b| b == 0), "{size}");
+        }
     }
 }

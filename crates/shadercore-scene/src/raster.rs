@@ -1336,6 +1336,15 @@ impl Fragments {
         self.kept
     }
 
+    /// Frees the values, keeping the positions (all that compositing
+    /// reads): for a caller done with them once they are bound, so that
+    /// later allocations can take their memory. The fragments keep nothing
+    /// after it ([`Kept::NONE`]).
+    pub fn drop_values(&mut self) {
+        self.values = Vec::new();
+        self.kept = Kept::NONE;
+    }
+
     fn slice(&self, r: &Run, range: std::ops::Range<usize>) -> FragmentSlice<'_> {
         let stride = self.kept.len();
         FragmentSlice {

@@ -163,6 +163,17 @@ fn rgba8_compose_is_the_float_image_converted() {
                 shadercore_batch::image::rgba8_into(&image, &mut want);
                 let got = compose_rgba8_on(&s, &prepared, &shaded.outputs, p.as_ref());
                 assert!(got == want, "{scene}, background {background:?}, pool {}", p.is_some());
+                // Compositing reads only the positions, which dropping the values keeps.
+                let mut prepared = prepared;
+                for d in &mut prepared.draws {
+                    let n = d.fragments.len();
+                    d.fragments.drop_values();
+                    assert_eq!((d.fragments.len(), d.fragments.kept()), (n, Kept::NONE));
+                }
+                assert!(
+                    compose_rgba8_on(&s, &prepared, &shaded.outputs, p.as_ref()) == want,
+                    "{scene}: values dropped"
+                );
             }
         }
     }
