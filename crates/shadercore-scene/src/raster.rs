@@ -52,6 +52,7 @@
 
 use crate::mesh::Mesh;
 use glam::{DVec4, Mat4, Vec2, Vec3};
+use wide::f64x4;
 
 /// Largest image width and height.
 pub const MAX_DIMENSION: u32 = 16384;
@@ -496,11 +497,13 @@ struct Setup {
     clipped: bool,
 }
 
-/// A covered sample: sub-triangle, edge values, depth.
+/// A covered sample: sub-triangle, barycentrics, depth.
 #[derive(Clone, Copy)]
 struct Sample {
     sub: usize,
-    e: [i64; 3],
+    /// [`SubTri::barycentrics`] at the pixel, which the depth came from and
+    /// the varyings reuse.
+    b: [f64; 3],
     depth: f32,
 }
 
@@ -716,39 +719,87 @@ impl Setup {
         let b = sub.barycentrics(x, y, e);
         let z = b[0] * self.verts[sub.v[0]].z + b[1] * self.verts[sub.v[1]].z + b[2] * self.verts[sub.v[2]].z;
         let depth = (z as f32).max(0.0);
-        (depth <= 1.0).then_some(Sample { sub: s, e, depth })
+        (depth <= 1.0).then_some(Sample { sub: s, b, depth })
     }
 
-    /// Depth and varyings at a pixel from the sub-triangle's edge values
-    /// (barycentrics may be outside [0, 1] for helper lanes).
-    /// The depth at (x, y); the `kept` attributes (not depth), in order and
-    /// rounded to f32, go to the front of `out`.
-    fn varyings(
-        &self,
-        sub: &SubTri,
-        (x, y): (i64, i64),
-        e: [i64; 3],
-        affine: bool,
-        kept: Kept,
-        out: &mut [f32],
-    ) -> f64 {
-        let b = sub.barycentrics(x, y, e);
+    /// The depth at the pixel whose barycentrics in `sub` are `b`; the
+    /// `packed` attributes, in order and rounded to f32, go to the front of
+    /// `out` (barycentrics outside [0, 1] extrapolate, for helper lanes).
+    fn varyings(&self, sub: &SubTri, b: [f64; 3], affine: bool, packed: &Packed, out: &mut [f32; PACK + 1]) -> f64 {
         let v = sub.v.map(|k| &self.verts[k]);
         let depth = b[0] * v[0].z + b[1] * v[1].z + b[2] * v[2].z;
-        let attributes = (0..NATTR).filter(|&k| kept.0 & (1 << k) != 0);
-        if affine {
-            for (k, o) in attributes.zip(out) {
-                *o = to_f32(b[0] * v[0].a[k] + b[1] * v[1].a[k] + b[2] * v[2].a[k]);
-            }
+        let den = if affine {
+            None
         } else {
             // Inside the triangle Σ bᵢ/wᵢ ≥ min 1/wᵢ; a helper lane beyond the
             // horizon would extrapolate it to ≤ 0, so it is clamped.
-            let den = (b[0] * v[0].inv_w + b[1] * v[1].inv_w + b[2] * v[2].inv_w).max(0.5 * self.min_inv_w);
-            for (k, o) in attributes.zip(out) {
-                *o = to_f32((b[0] * v[0].aw[k] + b[1] * v[1].aw[k] + b[2] * v[2].aw[k]) / den);
-            }
+            Some((b[0] * v[0].inv_w + b[1] * v[1].inv_w + b[2] * v[2].inv_w).max(0.5 * self.min_inv_w))
+        };
+        // As few whole vectors of four as the kept attributes fill.
+        match packed.n {
+            0 => {}
+            1..=4 => packed.interpolate::<1>(sub.v, b, den, out),
+            5..=8 => packed.interpolate::<2>(sub.v, b, den, out),
+            _ => packed.interpolate::<VECTORS>(sub.v, b, den, out),
         }
         depth
+    }
+}
+
+/// Room for every attribute, in whole vectors of four f64.
+const PACK: usize = 12;
+const VECTORS: usize = PACK / 4;
+
+/// A triangle's vertex attributes that a draw keeps, packed to the front
+/// (zeros after) in vectors of four: interpolating them is then a few
+/// vector operations a fragment, each lane the same IEEE operations in the
+/// same order as one attribute on its own (no fused multiply-add), so the
+/// same bits.
+struct Packed {
+    /// Each polygon vertex's attributes, and the same over w.
+    a: [[f64x4; VECTORS]; MAX_POLY],
+    aw: [[f64x4; VECTORS]; MAX_POLY],
+    n: usize,
+}
+
+impl Packed {
+    fn new(setup: &Setup, kept: Kept) -> Packed {
+        let mut a = [[0.0; PACK]; MAX_POLY];
+        let mut aw = [[0.0; PACK]; MAX_POLY];
+        let mut n = 0;
+        for k in (0..NATTR).filter(|&k| kept.0 & (1 << k) != 0) {
+            for (i, v) in setup.verts.iter().enumerate() {
+                (a[i][n], aw[i][n]) = (v.a[k], v.aw[k]);
+            }
+            n += 1;
+        }
+        let vectors = |x: [f64; PACK]| -> [f64x4; VECTORS] { bytemuck::cast(x) };
+        Packed { a: a.map(vectors), aw: aw.map(vectors), n }
+    }
+
+    /// The first `V` vectors of packed attributes at barycentrics `b` of
+    /// vertices `v`, over `den` when perspective-correct, as [`to_f32`]
+    /// rounds them.
+    #[inline(always)]
+    fn interpolate<const V: usize>(&self, v: [usize; 3], b: [f64; 3], den: Option<f64>, out: &mut [f32; PACK + 1]) {
+        let b = b.map(f64x4::splat);
+        let (p, den) = match den {
+            None => (&self.a, None),
+            Some(d) => (&self.aw, Some(f64x4::splat(d))),
+        };
+        let [p0, p1, p2] = v.map(|k| &p[k]);
+        let (lo, hi) = (f64x4::splat(-f64::from(f32::MAX)), f64x4::splat(f64::from(f32::MAX)));
+        for j in 0..V {
+            let mut x = b[0] * p0[j] + b[1] * p1[j] + b[2] * p2[j];
+            if let Some(d) = den {
+                x /= d;
+            }
+            // to_f32: NaN to 0, the rest clamped to f32's range, then rounded.
+            let x = x.is_nan().select(f64x4::splat(0.0), x.max(lo).min(hi)).to_array();
+            for (o, x) in out[4 * j..4 * j + 4].iter_mut().zip(x) {
+                *o = x as f32;
+            }
+        }
     }
 }
 
@@ -1104,6 +1155,7 @@ fn rasterize_sized(
         // Each row's sub-triangle spans, for the triangle at hand (one buffer a band).
         let mut row_spans: Vec<[(i64, i64); MAX_POLY - 2]> = Vec::new();
         for_each_triangle(mesh, camera, options, counted, band, |t, setup| {
+            let packed = Packed::new(setup, kept);
             let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
             let (ty0, ty1) = (setup.y0.div_euclid(tile).max(bt0), setup.y1.div_euclid(tile).min(bt1));
             let row0 = (ty0 * tile).max(qy0);
@@ -1122,7 +1174,21 @@ fn rasterize_sized(
                     while qy <= (ty * tile + tile - 1).min(setup.y1) {
                         let mut qx = (tx * tile).max(qx0);
                         while qx <= (tx * tile + tile - 1).min(setup.x1) {
-                            emit_quad(setup, &sample, qx, qy, w, h, draw, t, depth, options, &mut quad_stats, &mut out);
+                            emit_quad(
+                                setup,
+                                &sample,
+                                qx,
+                                qy,
+                                w,
+                                h,
+                                draw,
+                                t,
+                                depth,
+                                options,
+                                &packed,
+                                &mut quad_stats,
+                                &mut out,
+                            );
                             qx += 2;
                         }
                         qy += 2;
@@ -1415,6 +1481,7 @@ fn emit_quad(
     triangle: u32,
     depth: &DepthBuffer,
     options: &RasterOptions,
+    packed: &Packed,
     stats: &mut RasterStats,
     out: &mut BandOut,
 ) {
@@ -1443,16 +1510,17 @@ fn emit_quad(
     let kept = out.kept;
     let n = kept.len();
     // The kept attributes, then depth if kept (its bit is the highest).
-    let mut values = [0.0f32; NATTR + 1];
+    let mut values = [0.0f32; PACK + 1];
     for (&(sample, visible), &(x, y)) in lanes.iter().zip(&pixels) {
         let d = match sample {
             Some(s) => {
-                setup.varyings(&setup.subs[s.sub], (x, y), s.e, options.affine, kept, &mut values);
+                setup.varyings(&setup.subs[s.sub], s.b, options.affine, packed, &mut values);
                 s.depth
             }
             None => {
                 let sub = &setup.subs[setup.reference];
-                to_f32(setup.varyings(sub, (x, y), sub.edge_values(x, y), options.affine, kept, &mut values))
+                let b = sub.barycentrics(x, y, sub.edge_values(x, y));
+                to_f32(setup.varyings(sub, b, options.affine, packed, &mut values))
             }
         };
         if kept.contains(Kept::DEPTH) {
@@ -1502,7 +1570,64 @@ mod tests {
         assert!(bands_checked > 20, "{bands_checked} bands with fragments");
     }
 
+    /// The scalar definition the packed interpolation must match bit for
+    /// bit: attribute k on its own, in f64, rounded by `to_f32`.
+    fn scalar_varyings(setup: &Setup, sub: &SubTri, b: [f64; 3], affine: bool, kept: Kept) -> Vec<f32> {
+        let v = sub.v.map(|k| &setup.verts[k]);
+        let den = (b[0] * v[0].inv_w + b[1] * v[1].inv_w + b[2] * v[2].inv_w).max(0.5 * setup.min_inv_w);
+        (0..NATTR)
+            .filter(|&k| kept.0 & (1 << k) != 0)
+            .map(|k| {
+                to_f32(if affine {
+                    b[0] * v[0].a[k] + b[1] * v[1].a[k] + b[2] * v[2].a[k]
+                } else {
+                    (b[0] * v[0].aw[k] + b[1] * v[1].aw[k] + b[2] * v[2].aw[k]) / den
+                })
+            })
+            .collect()
+    }
+
     proptest::proptest! {
+        /// Packed interpolation gives, for every kept subset, each
+        /// attribute's bits as the scalar definition does, on attributes and
+        /// barycentrics that overflow f32, are infinite, NaN, zero or tiny.
+        #[test]
+        fn packed_interpolation_is_the_scalar_definition(
+            attributes in proptest::collection::vec(
+                proptest::prop_oneof![
+                    -1e3f64..1e3,
+                    proptest::num::f64::ANY,
+                    proptest::sample::select(vec![0.0, -0.0, 1e300, -1e300, f64::MIN_POSITIVE, 3.4028235e38]),
+                ],
+                3 * NATTR,
+            ),
+            inv_w in proptest::array::uniform3(1e-3f64..10.0),
+            b in proptest::array::uniform3(proptest::prop_oneof![-2.0f64..2.0, proptest::num::f64::ANY]),
+            kept_bits in 0u16..(1 << NATTR),
+            affine: bool,
+        ) {
+            let mut setup = Setup::new();
+            for (i, v) in setup.verts.iter_mut().take(3).enumerate() {
+                v.inv_w = inv_w[i];
+                for k in 0..NATTR {
+                    v.a[k] = attributes[i * NATTR + k];
+                    v.aw[k] = v.a[k] * inv_w[i];
+                }
+            }
+            setup.min_inv_w = inv_w.iter().copied().fold(f64::INFINITY, f64::min);
+            let sub = SubTri { v: [0, 1, 2], ..SubTri::default() };
+            let kept = Kept(kept_bits);
+            let packed = Packed::new(&setup, kept);
+            let mut out = [0.0f32; PACK + 1];
+            setup.varyings(&sub, b, affine, &packed, &mut out);
+            let want = scalar_varyings(&setup, &sub, b, affine, kept);
+            let got = &out[..want.len()];
+            proptest::prop_assert!(
+                got.iter().map(|x| x.to_bits()).eq(want.iter().map(|x| x.to_bits())),
+                "{got:?} != {want:?}"
+            );
+        }
+
         /// The row spans find, for every pixel around each triangle's
         /// bounding box, the sample the per-pixel definition finds (the same
         /// sub-triangle, edge values and depth), for triangles anywhere
@@ -1539,7 +1664,7 @@ mod tests {
                             setup.sample_of(k, sub, x, y, sub.edge_values(x, y))
                         });
                         let by_pixel = setup.sample(x, y);
-                        let key = |s: Option<Sample>| s.map(|s| (s.sub, s.e, s.depth.to_bits()));
+                        let key = |s: Option<Sample>| s.map(|s| (s.sub, s.b.map(f64::to_bits), s.depth.to_bits()));
                         assert_eq!(key(by_span), key(by_pixel), "pixel ({x}, {y})");
                     }
                 }
