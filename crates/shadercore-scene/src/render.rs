@@ -233,10 +233,19 @@ pub fn prepare_on(
     let mut raster_stats = RasterStats::default();
     let mut draws = Vec::new();
     let mut lights_used = std::collections::BTreeSet::new();
-    for (i, d) in scene.meshes.iter().enumerate() {
-        let kept = programs[d.material].as_ref().map_or(Kept::NONE, kept_for);
-        let fragments =
-            raster::rasterize_kept(&d.mesh, i as u32, &camera, &depth, &options_raster, kept, &mut raster_stats, pool);
+    // Every draw rasterized before any is bound, so that the depth buffer is
+    // freed first and the bound columns take its memory.
+    let rasterized: Vec<Fragments> = scene
+        .meshes
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let kept = programs[d.material].as_ref().map_or(Kept::NONE, kept_for);
+            raster::rasterize_kept(&d.mesh, i as u32, &camera, &depth, &options_raster, kept, &mut raster_stats, pool)
+        })
+        .collect();
+    drop(depth);
+    for ((i, d), fragments) in scene.meshes.iter().enumerate().zip(rasterized) {
         let program = programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
         let batch =
             bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used, pool).map_err(|e| {
