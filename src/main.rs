@@ -1000,7 +1000,7 @@ fn cmd_render(
     threads: Option<u64>,
 ) -> Result<(), Failure> {
     use shadercore_scene::raster::RasterOptions;
-    use shadercore_scene::render::{compose_rgba8_on, prepare_on, shade_on, RenderOptions};
+    use shadercore_scene::render::{compose_rgba8_on, prepare_to_shade_on, shade_on, RenderOptions};
     let s = settings(core)?;
     if matches!(s.mode, Mode::Analytical | Mode::Sampled) {
         return Err(Failure(
@@ -1024,11 +1024,8 @@ fn cmd_render(
     let threads = threads.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |n| n as usize);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let start = std::time::Instant::now();
-    let mut prepared = prepare_on(&scene, &options, (threads > 1).then_some(&pool)).map_err(Failure)?;
-    // Bound: compositing reads only the positions, and the outputs and image can reuse the values' memory.
-    for d in &mut prepared.draws {
-        d.fragments.drop_values();
-    }
+    // The batches take the fragments' values; compositing reads only the positions.
+    let mut prepared = prepare_to_shade_on(&scene, &options, (threads > 1).then_some(&pool)).map_err(Failure)?;
     let preparing_seconds = start.elapsed().as_secs_f64();
     let mut rec = trace::Recorder::new(recorded, usize::MAX);
     let start = std::time::Instant::now();
@@ -1039,10 +1036,11 @@ fn cmd_render(
     let (w, h) = (prepared.width, prepared.height);
     // Composed only for an image, and straight to its bytes.
     let png = image.map(|_| compose_rgba8_on(&scene, &prepared, &rendered.outputs, (threads > 1).then_some(&pool)));
-    // The fragments, their bound batches and outputs (60-100 bytes a pixel)
-    // are freed on a thread of their own, while this one encodes and writes:
-    // the kernel's unmapping of them is serial, and left to the exit it was
-    // a twentieth of a two-thread render. What is left reads only:
+    // The fragments' positions, their batches and outputs are freed on a
+    // thread of their own, while this one encodes and writes: blocks past
+    // the heap's 32 MiB go back to the kernel, whose unmapping is serial
+    // (left to the exit it was a twentieth of a two-thread render). What is
+    // left reads only:
     let drawn: Vec<(usize, bool)> = prepared.draws.iter().map(|d| (d.material, !d.fragments.is_empty())).collect();
     let heavy = (std::mem::take(&mut prepared.draws), std::mem::take(&mut rendered.outputs));
     let freeing = std::thread::spawn(move || drop(heavy));

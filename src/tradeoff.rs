@@ -234,7 +234,7 @@ pub fn tradeoff_scene(
     sample: SampleConfig,
 ) -> Result<Vec<Row>, String> {
     let base_opts = RenderOptions { run, cycle: Some(cycle), raster: Default::default() };
-    let reference_prepared = prepare(scene, &base_opts)?;
+    let reference_prepared = shadercore_scene::render::prepare_keeping_all(scene, &base_opts)?;
     let reference = shadercore_reference::scenes::reference_image(scene, &reference_prepared)?;
     let mut rows = Vec::new();
     let mut baseline_seconds: Option<f64> = None;

@@ -58,6 +58,22 @@ fn options(lanes: usize, cycle: bool) -> RenderOptions {
     }
 }
 
+/// The reference reads every interpolated value, so it refuses a scene
+/// prepared as for shading, whose fragments keep only what is bound.
+#[test]
+fn the_reference_refuses_fragments_that_keep_only_the_bound_values() {
+    let scene = load("lambert");
+    let prepared = render::prepare(&scene, &options(16, false)).unwrap();
+    let err = reference_image(&scene, &prepared).err().unwrap_or_default();
+    assert!(err.contains("prepare_keeping_all"), "{err}");
+    assert!(reference_image(&scene, &keeping_all(&scene)).is_ok());
+}
+
+/// The scene prepared for the reference, its fragments keeping every value.
+fn keeping_all(scene: &Scene) -> Prepared {
+    render::prepare_keeping_all(scene, &options(16, false)).unwrap_or_else(|e| panic!("{}: prepare: {e}", scene.file))
+}
+
 fn render_with(scene: &Scene, opts: &RenderOptions) -> (Prepared, Rendered) {
     let prepared = render::prepare(scene, opts).unwrap_or_else(|e| panic!("{}: prepare: {e}", scene.file));
     let rendered = render::render(scene, &prepared, opts, &mut NoObserver)
@@ -151,7 +167,7 @@ impl Run {
 fn run(name: &str) -> Run {
     let scene = load(name);
     let (prepared, rendered) = render_with(&scene, &options(16, false));
-    let reference = reference_image(&scene, &prepared).unwrap();
+    let reference = reference_image(&scene, &keeping_all(&scene)).unwrap();
     match compare(name, prepared.width, &rendered, &reference, 0.001) {
         Ok(c) => println!(
             "{name}: {} covered pixels, max error {:.6} ({:.3}/255), {} over 1/255, {} over 2/255",
@@ -240,7 +256,7 @@ fn spot_light_with_a_hard_edge() {
         .filter(|&p| rendered.covered[p] && rendered.image[p].iter().any(|c| !c.is_finite()))
         .collect();
     assert!(bad.is_empty(), "a hard-edged cone gives non-finite pixels, e.g. {:?}", &bad[..bad.len().min(5)]);
-    let reference = reference_image(&scene, &prepared).unwrap();
+    let reference = reference_image(&scene, &keeping_all(&scene)).unwrap();
     // A step is discontinuous: a pixel exactly at the edge may go either way.
     if let Err(msg) = compare("spot (hard edge)", prepared.width, &rendered, &reference, 0.001) {
         panic!("{msg}");

@@ -1,8 +1,8 @@
 //! The system allocator, asking Linux for transparent huge pages behind
 //! every block of [`LARGE`] bytes or more.
 //!
-//! A render keeps 60–100 bytes a pixel (fragments, their bound columns,
-//! the float image). On 4 KiB pages, faulting those pages in and unmapping
+//! A render keeps 40–60 bytes a fragment (positions, the value columns its
+//! batch takes as inputs, outputs) and the image. On 4 KiB pages, faulting those pages in and unmapping
 //! them cost a third of a one-thread render's time, and the unmapping at
 //! exit is serial. With `transparent_hugepage` in `madvise` mode (Debian's
 //! default) the kernel backs a region with 2 MiB pages only where asked to;
@@ -33,8 +33,9 @@ unsafe impl GlobalAlloc for HugePages {
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        // SAFETY: forwarded as is. A large calloc is fresh untouched pages,
-        // so the advice takes effect at their first write.
+        // SAFETY: forwarded as is. A large calloc of fresh memory is
+        // untouched pages, so the advice takes effect at their first write
+        // (one that reuses a freed block, `reuse_freed_memory`, glibc zeroes).
         let p = unsafe { System.alloc_zeroed(layout) };
         advise(p, layout.size());
         p

@@ -175,6 +175,12 @@ pub fn reference_image(scene: &Scene, prepared: &Prepared) -> Result<Vec<Option<
         if lights.len() < needs {
             return Err(format!("{}: the reference needs {needs} light(s), the scene has {}", m.path, lights.len()));
         }
+        if draw.fragments.kept() != shadercore_scene::raster::Kept::ALL {
+            return Err(format!(
+                "{}: the reference reads every interpolated value; prepare the scene with render::prepare_keeping_all",
+                m.path
+            ));
+        }
         let surf = surface(m);
         let frags: Vec<_> = draw.fragments.iter().collect();
         assert_eq!(frags.len() % 4, 0, "fragments come in quads of 4");

@@ -56,6 +56,8 @@ use wide::f64x4;
 
 /// Largest image width and height.
 pub const MAX_DIMENSION: u32 = 16384;
+// A fragment's position is 16 bits a coordinate ([`Pos`]).
+const _: () = assert!(MAX_DIMENSION < u16::MAX as u32);
 /// Sub-pixel precision of the snapped screen positions (bits).
 pub const SUBPIXEL_BITS: u32 = 12;
 /// Guard band in pixels beyond each image edge; geometry beyond it is clipped.
@@ -194,7 +196,16 @@ impl Kept {
     /// Where component `c` (of [`NATTR`], or [`NATTR`] for depth) lies among
     /// a fragment's stored values, if it is kept.
     fn slot(self, c: usize) -> Option<usize> {
-        (self.0 & (1 << c) != 0).then(|| (self.0 & ((1 << c) - 1)).count_ones() as usize)
+        (c <= NATTR && self.0 & (1 << c) != 0).then(|| (self.0 & ((1 << c) - 1)).count_ones() as usize)
+    }
+
+    /// Component `c` alone ([`Kept`]'s numbering), or nothing past depth.
+    pub const fn component(c: usize) -> Kept {
+        if c <= NATTR {
+            Kept(1 << c)
+        } else {
+            Kept::NONE
+        }
     }
 }
 
@@ -206,10 +217,11 @@ impl Default for Kept {
 }
 
 /// Where a fragment is: its pixel, and whether it is a helper lane (outside
-/// the triangle or the image, or hidden). Pixels are below
-/// [`MAX_DIMENSION`] + 2, so they fit 16 bits.
-// Zeroable: a draw's positions are one zeroed allocation (fresh pages, on
-// huge pages behind the binary's allocator) that the bands fill in parallel.
+/// the triangle or the image, or hidden). Pixels are at most
+/// [`MAX_DIMENSION`] (a helper lane one past the last column or row), so
+/// they fit 16 bits.
+// Zeroable: a draw's positions are one zeroed allocation that the bands fill
+// in parallel, each its own runs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, bytemuck::Zeroable)]
 pub struct Pos {
     pub x: u16,
@@ -1100,16 +1112,17 @@ pub fn rasterize_kept(
     stats: &mut RasterStats,
     pool: Option<&rayon::ThreadPool>,
 ) -> Fragments {
-    // One allocation for every band's fragments, each band's part at its
-    // final size: grown by doubling, band by band, the copies' fresh pages
-    // were two thirds of a large render's page faults, and bands of a few
-    // megabytes each could not sit on whole huge pages.
-    let sizes = |band| 4 * emitted_quads(depth, band, draw);
+    // Every (triangle, band) run at its final size and place, from the depth
+    // buffer's owners: the bands write straight into the draw's order, one
+    // column a value, which the binding can then take as they are.
+    let sizes = |band| run_sizes(depth, band, draw);
     rasterize_sized(mesh, draw, camera, depth, options, kept, stats, pool, sizes)
 }
 
-/// [`rasterize_on`] with each band's part of the allocation `size(band)`
-/// fragments long: a part too short spills, one too long leaves slots unused.
+/// [`rasterize_kept`] with each band's runs `size(band)`: (triangle,
+/// fragments), by triangle. Should a band emit other runs than those (the
+/// exact sizes never let it), the draw is rasterized again on one band,
+/// whose fragments come in the draw's order as they are emitted.
 #[allow(clippy::too_many_arguments)]
 fn rasterize_sized(
     mesh: &Mesh,
@@ -1120,33 +1133,97 @@ fn rasterize_sized(
     kept: Kept,
     stats: &mut RasterStats,
     pool: Option<&rayon::ThreadPool>,
-    size: impl Fn(Band) -> usize + Sync + Send,
+    size: impl Fn(Band) -> Vec<(u32, usize)> + Sync + Send,
 ) -> Fragments {
     if camera.validate().is_err() || !depth.matches(camera) {
         return Fragments { kept, draw, ..Fragments::default() };
     }
-    let stride = kept.len();
+    let bands = bands(camera.height, pool);
+    let sizes = map_bands(pool, bands.clone(), size);
+    // The draw's order: triangle by triangle, each band's run of it in band order.
+    let mut order: Vec<Run> = Vec::new();
+    for (b, runs) in sizes.iter().enumerate() {
+        order.extend(runs.iter().map(|&(t, n)| Run { band: b, start: 0, end: n, triangle: t }));
+    }
+    order.sort_by_key(|r| (r.triangle, r.band));
+    let mut len = 0;
+    for r in &mut order {
+        (r.start, r.end) = (len, len + r.end);
+        len = r.end;
+    }
+    let mut all: Vec<Pos> = bytemuck::allocation::zeroed_vec(len);
+    let mut columns: Vec<Vec<f32>> = (0..kept.len()).map(|_| vec![0.0; len]).collect();
+    // Each band's runs, by triangle: its pieces of the position and value columns.
+    let mut outs: Vec<BandOut> = bands.iter().map(|_| BandOut::new(kept, false)).collect();
+    {
+        let mut rest = &mut all[..];
+        let mut rest_columns: Vec<&mut [f32]> = columns.iter_mut().map(|c| &mut c[..]).collect();
+        for r in &order {
+            let n = r.end - r.start;
+            let (pos, tail) = std::mem::take(&mut rest).split_at_mut(n);
+            rest = tail;
+            let mut values = Vec::with_capacity(rest_columns.len());
+            for c in rest_columns.iter_mut() {
+                let (head, tail) = std::mem::take(c).split_at_mut(n);
+                values.push(head);
+                *c = tail;
+            }
+            outs[r.band].pieces.push(Piece { triangle: r.triangle, pos, values });
+        }
+    }
+    let parts = emit_bands(mesh, draw, camera, depth, options, kept, pool, &bands, outs);
+    if parts.iter().any(|(exact, _, _)| !exact) {
+        // Emitted runs other than the sizes said: once more, on one band.
+        let band = Band { y0: 0, y1: i64::from(camera.height) - 1 };
+        let grown = vec![BandOut::new(kept, true)];
+        let mut parts = emit_bands(mesh, draw, camera, depth, options, kept, None, &[band], grown);
+        let (_, out, counts) =
+            parts.pop().unwrap_or_else(|| (true, BandOut::new(kept, true), [RasterStats::default(); 2]));
+        *stats += counts[0];
+        *stats += counts[1];
+        let mut at = 0;
+        let runs = out
+            .grown_runs
+            .iter()
+            .map(|&(triangle, end)| {
+                let r = Run { band: 0, start: at, end, triangle };
+                at = end;
+                r
+            })
+            .collect();
+        return Fragments { pos: out.grown, columns: out.grown_values, kept, draw, bands: vec![band], runs, len: at };
+    }
+    // Counts: the first band's per-triangle ones, then every band's quad counts, in band order.
+    let mut quad_stats = RasterStats::default();
+    for (_, _, [tri, quads]) in &parts {
+        *stats += *tri;
+        quad_stats += *quads;
+    }
+    *stats += quad_stats;
+    drop(parts);
+    Fragments { pos: all, columns, kept, draw, bands, runs: order, len }
+}
+
+/// Rasterizes the draw by `bands`, band k into `outs[k]`: whether the band
+/// filled its pieces exactly, its output, and its per-triangle counts (the
+/// first band's only) and quad counts.
+#[allow(clippy::too_many_arguments)]
+fn emit_bands<'a>(
+    mesh: &Mesh,
+    draw: u32,
+    camera: &Camera,
+    depth: &DepthBuffer,
+    options: &RasterOptions,
+    kept: Kept,
+    pool: Option<&rayon::ThreadPool>,
+    bands: &[Band],
+    outs: Vec<BandOut<'a>>,
+) -> Vec<(bool, BandOut<'a>, [RasterStats; 2])> {
     let (w, h) = (i64::from(camera.width), i64::from(camera.height));
     let tile = i64::from(TILE_SIZE);
-    let bands = bands(camera.height, pool);
     let first = bands[0];
-    let sizes = map_bands(pool, bands.clone(), size);
-    let total = sizes.iter().sum::<usize>();
-    let mut all: Vec<Pos> = bytemuck::allocation::zeroed_vec(total);
-    let mut values: Vec<f32> = vec![0.0; total * stride];
-    let mut items = Vec::with_capacity(bands.len());
-    let (mut rest, mut rest_values) = (&mut all[..], &mut values[..]);
-    for (&band, &size) in bands.iter().zip(&sizes) {
-        let (part, tail) = std::mem::take(&mut rest).split_at_mut(size);
-        let (part_values, tail_values) = std::mem::take(&mut rest_values).split_at_mut(size * stride);
-        items.push((band, BandOut { part, part_values, n: 0, spill: Vec::new(), spill_values: Vec::new(), kept }));
-        rest = tail;
-        rest_values = tail_values;
-    }
-    // Per band: how many fragments it emitted (any beyond its part spilled),
-    // the (triangle, end) of each triangle's run, and its counts.
-    let parts = map_bands(pool, items, |(band, mut out)| {
-        let mut runs: Vec<(u32, usize)> = Vec::new();
+    let items: Vec<(Band, BandOut)> = bands.iter().copied().zip(outs).collect();
+    map_bands(pool, items, |(band, mut out)| {
         // Per-triangle counts once, by the first band; quad counts by every band.
         let mut tri_stats = RasterStats::default();
         let mut quad_stats = RasterStats::default();
@@ -1156,6 +1233,7 @@ fn rasterize_sized(
         let mut row_spans: Vec<[(i64, i64); MAX_POLY - 2]> = Vec::new();
         for_each_triangle(mesh, camera, options, counted, band, |t, setup| {
             let packed = Packed::new(setup, kept);
+            out.start_triangle(t);
             let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
             let (ty0, ty1) = (setup.y0.div_euclid(tile).max(bt0), setup.y1.div_euclid(tile).min(bt1));
             let row0 = (ty0 * tile).max(qy0);
@@ -1195,95 +1273,124 @@ fn rasterize_sized(
                     }
                 }
             }
-            if runs.last().map_or(0, |r| r.1) < out.n {
-                runs.push((t, out.n));
-            }
+            out.end_triangle(t);
         });
-        (band, out.n, (out.spill, out.spill_values), runs, tri_stats, quad_stats)
-    });
-    // Counts: the first band's per-triangle ones, then every band's quad counts, in band order.
-    let mut quad_stats = RasterStats::default();
-    for (_, _, _, _, tri, quads) in &parts {
-        *stats += *tri;
-        quad_stats += *quads;
-    }
-    *stats += quad_stats;
-    // Where each band's fragments start in `all`. Had a band emitted more
-    // than its part holds (emitted_quads counts exactly what emit_quad
-    // emits, so it never has), the bands are joined anew, spills included.
-    let mut offsets: Vec<usize> = sizes.iter().scan(0, |at, &size| Some(std::mem::replace(at, *at + size))).collect();
-    if parts.iter().any(|p| !p.2 .0.is_empty()) {
-        let n = parts.iter().map(|p| p.1).sum::<usize>();
-        let (mut joined, mut joined_values) = (Vec::with_capacity(n), Vec::with_capacity(n * stride));
-        for ((part, at), (_, n, (spill, spill_values), ..)) in sizes.iter().zip(&mut offsets).zip(&parts) {
-            let start = joined.len();
-            let kept_here = *at..*at + (*n).min(*part);
-            joined_values.extend_from_slice(&values[kept_here.start * stride..kept_here.end * stride]);
-            joined.extend_from_slice(&all[kept_here]);
-            joined.extend_from_slice(spill);
-            joined_values.extend_from_slice(spill_values);
-            *at = start;
-        }
-        (all, values) = (joined, joined_values);
-    }
-    // Order: triangle by triangle, each band's run of it in band order.
-    let mut order: Vec<(u32, Run)> = Vec::new();
-    for (b, (_, _, _, runs, _, _)) in parts.iter().enumerate() {
-        let mut start = offsets[b];
-        for &(t, end) in runs {
-            order.push((t, Run { band: b, start, end: offsets[b] + end, first: 0, triangle: t }));
-            start = offsets[b] + end;
-        }
-    }
-    order.sort_by_key(|&(t, r)| (t, r.band));
-    let mut len = 0;
-    let runs = order
-        .into_iter()
-        .map(|(_, r)| {
-            let r = Run { first: len, ..r };
-            len += r.end - r.start;
-            r
-        })
-        .collect();
-    Fragments { all, values, kept, draw, bands, runs, len }
+        let exact = out.finish();
+        (exact, out, [tri_stats, quad_stats])
+    })
 }
 
-/// Where a band writes its fragments: its part of the draw's allocation,
-/// then, past the part's end, vectors of its own.
+/// One (triangle, band) run's place in the draw's order: its positions and
+/// each kept value's column.
+struct Piece<'a> {
+    triangle: u32,
+    pos: &'a mut [Pos],
+    values: Vec<&'a mut [f32]>,
+}
+
+/// Where a band writes its fragments: into its pieces, triangle by triangle
+/// (sized exactly; a fragment that does not fit marks the band inexact), or,
+/// when `grows`, onto the end of vectors of its own (the one-band rerun,
+/// whose emission order is the draw's order).
 struct BandOut<'a> {
-    part: &'a mut [Pos],
-    part_values: &'a mut [f32],
+    grows: bool,
+    pieces: Vec<Piece<'a>>,
+    /// The piece of the triangle at hand, and how many of it are written.
+    at: Option<usize>,
     n: usize,
-    spill: Vec<Pos>,
-    spill_values: Vec<f32>,
+    next: usize,
+    exact: bool,
     kept: Kept,
+    grown: Vec<Pos>,
+    grown_values: Vec<Vec<f32>>,
+    /// (triangle, end) of each grown run.
+    grown_runs: Vec<(u32, usize)>,
 }
 
-impl BandOut<'_> {
+impl<'a> BandOut<'a> {
+    fn new(kept: Kept, grows: bool) -> Self {
+        BandOut {
+            grows,
+            pieces: Vec::new(),
+            at: None,
+            n: 0,
+            next: 0,
+            exact: true,
+            kept,
+            grown: Vec::new(),
+            grown_values: (0..kept.len()).map(|_| Vec::new()).collect(),
+            grown_runs: Vec::new(),
+        }
+    }
+
+    fn growing(&self) -> bool {
+        self.grows
+    }
+
+    /// Triangle `t`'s fragments come next (triangles come in order).
+    fn start_triangle(&mut self, t: u32) {
+        if self.growing() {
+            return;
+        }
+        self.n = 0;
+        self.at = match self.pieces.get(self.next) {
+            Some(p) if p.triangle == t => {
+                self.next += 1;
+                Some(self.next - 1)
+            }
+            _ => None,
+        };
+    }
+
+    fn end_triangle(&mut self, t: u32) {
+        if self.growing() {
+            if self.grown_runs.last().map_or(0, |r| r.1) < self.grown.len() {
+                self.grown_runs.push((t, self.grown.len()));
+            }
+            return;
+        }
+        let filled = self.at.map_or(0, |k| self.pieces[k].pos.len());
+        self.exact &= self.n == filled;
+    }
+
     /// A fragment at `pos` with its kept values.
     fn push(&mut self, pos: Pos, values: &[f32]) {
-        match self.part.get_mut(self.n) {
-            Some(slot) => {
-                *slot = pos;
-                let at = self.n * values.len();
-                self.part_values[at..at + values.len()].copy_from_slice(values);
+        if self.growing() {
+            self.grown.push(pos);
+            for (column, &v) in self.grown_values.iter_mut().zip(values) {
+                column.push(v);
             }
-            None => {
-                self.spill.push(pos);
-                self.spill_values.extend_from_slice(values);
-            }
+            return;
         }
+        let slot = self.at.and_then(|k| {
+            let piece = &mut self.pieces[k];
+            let p = piece.pos.get_mut(self.n)?;
+            *p = pos;
+            for (column, &v) in piece.values.iter_mut().zip(values) {
+                column[self.n] = v;
+            }
+            Some(())
+        });
+        self.exact &= slot.is_some();
         self.n += 1;
+    }
+
+    /// Whether every piece was filled exactly (a growing band always is).
+    fn finish(&self) -> bool {
+        self.growing() || (self.exact && self.next == self.pieces.len())
     }
 }
 
-/// How many quads [`emit_quad`] emits for `draw` in the rows of `band`: one
-/// for each aligned 2×2 quad and triangle of the draw that owns one of its
-/// pixels in the depth buffer (only those quads have a visible lane).
-fn emitted_quads(depth: &DepthBuffer, band: Band, draw: u32) -> usize {
+/// How many fragments [`emit_quad`] emits for each triangle of `draw` in the
+/// rows of `band`, by triangle: four for each aligned 2×2 quad and triangle
+/// of the draw that owns one of its pixels in the depth buffer (only those
+/// quads have a visible lane).
+fn run_sizes(depth: &DepthBuffer, band: Band, draw: u32) -> Vec<(u32, usize)> {
     let (w, h) = (depth.width as usize, depth.height as usize);
     let (y0, y1) = (band.y0.max(0) as usize, (band.y1 + 1).clamp(0, h as i64) as usize);
-    let mut quads = 0;
+    // (triangle, fragments), one entry a change of triangle along the rows,
+    // merged by triangle at the end.
+    let mut runs: Vec<(u32, usize)> = Vec::new();
     // Bands start on even rows (whole tiles), so their quads are their own.
     for qy in (y0..y1).step_by(2) {
         let top = &depth.owner[qy * w..qy * w + w];
@@ -1295,25 +1402,35 @@ fn emitted_quads(depth: &DepthBuffer, band: Band, draw: u32) -> usize {
                 if let Some(&(d, t)) = o {
                     if d == draw && !seen[..k].contains(&Some(t)) {
                         seen[k] = Some(t);
-                        quads += 1;
+                        match runs.last_mut() {
+                            Some((last, n)) if *last == t => *n += 4,
+                            _ => runs.push((t, 4)),
+                        }
                     }
                 }
             }
         }
     }
-    quads
+    runs.sort_by_key(|r| r.0);
+    let mut merged: Vec<(u32, usize)> = Vec::with_capacity(runs.len());
+    for (t, n) in runs {
+        match merged.last_mut() {
+            Some((last, m)) if *last == t => *m += n,
+            _ => merged.push((t, n)),
+        }
+    }
+    merged
 }
 
-/// One draw's fragments as [`rasterize_kept`]'s bands left them: each band's
-/// in its own part of one allocation, with the runs that put them in the
-/// draw's order. A fragment is its [`Pos`] and its [`Kept`] values.
+/// One draw's fragments in the draw's order (triangle by triangle, each
+/// band's run of a triangle in band order), as [`rasterize_kept`]'s bands
+/// wrote them: a fragment is its [`Pos`] and its [`Kept`] values, one
+/// column a value.
 #[derive(Clone, Debug, Default)]
 pub struct Fragments {
-    /// Every band's fragments, band after band (unused slots between bands
-    /// are possible, never referred to).
-    all: Vec<Pos>,
-    /// Fragment `i`'s kept values at `values[i * stride..][..stride]`.
-    values: Vec<f32>,
+    pos: Vec<Pos>,
+    /// One column a kept value, in [`Kept`]'s order.
+    columns: Vec<Vec<f32>>,
     kept: Kept,
     draw: u32,
     /// Each band's rows.
@@ -1323,14 +1440,13 @@ pub struct Fragments {
     len: usize,
 }
 
-/// `all[start..end]`, band `band`'s quads of triangle `triangle`, the draw's
-/// fragments `first..first + end - start`.
+/// Fragments `start..end` of the draw's order: band `band`'s quads of
+/// triangle `triangle`.
 #[derive(Clone, Copy, Debug)]
 struct Run {
     band: usize,
     start: usize,
     end: usize,
-    first: usize,
     triangle: u32,
 }
 
@@ -1338,9 +1454,9 @@ struct Run {
 #[derive(Clone, Copy, Debug)]
 pub struct FragmentSlice<'a> {
     pub pos: &'a [Pos],
-    values: &'a [f32],
-    kept: Kept,
-    draw: u32,
+    fragments: &'a Fragments,
+    /// Where `pos` starts in the draw's order.
+    start: usize,
     triangle: u32,
 }
 
@@ -1355,18 +1471,15 @@ impl<'a> FragmentSlice<'a> {
 
     /// Component `c` of every fragment ([`Kept`]'s numbering: 0..11 the
     /// attributes, 11 depth), or `None` if the draw did not keep it.
-    pub fn component(&self, c: usize) -> Option<impl Iterator<Item = f32> + 'a> {
-        let slot = self.kept.slot(c)?;
-        let stride = self.kept.len();
-        Some(self.values.iter().skip(slot).step_by(stride.max(1)).copied())
+    pub fn component(&self, c: usize) -> Option<&'a [f32]> {
+        let column = self.fragments.columns.get(self.fragments.kept.slot(c)?)?;
+        column.get(self.start..self.start + self.len())
     }
 
     /// Fragment `i` with every value (0 for those not kept).
     pub fn get(&self, i: usize) -> Fragment {
         let p = self.pos[i];
-        let stride = self.kept.len();
-        let stored = &self.values[i * stride..i * stride + stride];
-        let value = |c: usize| self.kept.slot(c).map_or(0.0, |k| stored[k]);
+        let value = |c: usize| self.component(c).map_or(0.0, |column| column[i]);
         let v3 = |c: usize| Vec3::new(value(c), value(c + 1), value(c + 2));
         Fragment {
             x: u32::from(p.x),
@@ -1377,7 +1490,7 @@ impl<'a> FragmentSlice<'a> {
             normal: v3(3),
             uv: Vec2::new(value(6), value(7)),
             tangent: v3(8),
-            draw: self.draw,
+            draw: self.fragments.draw,
             triangle: self.triangle,
         }
     }
@@ -1402,24 +1515,31 @@ impl Fragments {
         self.kept
     }
 
+    /// Every fragment's position, in the draw's order.
+    pub fn positions(&self) -> &[Pos] {
+        &self.pos[..self.len]
+    }
+
+    /// Component `c`'s column ([`Kept`]'s numbering), in the draw's order,
+    /// taken out of the fragments (which then read it as 0s): for a binding
+    /// that hands it to the batch as it is.
+    pub fn take_component(&mut self, c: usize) -> Option<Vec<f32>> {
+        let slot = self.kept.slot(c)?;
+        let column = std::mem::take(self.columns.get_mut(slot)?);
+        (column.len() == self.len).then_some(column)
+    }
+
     /// Frees the values, keeping the positions (all that compositing
     /// reads): for a caller done with them once they are bound, so that
     /// later allocations can take their memory. The fragments keep nothing
     /// after it ([`Kept::NONE`]).
     pub fn drop_values(&mut self) {
-        self.values = Vec::new();
+        self.columns = Vec::new();
         self.kept = Kept::NONE;
     }
 
     fn slice(&self, r: &Run, range: std::ops::Range<usize>) -> FragmentSlice<'_> {
-        let stride = self.kept.len();
-        FragmentSlice {
-            pos: &self.all[range.clone()],
-            values: &self.values[range.start * stride..range.end * stride],
-            kept: self.kept,
-            draw: self.draw,
-            triangle: r.triangle,
-        }
+        FragmentSlice { pos: &self.pos[range.clone()], fragments: self, start: range.start, triangle: r.triangle }
     }
 
     /// Every fragment, in the draw's order.
@@ -1434,10 +1554,10 @@ impl Fragments {
 
     /// The fragments `range` of the draw's order, as slices in that order.
     pub fn slices(&self, range: std::ops::Range<usize>) -> impl Iterator<Item = FragmentSlice<'_>> + '_ {
-        let k = self.runs.partition_point(|r| r.first + (r.end - r.start) <= range.start);
+        let k = self.runs.partition_point(|r| r.end <= range.start);
         self.runs[k..].iter().map_while(move |r| {
-            let (a, b) = (range.start.max(r.first), range.end.min(r.first + r.end - r.start));
-            (a < b).then(|| self.slice(r, r.start + a - r.first..r.start + b - r.first))
+            let (a, b) = (range.start.max(r.start), range.end.min(r.end));
+            (a < b).then(|| self.slice(r, a..b))
         })
     }
 
@@ -1447,7 +1567,7 @@ impl Fragments {
         self.bands.iter().enumerate().map(move |(b, band)| {
             (
                 *band,
-                self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.first, self.slice(r, r.start..r.end))),
+                self.runs.iter().filter(move |r| r.band == b).map(move |r| (r.start, self.slice(r, r.start..r.end))),
             )
         })
     }
@@ -1526,7 +1646,7 @@ fn emit_quad(
         if kept.contains(Kept::DEPTH) {
             values[n - 1] = d;
         }
-        // Pixels are in [0, MAX_DIMENSION + 1]: quads start inside the image.
+        // Pixels are in [0, MAX_DIMENSION]: quads start inside the image.
         out.push(Pos { x: x as u16, y: y as u16, helper: !visible }, &values[..n]);
     }
 }
@@ -1535,12 +1655,13 @@ fn emit_quad(
 mod tests {
     use super::*;
 
-    /// `emitted_quads` sizes each band's vector exactly: four fragments for
-    /// every quad it counts, on scenes with overlapping draws (several
-    /// triangles of a draw meeting in one quad), at sizes with odd rows and
-    /// columns, in one band and in many.
+    /// `run_sizes` sizes each (triangle, band) run exactly: four fragments
+    /// for every quad and triangle it counts, so no draw falls back to one
+    /// band, on scenes with overlapping draws (several triangles of a draw
+    /// meeting in one quad), at sizes with odd rows and columns, in one band
+    /// and in many.
     #[test]
-    fn each_band_is_allocated_at_its_size() {
+    fn each_run_is_allocated_at_its_size() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().ok();
         let mut bands_checked = 0;
@@ -1554,14 +1675,15 @@ mod tests {
                 for pool in [None, pool.as_ref()] {
                     for (d, m) in meshes.iter().enumerate() {
                         let f = rasterize_on(m, d as u32, &camera, &depth, &options, &mut RasterStats::default(), pool);
+                        assert_eq!(f.bands.len(), bands(height, pool).len(), "{scene} {width}x{height}: fell back");
                         for (band, runs) in f.by_band() {
-                            let emitted: usize = runs.map(|(_, run)| run.len()).sum();
+                            let emitted: Vec<(u32, usize)> = runs.map(|(_, run)| (run.triangle, run.len())).collect();
                             assert_eq!(
                                 emitted,
-                                4 * emitted_quads(&depth, band, d as u32),
+                                run_sizes(&depth, band, d as u32),
                                 "{scene} {width}x{height} draw {d} {band:?}"
                             );
-                            bands_checked += usize::from(emitted > 0);
+                            bands_checked += usize::from(!emitted.is_empty());
                         }
                     }
                 }
@@ -1672,10 +1794,11 @@ mod tests {
         }
     }
 
-    /// Parts sized wrong change nothing: too short, the bands spill and are
-    /// joined anew; too long, the unused slots are never read.
+    /// Runs sized wrong change nothing: whether too short, too long,
+    /// missing or for a triangle that emits nothing there, the draw is
+    /// rasterized again on one band, with the same fragments and counts.
     #[test]
-    fn wrongly_sized_parts_give_the_same_fragments() {
+    fn wrongly_sized_runs_give_the_same_fragments() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let Ok(s) = crate::scene::load_scene(&root.join("programs/scenes/shadow.scene.json")) else { panic!("loads") };
         let meshes: Vec<&Mesh> = s.meshes.iter().map(|m| &m.mesh).collect();
@@ -1684,14 +1807,24 @@ mod tests {
         let depth = depth_prepass_on(&meshes, &camera, &options, None);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().ok();
         for pool in [None, pool.as_ref()] {
-            // Spilled parts carry the values a fragment keeps, however many.
+            // The one-band rerun carries the values a fragment keeps, however many.
             for (d, m) in meshes.iter().enumerate() {
                 for kept in [Kept::ALL, Kept::UV.union(Kept::DEPTH), Kept::NONE] {
                     let mut want_stats = RasterStats::default();
                     let want = rasterize_kept(m, d as u32, &camera, &depth, &options, kept, &mut want_stats, pool);
-                    let exact = |band| 4 * emitted_quads(&depth, band, d as u32);
-                    for k in 0..3 {
-                        let size = |b| [0, exact(b) / 2, exact(b) + 13][k];
+                    let exact = |band| run_sizes(&depth, band, d as u32);
+                    for k in 0..5 {
+                        let size = |b| {
+                            let mut runs = exact(b);
+                            match (k, runs.len()) {
+                                (0, _) => runs.clear(),
+                                (1, _) => runs.iter_mut().for_each(|r| r.1 /= 2),
+                                (2, _) => runs.iter_mut().for_each(|r| r.1 += 4),
+                                (3, n) if n > 1 => drop(runs.remove(n / 2)),
+                                _ => runs.push((u32::MAX - 1, 4)),
+                            }
+                            runs
+                        };
                         let mut got_stats = RasterStats::default();
                         let got =
                             rasterize_sized(m, d as u32, &camera, &depth, &options, kept, &mut got_stats, pool, size);

@@ -83,17 +83,12 @@ fn component(name: &str, k: usize) -> Option<usize> {
 
 /// The values the rasterizer must keep for `program`'s `.in` bindings.
 fn kept_for(program: &Program) -> Kept {
-    program.bindings.iter().filter(|b| b.kind == BindingKind::In).fold(Kept::NONE, |kept, b| {
-        let group = match component(&b.name, 0) {
-            Some(0) => Kept::WORLD_POS,
-            Some(3) => Kept::NORMAL,
-            Some(6) => Kept::UV,
-            Some(8) => Kept::TANGENT,
-            Some(_) => Kept::DEPTH,
-            None => Kept::NONE,
-        };
-        kept.union(group)
-    })
+    let components = program
+        .bindings
+        .iter()
+        .filter(|b| b.kind == BindingKind::In)
+        .flat_map(|b| (0..b.count as usize).filter_map(|k| component(&b.name, k)));
+    components.fold(Kept::NONE, |kept, c| kept.union(Kept::component(c)))
 }
 
 /// Component `k` of varying `name` of each fragment of `fragments`, into `out`.
@@ -107,11 +102,13 @@ fn fill_varying(out: &mut [f32], fragments: FragmentSlice, name: &str, k: usize)
         (_, Some(c)) => {
             // `kept_for` kept every component a binding names.
             if let Some(values) = fragments.component(c) {
-                fill(out, values);
+                out.copy_from_slice(values);
             }
         }
         ("screen" | "screen_pos", None) if k == 0 => fill(out, fragments.pos.iter().map(|p| f32::from(p.x) + 0.5)),
-        _ => fill(out, fragments.pos.iter().map(|p| f32::from(p.y) + 0.5)),
+        ("screen" | "screen_pos", None) => fill(out, fragments.pos.iter().map(|p| f32::from(p.y) + 0.5)),
+        // `bind` takes only the names of `VARYINGS`.
+        _ => {}
     }
 }
 
@@ -188,6 +185,36 @@ pub fn prepare_on(
     options: &RenderOptions,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<Prepared, String> {
+    prepare_with(scene, options, pool, false, false)
+}
+
+/// [`prepare`] with every fragment keeping every interpolated value
+/// ([`Kept::ALL`]), bound or not: what an independent reference of the
+/// lighting (`shadercore_reference::scenes`) reads. The batches are the same.
+pub fn prepare_keeping_all(scene: &Scene, options: &RenderOptions) -> Result<Prepared, String> {
+    prepare_with(scene, options, None, false, true)
+}
+
+/// [`prepare_on`] for shading and compositing only: the batches take the
+/// fragments' value columns as they are instead of copies, so the draws'
+/// fragments keep their positions and nothing else
+/// ([`Fragments::drop_values`]). The batches are the same as
+/// [`prepare_on`]'s.
+pub fn prepare_to_shade_on(
+    scene: &Scene,
+    options: &RenderOptions,
+    pool: Option<&rayon::ThreadPool>,
+) -> Result<Prepared, String> {
+    prepare_with(scene, options, pool, true, false)
+}
+
+fn prepare_with(
+    scene: &Scene,
+    options: &RenderOptions,
+    pool: Option<&rayon::ThreadPool>,
+    take: bool,
+    keep_all: bool,
+) -> Result<Prepared, String> {
     let mut modelled = Vec::new();
     // Only materials some mesh uses are compiled.
     let mut programs: Vec<Option<Program>> = vec![None; scene.materials.len()];
@@ -240,19 +267,22 @@ pub fn prepare_on(
         .iter()
         .enumerate()
         .map(|(i, d)| {
-            let kept = programs[d.material].as_ref().map_or(Kept::NONE, kept_for);
+            let kept = if keep_all { Kept::ALL } else { programs[d.material].as_ref().map_or(Kept::NONE, kept_for) };
             raster::rasterize_kept(&d.mesh, i as u32, &camera, &depth, &options_raster, kept, &mut raster_stats, pool)
         })
         .collect();
     drop(depth);
-    for ((i, d), fragments) in scene.meshes.iter().enumerate().zip(rasterized) {
+    for ((i, d), mut fragments) in scene.meshes.iter().enumerate().zip(rasterized) {
         let program = programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
-        let batch =
-            bind(scene, d.material, program, &shadow_maps, &fragments, &mut lights_used, pool).map_err(|e| {
-                let m = &scene.materials[d.material];
-                let name = if m.name.is_empty() { String::new() } else { format!(" (\"{}\")", m.name) };
-                format!("{}: {}{name}: {e}", scene.file, m.path)
-            })?;
+        let bound = bind(scene, d.material, program, &shadow_maps, &mut fragments, take, &mut lights_used, pool);
+        if take {
+            fragments.drop_values();
+        }
+        let batch = bound.map_err(|e| {
+            let m = &scene.materials[d.material];
+            let name = if m.name.is_empty() { String::new() } else { format!(" (\"{}\")", m.name) };
+            format!("{}: {}{name}: {e}", scene.file, m.path)
+        })?;
         draws.push(Draw { mesh: i, material: d.material, fragments, batch });
     }
     if !lights_used.is_empty() {
@@ -284,13 +314,16 @@ pub fn prepare_on(
     })
 }
 
-/// Binds one draw's fragments and its material to the program's registers.
+/// Binds one draw's fragments and its material to the program's registers;
+/// with `take`, the fragments' value columns become the inputs themselves.
+#[allow(clippy::too_many_arguments)]
 fn bind(
     scene: &Scene,
     material: usize,
     program: &Program,
     shadow_maps: &[Option<Texture>],
-    fragments: &Fragments,
+    fragments: &mut Fragments,
+    take: bool,
     lights_used: &mut std::collections::BTreeSet<usize>,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<Batch, String> {
@@ -319,11 +352,22 @@ fn bind(
             bound_inputs[b.first as usize + k] = true;
         }
     }
-    // By spans of fragments that stay in cache while every column takes its
-    // values from them: the fragments are read once, not once per column.
+    // With `take`, a value the fragments hold as a column (in the draw's
+    // order, as the batch wants it) and only one register binds becomes that
+    // register's input as it is; the others are filled below.
+    let component_of = |&(_, name, k): &(usize, &str, usize)| component(name, k);
+    let mut inputs: Vec<Option<Vec<f32>>> = Vec::with_capacity(columns.len());
+    for col in &columns {
+        let once = |c| columns.iter().filter(|other| component_of(other) == Some(c)).count() == 1;
+        inputs.push(component_of(col).filter(|&c| take && once(c)).and_then(|c| fragments.take_component(c)));
+    }
+    let fragments = &*fragments;
+    // By spans of fragments, on `pool`'s threads.
     const SPAN: usize = 1 << 13;
     let n = fragments.len();
-    let mut filled: Vec<Vec<f32>> = columns.iter().map(|_| vec![0.0f32; n]).collect();
+    let to_fill: Vec<(usize, &str, usize)> =
+        columns.iter().zip(&inputs).filter(|(_, taken)| taken.is_none()).map(|(&c, _)| c).collect();
+    let mut filled: Vec<Vec<f32>> = to_fill.iter().map(|_| vec![0.0f32; n]).collect();
     let mut helpers = vec![false; n];
     {
         let mut column_spans: Vec<std::slice::ChunksMut<f32>> = filled.iter_mut().map(|c| c.chunks_mut(SPAN)).collect();
@@ -340,7 +384,7 @@ fn bind(
                 for (h, p) in helpers[at..].iter_mut().zip(piece.pos) {
                     *h = p.helper;
                 }
-                for (out, &(_, name, k)) in outs.iter_mut().zip(&columns) {
+                for (out, &(_, name, k)) in outs.iter_mut().zip(&to_fill) {
                     fill_varying(&mut out[at..at + piece.len()], piece, name, k);
                 }
                 at += piece.len();
@@ -349,8 +393,9 @@ fn bind(
         raster::map_bands(pool, spans, fill);
     }
     batch.quad_helpers = Some(helpers);
-    for (&(r, _, _), c) in columns.iter().zip(filled) {
-        batch.inputs[r] = Some(c);
+    let mut filled = filled.into_iter();
+    for (&(r, _, _), taken) in columns.iter().zip(inputs) {
+        batch.inputs[r] = taken.or_else(|| filled.next());
     }
     for v in program.read_inputs() {
         if !bound_inputs[v as usize] {
@@ -466,13 +511,13 @@ pub fn render_on(
     observer: &mut impl Observer,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<Rendered, String> {
-    let Shaded { outputs, stats, cycle } = shade_on(scene, prepared, options, observer, pool)?;
+    let Shading { outputs, stats, cycle } = shade_on(scene, prepared, options, observer, pool)?;
     let (image, covered) = compose_on(scene, prepared, &outputs, pool);
     Ok(Rendered { image, covered, stats, cycle })
 }
 
 /// Every draw's outputs and what they cost, before compositing.
-pub struct Shaded {
+pub struct Shading {
     /// Draw k's outputs, `None` for a draw with no fragments.
     pub outputs: Vec<Option<shadercore_core::Outputs>>,
     pub stats: Stats,
@@ -487,7 +532,7 @@ pub fn shade_on(
     options: &RenderOptions,
     observer: &mut impl Observer,
     pool: Option<&rayon::ThreadPool>,
-) -> Result<Shaded, String> {
+) -> Result<Shading, String> {
     let mut stats = Stats::empty(options.run.lanes);
     let mut cycle: Option<CycleStats> = None;
     let mut all_outputs = Vec::with_capacity(prepared.draws.len());
@@ -523,7 +568,7 @@ pub fn shade_on(
         }
         all_outputs.push(Some(outputs));
     }
-    Ok(Shaded { outputs: all_outputs, stats, cycle })
+    Ok(Shading { outputs: all_outputs, stats, cycle })
 }
 
 /// Composes an image from each draw's outputs (`outputs[k]` for draw k; `None`
@@ -570,6 +615,7 @@ pub fn compose_on(
     raster::map_bands(pool, parts, band);
     (image, covered)
 }
+
 /// Every draw's visible fragments in rows `rows`, in draw order: `put(p,
 /// rgba)` for each, `p` counted from the first pixel of the first row.
 #[inline(always)]

@@ -178,3 +178,49 @@ fn rgba8_compose_is_the_float_image_converted() {
         }
     }
 }
+
+/// The three ways to prepare a scene bind the same batches: taking the
+/// fragments' value columns as the inputs (`prepare_to_shade_on`), copying
+/// them (`prepare_on`) and keeping every value (`prepare_keeping_all`), with
+/// the same fragment positions, bit for bit, with and without a pool.
+#[test]
+fn taken_copied_and_kept_columns_bind_the_same_batches() {
+    use shadercore_scene::render::{prepare_keeping_all, prepare_on, prepare_to_shade_on, Prepared, RenderOptions};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let options = RenderOptions {
+        run: shadercore_core::RunConfig::new(8).unwrap(),
+        cycle: None,
+        raster: RasterOptions { affine: false, cull_back_faces: false },
+    };
+    let bits = |c: &Option<Vec<f32>>| c.as_ref().map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>());
+    let batches = |p: &Prepared| -> Vec<_> {
+        p.draws
+            .iter()
+            .map(|d| (d.batch.inputs.iter().map(bits).collect::<Vec<_>>(), d.batch.quad_helpers.clone()))
+            .collect()
+    };
+    let positions = |p: &Prepared| -> Vec<Vec<shadercore_scene::raster::Pos>> {
+        p.draws.iter().map(|d| d.fragments.positions().to_vec()).collect()
+    };
+    let pool = pool(3);
+    for scene in [
+        "programs/scenes/normal_map.scene.json",
+        "programs/scenes/shadow.scene.json",
+        "tests/data/scenes/two_programs.scene.json",
+    ] {
+        let s = load_scene(&root.join(scene)).unwrap();
+        let kept_all = prepare_keeping_all(&s, &options).unwrap();
+        for p in [None, Some(&pool)] {
+            let copied = prepare_on(&s, &options, p).unwrap();
+            let taken = prepare_to_shade_on(&s, &options, p).unwrap();
+            assert!(
+                batches(&copied) == batches(&kept_all) && batches(&taken) == batches(&kept_all),
+                "{scene}: batches"
+            );
+            assert!(positions(&copied) == positions(&kept_all) && positions(&taken) == positions(&kept_all), "{scene}");
+            assert!(taken.draws.iter().all(|d| d.fragments.kept() == Kept::NONE), "{scene}: values left behind");
+            assert!(kept_all.draws.iter().all(|d| d.fragments.kept() == Kept::ALL), "{scene}");
+            assert!(copied.draws.iter().any(|d| d.fragments.kept() != Kept::ALL), "{scene}: kept what nothing binds");
+        }
+    }
+}
