@@ -340,8 +340,10 @@ pub fn run_kernel_on(
     let span = per * exec_layout.lanes_used();
     if exec_layout.quads.is_none() {
         let k = kernel.outputs.len();
-        // Zeroed allocations, not clones of one: their pages are first
-        // touched by the tasks that write them, in parallel.
+        // Zeroed allocations, not clones of one: fresh pages are first
+        // touched by the tasks that write them, in parallel. (A block that
+        // reuses freed memory glibc zeroes here; zeroing it on the pool
+        // instead measured no faster, 0.91-1.01x in three paired runs.)
         let mut values: Vec<Vec<f32>> = (0..k).map(|_| vec![0.0f32; n]).collect();
         let mut killed = vec![false; n];
         let mut columns: Vec<std::slice::ChunksMut<f32>> = values.iter_mut().map(|v| v.chunks_mut(span)).collect();
