@@ -1095,12 +1095,12 @@ pub fn rasterize_on(
 }
 
 /// [`rasterize`], interpolating only the values `kept` names, each band of
-/// [`bands`] on one of `pool`'s threads. A band
-/// emits, triangle by triangle, the quads of its rows of tiles. The bands'
-/// vectors are kept as they are (no copy joins them); their runs (one
-/// triangle's quads in one band) are put in triangle order and, within a
-/// triangle, band order (top to bottom), which is the serial tile order, so
-/// [`Fragments::iter`] and the counts are the same whatever the pool.
+/// [`bands`] on one of `pool`'s threads. A band emits, triangle by
+/// triangle, the quads of its rows of tiles, each run (one triangle's quads
+/// in one band) straight into its place in the draw's order: triangle order
+/// and, within a triangle, band order (top to bottom), which is the serial
+/// tile order, so [`Fragments::iter`] and the counts are the same whatever
+/// the pool.
 #[allow(clippy::too_many_arguments)]
 pub fn rasterize_kept(
     mesh: &Mesh,
