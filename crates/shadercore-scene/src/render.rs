@@ -261,7 +261,8 @@ fn prepare_with(
     let mut draws = Vec::new();
     let mut lights_used = std::collections::BTreeSet::new();
     // Every draw rasterized before any is bound, so that the depth buffer is
-    // freed first and the bound columns take its memory.
+    // freed before the bound columns (when copied) and the outputs are
+    // allocated, which then take its memory.
     let rasterized: Vec<Fragments> = scene
         .meshes
         .iter()
