@@ -882,7 +882,8 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), Failure> {
                 cycle: None,
                 raster: Default::default(),
             };
-            prepared.push((f, shadercore_scene::render::prepare(&s, &opts).map_err(Failure)?));
+            // Shaded only: the batches take the fragments' values, and a sweep holds every filter's.
+            prepared.push((f, shadercore_scene::render::prepare_to_shade_on(&s, &opts, None).map_err(Failure)?));
         }
         (Source::Scene { prepared }, String::new())
     } else {

@@ -7,7 +7,7 @@
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
 use shadercore_core::fidelity::{analytical, sampled, Estimate, SampleConfig};
 use shadercore_core::{run_kernel, Kernel, Outputs, Precision, RunConfig};
-use shadercore_scene::render::{compose, prepare, Prepared, RenderOptions};
+use shadercore_scene::render::{compose, prepare_to_shade_on, Prepared, RenderOptions};
 use shadercore_scene::scene::{Scene, TextureSource};
 use shadercore_texture::{Filter, MipMode};
 use std::time::Instant;
@@ -253,7 +253,9 @@ pub fn tradeoff_scene(
     for (m, p, f) in combos {
         let s = with_filter(scene, f);
         let r = RunConfig { precision: p, ..run };
-        let prepared = prepare(&s, &RenderOptions { run: r, cycle: Some(cycle), raster: Default::default() })?;
+        // Shaded and composed only: the batches take the fragments' values.
+        let options = RenderOptions { run: r, cycle: Some(cycle), raster: Default::default() };
+        let prepared = prepare_to_shade_on(&s, &options, None)?;
         let mut times = Vec::new();
         let mut last = None;
         // One unmeasured run first, so caches and allocations are warm for every row alike.
