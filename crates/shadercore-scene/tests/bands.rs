@@ -224,3 +224,61 @@ fn taken_copied_and_kept_columns_bind_the_same_batches() {
         }
     }
 }
+
+/// The varyings no shipped scene binds: depth (kept after the attributes),
+/// the screen position (from the fragments' positions) and the tangent and
+/// texcoord, each bound column equal to the fragments' own values, whether
+/// the batch takes the columns, copies them or the fragments keep everything.
+#[test]
+fn depth_screen_and_tangent_varyings_bind_the_fragments_values() {
+    use shadercore_scene::render::{prepare_keeping_all, prepare_on, prepare_to_shade_on, RenderOptions};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = std::env::temp_dir().join(format!("shadercore-varyings-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let program = dir.join("varyings.sasm");
+    std::fs::write(
+        &program,
+        "<varyings>:\n.in v0 depth\n.in v1..v2 screen\n.in v3..v5 tangent\n.in v6..v7 texcoord\n.out o0..o3 color\n\
+         mov o0, v0\nadd o1, v1, v2\nadd o2, v3, v6\nadd o3, v4, v7\n",
+    )
+    .unwrap();
+    let mut scene: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("tests/data/scenes/two_programs.scene.json")).unwrap())
+            .unwrap();
+    scene["camera"]["width"] = 37.into();
+    scene["camera"]["height"] = 29.into();
+    scene["materials"][0]["program"] = root.join("programs/lib_ambient.sasm").display().to_string().into();
+    scene["materials"][1]["program"] = program.display().to_string().into();
+    let path = dir.join("varyings.scene.json");
+    std::fs::write(&path, scene.to_string()).unwrap();
+    let s = load_scene(&path).unwrap();
+    let options = RenderOptions {
+        run: shadercore_core::RunConfig::new(8).unwrap(),
+        cycle: None,
+        raster: RasterOptions { affine: false, cull_back_faces: false },
+    };
+    let all = prepare_keeping_all(&s, &options).unwrap();
+    let draw = &all.draws[1];
+    let want: Vec<[f32; 8]> = draw
+        .fragments
+        .iter()
+        .map(|f| [f.depth, f.x as f32 + 0.5, f.y as f32 + 0.5, f.tangent.x, f.tangent.y, f.tangent.z, f.uv.x, f.uv.y])
+        .collect();
+    assert!(!want.is_empty());
+    let pool = pool(2);
+    for p in [None, Some(&pool)] {
+        for prepared in [
+            prepare_on(&s, &options, p).unwrap(),
+            prepare_to_shade_on(&s, &options, p).unwrap(),
+            prepare_keeping_all(&s, &options).unwrap(),
+        ] {
+            let batch = &prepared.draws[1].batch;
+            for (v, column) in batch.inputs.iter().take(8).enumerate() {
+                let got: Vec<u32> = column.as_ref().unwrap().iter().map(|x| x.to_bits()).collect();
+                let wanted: Vec<u32> = want.iter().map(|w| w[v].to_bits()).collect();
+                assert!(got == wanted, "v{v}, pool {}", p.is_some());
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
