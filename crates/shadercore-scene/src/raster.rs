@@ -1794,6 +1794,60 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// On random meshes of overlapping triangles (two draws, triangles
+        /// clipped by the near plane, slivers, some off screen), the run
+        /// sizes from the depth buffer are exact (no draw falls back to one
+        /// band) and the fragments and counts are the serial run's, on a
+        /// pool of 3 with any kept subset.
+        #[test]
+        fn run_sizes_are_exact_on_random_meshes(
+            corners in proptest::collection::vec(proptest::array::uniform3(-3.0f32..3.0), 6..30),
+            width in 3u32..70,
+            height in 3u32..70,
+            kept_bits in 0u16..(1 << (NATTR + 1)),
+        ) {
+            let mesh = |part: &[[f32; 3]]| {
+                let vertices = part
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &[x, y, z])| crate::mesh::Vertex {
+                        position: Vec3::new(x, y, z),
+                        normal: Vec3::new(x, 1.0, z),
+                        uv: glam::Vec2::new(x, i as f32),
+                        tangent: Vec3::new(1.0, y, 0.0),
+                    })
+                    .collect();
+                let n = part.len() as u32 / 3 * 3;
+                Mesh { vertices, indices: (0..n).collect() }
+            };
+            let (a, b) = corners.split_at(corners.len() / 2);
+            let meshes = [mesh(a), mesh(b)];
+            let refs: Vec<&Mesh> = meshes.iter().collect();
+            let view_proj = glam::Mat4::perspective_rh(1.0, width as f32 / height as f32, 0.1, 20.0)
+                * glam::Mat4::look_at_rh(Vec3::new(0.5, 0.7, 2.0), Vec3::ZERO, Vec3::Y);
+            let camera = Camera { view_proj, width, height };
+            let options = RasterOptions { affine: false, cull_back_faces: false };
+            let depth = depth_prepass_on(&refs, &camera, &options, None);
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().ok();
+            let kept = Kept(kept_bits);
+            for (d, m) in meshes.iter().enumerate() {
+                let mut serial_stats = RasterStats::default();
+                let serial = rasterize_kept(m, d as u32, &camera, &depth, &options, kept, &mut serial_stats, None);
+                let mut stats = RasterStats::default();
+                let banded = rasterize_kept(m, d as u32, &camera, &depth, &options, kept, &mut stats, pool.as_ref());
+                proptest::prop_assert_eq!(banded.bands.len(), bands(height, pool.as_ref()).len());
+                proptest::prop_assert!(banded == serial);
+                proptest::prop_assert_eq!(stats, serial_stats);
+                for (band, runs) in banded.by_band() {
+                    let emitted: Vec<(u32, usize)> = runs.map(|(_, run)| (run.triangle, run.len())).collect();
+                    proptest::prop_assert_eq!(emitted, run_sizes(&depth, band, d as u32));
+                }
+            }
+        }
+    }
+
     /// Runs sized wrong change nothing: whether too short, too long,
     /// missing or for a triangle that emits nothing there, the draw is
     /// rasterized again on one band, with the same fragments and counts.
