@@ -7,7 +7,7 @@
 use shadercore_core::cycle::{run_cycle, CycleConfig, NoObserver};
 use shadercore_core::fidelity::{analytical, sampled, Estimate, SampleConfig};
 use shadercore_core::{run_kernel, Kernel, Outputs, Precision, RunConfig};
-use shadercore_scene::render::{compose, prepare_to_shade_on, Prepared, RenderOptions};
+use shadercore_scene::render::{compose, prepare_keeping_all, prepare_to_shade_on, Prepared, RenderOptions};
 use shadercore_scene::scene::{Scene, TextureSource};
 use shadercore_texture::{Filter, MipMode};
 use std::time::Instant;
@@ -234,7 +234,7 @@ pub fn tradeoff_scene(
     sample: SampleConfig,
 ) -> Result<Vec<Row>, String> {
     let base_opts = RenderOptions { run, cycle: Some(cycle), raster: Default::default() };
-    let reference_prepared = shadercore_scene::render::prepare_keeping_all(scene, &base_opts)?;
+    let reference_prepared = prepare_keeping_all(scene, &base_opts)?;
     let reference = shadercore_reference::scenes::reference_image(scene, &reference_prepared)?;
     let mut rows = Vec::new();
     let mut baseline_seconds: Option<f64> = None;

@@ -2,9 +2,9 @@
 //! every block of [`LARGE`] bytes or more.
 //!
 //! A render keeps 40–60 bytes a fragment (positions, the value columns its
-//! batch takes as inputs, outputs) and the image. On 4 KiB pages, faulting those pages in and unmapping
-//! them cost a third of a one-thread render's time, and the unmapping at
-//! exit is serial. With `transparent_hugepage` in `madvise` mode (Debian's
+//! batch takes as inputs, outputs) and the image. On 4 KiB pages, faulting
+//! those pages in and unmapping them cost a third of a one-thread render's
+//! time, and the unmapping at exit is serial. With `transparent_hugepage` in `madvise` mode (Debian's
 //! default) the kernel backs a region with 2 MiB pages only where asked to;
 //! this allocator asks, for large blocks only, so small ones stay as dense
 //! as before. Elsewhere (other systems, `never` mode) it is the system

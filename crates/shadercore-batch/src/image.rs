@@ -86,14 +86,21 @@ pub fn rgba8_into(pixels: &[[f32; 4]], out: &mut [u8]) {
     let (pairs, rest) = pixels.as_chunks::<2>();
     let (bytes, rest_bytes) = out[..pixels.len() * 4].as_chunks_mut::<8>();
     for (pair, bytes) in pairs.iter().zip(bytes) {
-        let lanes: [f32; 8] = bytemuck::cast(*pair);
-        *bytes = to_u8_x8(f32x8::new(lanes)).to_array().map(|b| b as u8);
+        *bytes = rgba8_pair(*pair);
     }
     for (p, bytes) in rest.iter().zip(rest_bytes.chunks_exact_mut(4)) {
         for (b, &c) in bytes.iter_mut().zip(p) {
             *b = to_u8(c);
         }
     }
+}
+
+/// Two linear RGBA pixels as RGBA8, [`to_u8`] on every channel (the eight
+/// channels at once).
+#[inline(always)]
+pub fn rgba8_pair(pair: [[f32; 4]; 2]) -> [u8; 8] {
+    let lanes: [f32; 8] = bytemuck::cast(pair);
+    to_u8_x8(f32x8::new(lanes)).to_array().map(|b| b as u8)
 }
 
 /// Encodes RGBA8 pixels as PNG.

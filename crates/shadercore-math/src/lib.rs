@@ -152,12 +152,12 @@ pub mod scalar {
 
     fn sin_poly(z: f32) -> f32 {
         let zz = z * z;
-        ((SIN_P[0] * zz + SIN_P[1]) * zz + SIN_P[2]) * zz * z + z
+        horner(&SIN_P, zz) * zz * z + z
     }
 
     fn cos_poly(z: f32) -> f32 {
         let zz = z * z;
-        let y = ((COS_P[0] * zz + COS_P[1]) * zz + COS_P[2]) * zz * zz;
+        let y = horner(&COS_P, zz) * zz * zz;
         let y = y - 0.5 * zz;
         y + 1.0
     }
@@ -458,14 +458,14 @@ pub mod vector {
 
     #[inline(always)]
     fn sin_poly(z: f32x8, k: &SinCos) -> f32x8 {
-        let (zz, p) = (z * z, |i: usize| f32x8::from(k.sin_p[i]));
-        ((p(0) * zz + p(1)) * zz + p(2)) * zz * z + z
+        let zz = z * z;
+        horner(&k.sin_p, zz) * zz * z + z
     }
 
     #[inline(always)]
     fn cos_poly(z: f32x8, k: &SinCos) -> f32x8 {
-        let (zz, p) = (z * z, |i: usize| f32x8::from(k.cos_p[i]));
-        let y = ((p(0) * zz + p(1)) * zz + p(2)) * zz * zz;
+        let zz = z * z;
+        let y = horner(&k.cos_p, zz) * zz * zz;
         let y = y - splat(0.5) * zz;
         y + splat(1.0)
     }

@@ -162,9 +162,18 @@ pub struct Fragment {
     pub triangle: u32,
 }
 
+/// Where each varying's components start among the rasterizer's
+/// interpolated values ([`Kept`]'s numbering): the attributes, then depth.
+pub mod attr {
+    pub const WORLD_POS: usize = 0;
+    pub const NORMAL: usize = 3;
+    pub const UV: usize = 6;
+    pub const TANGENT: usize = 8;
+    pub const DEPTH: usize = super::NATTR;
+}
+
 /// Which interpolated values a draw's fragments keep: bit k for component k
-/// of the rasterizer's attributes (world_pos 0..3, normal 3..6, uv 6..8,
-/// tangent 8..11), bit 11 for depth. A draw keeps what its program reads, so
+/// (the attributes at [`attr`]'s offsets, then depth). A draw keeps what its program reads, so
 /// the rasterizer computes and stores only that (a fragment's record was 68
 /// bytes with everything, and their fresh pages were a third of a large
 /// render's time).
@@ -173,11 +182,11 @@ pub struct Kept(u16);
 
 impl Kept {
     pub const NONE: Kept = Kept(0);
-    pub const WORLD_POS: Kept = Kept(0b111);
-    pub const NORMAL: Kept = Kept(0b111 << 3);
-    pub const UV: Kept = Kept(0b11 << 6);
-    pub const TANGENT: Kept = Kept(0b111 << 8);
-    pub const DEPTH: Kept = Kept(1 << NATTR);
+    pub const WORLD_POS: Kept = Kept(0b111 << attr::WORLD_POS);
+    pub const NORMAL: Kept = Kept(0b111 << attr::NORMAL);
+    pub const UV: Kept = Kept(0b11 << attr::UV);
+    pub const TANGENT: Kept = Kept(0b111 << attr::TANGENT);
+    pub const DEPTH: Kept = Kept(1 << attr::DEPTH);
     pub const ALL: Kept = Kept((1 << (NATTR + 1)) - 1);
 
     pub const fn union(self, other: Kept) -> Kept {
@@ -191,6 +200,11 @@ impl Kept {
     /// Values a fragment stores.
     fn len(self) -> usize {
         self.0.count_ones() as usize
+    }
+
+    /// The kept attribute components (not depth), in order.
+    fn attributes(self) -> impl Iterator<Item = usize> {
+        (0..NATTR).filter(move |&k| self.0 & (1 << k) != 0)
     }
 
     /// Where component `c` (of [`NATTR`], or [`NATTR`] for depth) lies among
@@ -729,17 +743,21 @@ impl Setup {
     #[inline]
     fn sample_of(&self, s: usize, sub: &SubTri, x: i64, y: i64, e: [i64; 3]) -> Option<Sample> {
         let b = sub.barycentrics(x, y, e);
-        let z = b[0] * self.verts[sub.v[0]].z + b[1] * self.verts[sub.v[1]].z + b[2] * self.verts[sub.v[2]].z;
-        let depth = (z as f32).max(0.0);
+        let depth = (self.depth_at(sub, b) as f32).max(0.0);
         (depth <= 1.0).then_some(Sample { sub: s, b, depth })
     }
 
-    /// The depth at the pixel whose barycentrics in `sub` are `b`; the
-    /// `packed` attributes, in order and rounded to f32, go to the front of
-    /// `out` (barycentrics outside [0, 1] extrapolate, for helper lanes).
-    fn varyings(&self, sub: &SubTri, b: [f64; 3], affine: bool, packed: &Packed, out: &mut [f32; PACK + 1]) -> f64 {
+    /// The depth at barycentrics `b` of `sub`.
+    #[inline]
+    fn depth_at(&self, sub: &SubTri, b: [f64; 3]) -> f64 {
+        b[0] * self.verts[sub.v[0]].z + b[1] * self.verts[sub.v[1]].z + b[2] * self.verts[sub.v[2]].z
+    }
+
+    /// The `packed` attributes at barycentrics `b` of `sub`, in order and
+    /// rounded to f32, to the front of `out` (barycentrics outside [0, 1]
+    /// extrapolate, for helper lanes).
+    fn varyings(&self, sub: &SubTri, b: [f64; 3], affine: bool, packed: &Packed, out: &mut [f32; PACK + 1]) {
         let v = sub.v.map(|k| &self.verts[k]);
-        let depth = b[0] * v[0].z + b[1] * v[1].z + b[2] * v[2].z;
         let den = if affine {
             None
         } else {
@@ -754,7 +772,6 @@ impl Setup {
             5..=8 => packed.interpolate::<2>(sub.v, b, den, out),
             _ => packed.interpolate::<VECTORS>(sub.v, b, den, out),
         }
-        depth
     }
 }
 
@@ -779,7 +796,7 @@ impl Packed {
         let mut a = [[0.0; PACK]; MAX_POLY];
         let mut aw = [[0.0; PACK]; MAX_POLY];
         let mut n = 0;
-        for k in (0..NATTR).filter(|&k| kept.0 & (1 << k) != 0) {
+        for k in kept.attributes() {
             for (i, v) in setup.verts.iter().enumerate() {
                 (a[i][n], aw[i][n]) = (v.a[k], v.aw[k]);
             }
@@ -1115,27 +1132,32 @@ pub fn rasterize_kept(
     // Every (triangle, band) run at its final size and place, from the depth
     // buffer's owners: the bands write straight into the draw's order, one
     // column a value, which the binding can then take as they are.
-    let sizes = |band| run_sizes(depth, band, draw);
-    rasterize_sized(mesh, draw, camera, depth, options, kept, stats, pool, sizes)
+    let pass = DrawPass { mesh, draw, camera, depth, options, kept };
+    rasterize_sized(&pass, stats, pool, |band| run_sizes(depth, band, draw))
+}
+
+/// One draw's rasterization, as each of its bands reads it.
+struct DrawPass<'a> {
+    mesh: &'a Mesh,
+    draw: u32,
+    camera: &'a Camera,
+    depth: &'a DepthBuffer,
+    options: &'a RasterOptions,
+    kept: Kept,
 }
 
 /// [`rasterize_kept`] with each band's runs `size(band)`: (triangle,
 /// fragments), by triangle. Should a band emit other runs than those (the
 /// exact sizes never let it), the draw is rasterized again on one band,
 /// whose fragments come in the draw's order as they are emitted.
-#[allow(clippy::too_many_arguments)]
 fn rasterize_sized(
-    mesh: &Mesh,
-    draw: u32,
-    camera: &Camera,
-    depth: &DepthBuffer,
-    options: &RasterOptions,
-    kept: Kept,
+    pass: &DrawPass,
     stats: &mut RasterStats,
     pool: Option<&rayon::ThreadPool>,
     size: impl Fn(Band) -> Vec<(u32, usize)> + Sync + Send,
 ) -> Fragments {
-    if camera.validate().is_err() || !depth.matches(camera) {
+    let (camera, kept, draw) = (pass.camera, pass.kept, pass.draw);
+    if camera.validate().is_err() || !pass.depth.matches(camera) {
         return Fragments { kept, draw, ..Fragments::default() };
     }
     let bands = bands(camera.height, pool);
@@ -1151,75 +1173,68 @@ fn rasterize_sized(
         (r.start, r.end) = (len, len + r.end);
         len = r.end;
     }
-    let mut all: Vec<Pos> = bytemuck::allocation::zeroed_vec(len);
+    let mut pos: Vec<Pos> = bytemuck::allocation::zeroed_vec(len);
     let mut columns: Vec<Vec<f32>> = (0..kept.len()).map(|_| vec![0.0; len]).collect();
     // Each band's runs, by triangle: its pieces of the position and value columns.
-    let mut outs: Vec<BandOut> = bands.iter().map(|_| BandOut::new(kept, false)).collect();
+    let mut pieces: Vec<Vec<Piece>> = bands.iter().map(|_| Vec::new()).collect();
     {
-        let mut rest = &mut all[..];
+        let mut rest = &mut pos[..];
         let mut rest_columns: Vec<&mut [f32]> = columns.iter_mut().map(|c| &mut c[..]).collect();
         for r in &order {
             let n = r.end - r.start;
-            let (pos, tail) = std::mem::take(&mut rest).split_at_mut(n);
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(n);
             rest = tail;
-            let mut values = Vec::with_capacity(rest_columns.len());
-            for c in rest_columns.iter_mut() {
-                let (head, tail) = std::mem::take(c).split_at_mut(n);
-                values.push(head);
-                *c = tail;
-            }
-            outs[r.band].pieces.push(Piece { triangle: r.triangle, pos, values });
+            let values = rest_columns
+                .iter_mut()
+                .map(|c| {
+                    let (head, tail) = std::mem::take(c).split_at_mut(n);
+                    *c = tail;
+                    head
+                })
+                .collect();
+            pieces[r.band].push(Piece { triangle: r.triangle, pos: head, values });
         }
     }
-    let parts = emit_bands(mesh, draw, camera, depth, options, kept, pool, &bands, outs);
-    if parts.iter().any(|(exact, _, _)| !exact) {
+    let outs = pieces.into_iter().map(BandOut::into_pieces).collect();
+    let parts = emit_bands(pass, pool, &bands, outs);
+    if parts.iter().any(|(out, _)| !out.exact()) {
         // Emitted runs other than the sizes said: once more, on one band.
         let band = Band { y0: 0, y1: i64::from(camera.height) - 1 };
-        let grown = vec![BandOut::new(kept, true)];
-        let mut parts = emit_bands(mesh, draw, camera, depth, options, kept, None, &[band], grown);
-        let (_, out, counts) =
-            parts.pop().unwrap_or_else(|| (true, BandOut::new(kept, true), [RasterStats::default(); 2]));
-        *stats += counts[0];
-        *stats += counts[1];
-        let mut at = 0;
-        let runs = out
-            .grown_runs
-            .iter()
-            .map(|&(triangle, end)| {
-                let r = Run { band: 0, start: at, end, triangle };
-                at = end;
-                r
-            })
-            .collect();
-        return Fragments { pos: out.grown, columns: out.grown_values, kept, draw, bands: vec![band], runs, len: at };
+        let grown = BandOut::Grown { pos: Vec::new(), values: vec![Vec::new(); kept.len()], runs: Vec::new() };
+        // One band in, one out, as it went in.
+        if let Some((BandOut::Grown { pos, values, runs }, [tri, quads])) =
+            emit_bands(pass, None, &[band], vec![grown]).pop()
+        {
+            *stats += tri;
+            *stats += quads;
+            let mut at = 0;
+            let runs = runs
+                .iter()
+                .map(|&(triangle, end)| Run { band: 0, start: std::mem::replace(&mut at, end), end, triangle })
+                .collect();
+            return Fragments { pos, columns: values, kept, draw, bands: vec![band], runs };
+        }
     }
     // Counts: the first band's per-triangle ones, then every band's quad counts, in band order.
     let mut quad_stats = RasterStats::default();
-    for (_, _, [tri, quads]) in &parts {
+    for (_, [tri, quads]) in &parts {
         *stats += *tri;
         quad_stats += *quads;
     }
     *stats += quad_stats;
     drop(parts);
-    Fragments { pos: all, columns, kept, draw, bands, runs: order, len }
+    Fragments { pos, columns, kept, draw, bands, runs: order }
 }
 
-/// Rasterizes the draw by `bands`, band k into `outs[k]`: whether the band
-/// filled its pieces exactly, its output, and its per-triangle counts (the
-/// first band's only) and quad counts.
-#[allow(clippy::too_many_arguments)]
+/// Rasterizes the draw by `bands`, band k into `outs[k]`: each band's
+/// output, and its per-triangle counts (the first band's only) and quad
+/// counts.
 fn emit_bands<'a>(
-    mesh: &Mesh,
-    draw: u32,
-    camera: &Camera,
-    depth: &DepthBuffer,
-    options: &RasterOptions,
-    kept: Kept,
+    pass: &DrawPass,
     pool: Option<&rayon::ThreadPool>,
     bands: &[Band],
     outs: Vec<BandOut<'a>>,
-) -> Vec<(bool, BandOut<'a>, [RasterStats; 2])> {
-    let (w, h) = (i64::from(camera.width), i64::from(camera.height));
+) -> Vec<(BandOut<'a>, [RasterStats; 2])> {
     let tile = i64::from(TILE_SIZE);
     let first = bands[0];
     let items: Vec<(Band, BandOut)> = bands.iter().copied().zip(outs).collect();
@@ -1231,8 +1246,8 @@ fn emit_bands<'a>(
         let counted = (band == first).then_some(&mut tri_stats);
         // Each row's sub-triangle spans, for the triangle at hand (one buffer a band).
         let mut row_spans: Vec<[(i64, i64); MAX_POLY - 2]> = Vec::new();
-        for_each_triangle(mesh, camera, options, counted, band, |t, setup| {
-            let packed = Packed::new(setup, kept);
+        for_each_triangle(pass.mesh, pass.camera, pass.options, counted, band, |t, setup| {
+            let packed = Packed::new(setup, pass.kept);
             out.start_triangle(t);
             let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
             let (ty0, ty1) = (setup.y0.div_euclid(tile).max(bt0), setup.y1.div_euclid(tile).min(bt1));
@@ -1240,6 +1255,7 @@ fn emit_bands<'a>(
             row_spans.clear();
             row_spans.extend((row0..=(ty1 * tile + tile - 1).min(setup.y1 + 1)).map(|y| setup.spans(y)));
             let sample = |x: i64, y: i64| setup.sample_in(row_spans.get(usize::try_from(y - row0).ok()?)?, x, y);
+            let triangle = Triangle { t, setup, packed: &packed };
             for ty in ty0..=ty1 {
                 // Only the tiles some row of this tile row's spans reaches.
                 let rows = ((ty * tile).max(row0) - row0) as usize..((ty * tile + tile) - row0).max(0) as usize;
@@ -1252,21 +1268,7 @@ fn emit_bands<'a>(
                     while qy <= (ty * tile + tile - 1).min(setup.y1) {
                         let mut qx = (tx * tile).max(qx0);
                         while qx <= (tx * tile + tile - 1).min(setup.x1) {
-                            emit_quad(
-                                setup,
-                                &sample,
-                                qx,
-                                qy,
-                                w,
-                                h,
-                                draw,
-                                t,
-                                depth,
-                                options,
-                                &packed,
-                                &mut quad_stats,
-                                &mut out,
-                            );
+                            emit_quad(pass, &triangle, &sample, (qx, qy), &mut quad_stats, &mut out);
                             qx += 2;
                         }
                         qy += 2;
@@ -1275,9 +1277,15 @@ fn emit_bands<'a>(
             }
             out.end_triangle(t);
         });
-        let exact = out.finish();
-        (exact, out, [tri_stats, quad_stats])
+        (out, [tri_stats, quad_stats])
     })
+}
+
+/// The triangle a band emits quads of: its index, setup and packed attributes.
+struct Triangle<'a> {
+    t: u32,
+    setup: &'a Setup,
+    packed: &'a Packed,
 }
 
 /// One (triangle, band) run's place in the draw's order: its positions and
@@ -1288,96 +1296,75 @@ struct Piece<'a> {
     values: Vec<&'a mut [f32]>,
 }
 
-/// Where a band writes its fragments: into its pieces, triangle by triangle
-/// (sized exactly; a fragment that does not fit marks the band inexact), or,
-/// when `grows`, onto the end of vectors of its own (the one-band rerun,
-/// whose emission order is the draw's order).
-struct BandOut<'a> {
-    grows: bool,
-    pieces: Vec<Piece<'a>>,
-    /// The piece of the triangle at hand, and how many of it are written.
-    at: Option<usize>,
-    n: usize,
-    next: usize,
-    exact: bool,
-    kept: Kept,
-    grown: Vec<Pos>,
-    grown_values: Vec<Vec<f32>>,
-    /// (triangle, end) of each grown run.
-    grown_runs: Vec<(u32, usize)>,
+/// Where a band writes its fragments.
+enum BandOut<'a> {
+    /// Into its runs' places in the draw's order, triangle by triangle, each
+    /// sized exactly: a fragment that does not fit, or a run left short,
+    /// makes the band inexact. `at` is the piece of the triangle at hand,
+    /// `n` how many of it are written, `next` the piece after it.
+    Pieces { pieces: Vec<Piece<'a>>, at: Option<usize>, n: usize, next: usize, exact: bool },
+    /// Onto the end of vectors of its own, with the (triangle, end) of each
+    /// run: the one-band rerun, whose emission order is the draw's order.
+    Grown { pos: Vec<Pos>, values: Vec<Vec<f32>>, runs: Vec<(u32, usize)> },
 }
 
 impl<'a> BandOut<'a> {
-    fn new(kept: Kept, grows: bool) -> Self {
-        BandOut {
-            grows,
-            pieces: Vec::new(),
-            at: None,
-            n: 0,
-            next: 0,
-            exact: true,
-            kept,
-            grown: Vec::new(),
-            grown_values: (0..kept.len()).map(|_| Vec::new()).collect(),
-            grown_runs: Vec::new(),
-        }
-    }
-
-    fn growing(&self) -> bool {
-        self.grows
+    fn into_pieces(pieces: Vec<Piece<'a>>) -> Self {
+        BandOut::Pieces { pieces, at: None, n: 0, next: 0, exact: true }
     }
 
     /// Triangle `t`'s fragments come next (triangles come in order).
     fn start_triangle(&mut self, t: u32) {
-        if self.growing() {
-            return;
+        if let BandOut::Pieces { pieces, at, n, next, .. } = self {
+            *n = 0;
+            *at = (pieces.get(*next).map(|p| p.triangle) == Some(t)).then(|| {
+                *next += 1;
+                *next - 1
+            });
         }
-        self.n = 0;
-        self.at = match self.pieces.get(self.next) {
-            Some(p) if p.triangle == t => {
-                self.next += 1;
-                Some(self.next - 1)
-            }
-            _ => None,
-        };
     }
 
     fn end_triangle(&mut self, t: u32) {
-        if self.growing() {
-            if self.grown_runs.last().map_or(0, |r| r.1) < self.grown.len() {
-                self.grown_runs.push((t, self.grown.len()));
+        match self {
+            BandOut::Pieces { pieces, at, n, exact, .. } => *exact &= *n == at.map_or(0, |k| pieces[k].pos.len()),
+            BandOut::Grown { pos, runs, .. } => {
+                if runs.last().map_or(0, |r| r.1) < pos.len() {
+                    runs.push((t, pos.len()));
+                }
             }
-            return;
         }
-        let filled = self.at.map_or(0, |k| self.pieces[k].pos.len());
-        self.exact &= self.n == filled;
     }
 
-    /// A fragment at `pos` with its kept values.
-    fn push(&mut self, pos: Pos, values: &[f32]) {
-        if self.growing() {
-            self.grown.push(pos);
-            for (column, &v) in self.grown_values.iter_mut().zip(values) {
-                column.push(v);
+    /// A fragment at `p` with its kept values.
+    fn push(&mut self, p: Pos, kept_values: &[f32]) {
+        match self {
+            BandOut::Pieces { pieces, at, n, exact, .. } => {
+                let slot = at.and_then(|k| {
+                    let piece = &mut pieces[k];
+                    *piece.pos.get_mut(*n)? = p;
+                    for (column, &v) in piece.values.iter_mut().zip(kept_values) {
+                        column[*n] = v;
+                    }
+                    Some(())
+                });
+                *exact &= slot.is_some();
+                *n += 1;
             }
-            return;
+            BandOut::Grown { pos, values, .. } => {
+                pos.push(p);
+                for (column, &v) in values.iter_mut().zip(kept_values) {
+                    column.push(v);
+                }
+            }
         }
-        let slot = self.at.and_then(|k| {
-            let piece = &mut self.pieces[k];
-            let p = piece.pos.get_mut(self.n)?;
-            *p = pos;
-            for (column, &v) in piece.values.iter_mut().zip(values) {
-                column[self.n] = v;
-            }
-            Some(())
-        });
-        self.exact &= slot.is_some();
-        self.n += 1;
     }
 
-    /// Whether every piece was filled exactly (a growing band always is).
-    fn finish(&self) -> bool {
-        self.growing() || (self.exact && self.next == self.pieces.len())
+    /// Whether every piece was filled exactly (a grown band always is).
+    fn exact(&self) -> bool {
+        match self {
+            BandOut::Pieces { pieces, next, exact, .. } => *exact && *next == pieces.len(),
+            BandOut::Grown { .. } => true,
+        }
     }
 }
 
@@ -1412,14 +1399,13 @@ fn run_sizes(depth: &DepthBuffer, band: Band, draw: u32) -> Vec<(u32, usize)> {
         }
     }
     runs.sort_by_key(|r| r.0);
-    let mut merged: Vec<(u32, usize)> = Vec::with_capacity(runs.len());
-    for (t, n) in runs {
-        match merged.last_mut() {
-            Some((last, m)) if *last == t => *m += n,
-            _ => merged.push((t, n)),
+    runs.dedup_by(|later, kept| {
+        later.0 == kept.0 && {
+            kept.1 += later.1;
+            true
         }
-    }
-    merged
+    });
+    runs
 }
 
 /// One draw's fragments in the draw's order (triangle by triangle, each
@@ -1437,7 +1423,6 @@ pub struct Fragments {
     bands: Vec<Band>,
     /// In the draw's order.
     runs: Vec<Run>,
-    len: usize,
 }
 
 /// Fragments `start..end` of the draw's order: band `band`'s quads of
@@ -1484,12 +1469,12 @@ impl<'a> FragmentSlice<'a> {
         Fragment {
             x: u32::from(p.x),
             y: u32::from(p.y),
-            depth: value(NATTR),
+            depth: value(attr::DEPTH),
             helper: p.helper,
-            world_pos: v3(0),
-            normal: v3(3),
-            uv: Vec2::new(value(6), value(7)),
-            tangent: v3(8),
+            world_pos: v3(attr::WORLD_POS),
+            normal: v3(attr::NORMAL),
+            uv: Vec2::new(value(attr::UV), value(attr::UV + 1)),
+            tangent: v3(attr::TANGENT),
             draw: self.fragments.draw,
             triangle: self.triangle,
         }
@@ -1503,11 +1488,11 @@ impl<'a> FragmentSlice<'a> {
 
 impl Fragments {
     pub fn len(&self) -> usize {
-        self.len
+        self.pos.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.pos.is_empty()
     }
 
     /// The values each fragment keeps.
@@ -1517,7 +1502,7 @@ impl Fragments {
 
     /// Every fragment's position, in the draw's order.
     pub fn positions(&self) -> &[Pos] {
-        &self.pos[..self.len]
+        &self.pos
     }
 
     /// Component `c`'s column ([`Kept`]'s numbering), in the draw's order,
@@ -1526,7 +1511,7 @@ impl Fragments {
     pub fn take_component(&mut self, c: usize) -> Option<Vec<f32>> {
         let slot = self.kept.slot(c)?;
         let column = std::mem::take(self.columns.get_mut(slot)?);
-        (column.len() == self.len).then_some(column)
+        (column.len() == self.len()).then_some(column)
     }
 
     /// Frees the values, keeping the positions (all that compositing
@@ -1585,26 +1570,24 @@ impl Fragments {
 impl PartialEq for Fragments {
     /// The same fragments in the same order, however they are banded.
     fn eq(&self, other: &Self) -> bool {
-        self.len == other.len && self.iter().eq(other.iter())
+        self.len() == other.len() && self.iter().eq(other.iter())
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// Emits the 2×2 quad at (qx, qy) of `triangle` into `out` if one of its
+/// pixels is the triangle's in the depth buffer: the covered lanes'
+/// samples, the others as helper lanes extrapolated from the reference
+/// sub-triangle, with the kept values of each.
 fn emit_quad(
-    setup: &Setup,
+    pass: &DrawPass,
+    triangle: &Triangle,
     sample: &impl Fn(i64, i64) -> Option<Sample>,
-    qx: i64,
-    qy: i64,
-    w: i64,
-    h: i64,
-    draw: u32,
-    triangle: u32,
-    depth: &DepthBuffer,
-    options: &RasterOptions,
-    packed: &Packed,
+    (qx, qy): (i64, i64),
     stats: &mut RasterStats,
     out: &mut BandOut,
 ) {
+    let (w, h) = (i64::from(pass.camera.width), i64::from(pass.camera.height));
+    let Triangle { t, setup, packed } = *triangle;
     let pixels = [(qx, qy), (qx + 1, qy), (qx, qy + 1), (qx + 1, qy + 1)];
     let mut lanes: [(Option<Sample>, bool); 4] = [(None, false); 4];
     for (lane, &(x, y)) in lanes.iter_mut().zip(&pixels) {
@@ -1613,7 +1596,7 @@ fn emit_quad(
         }
         if let Some(s) = sample(x, y) {
             stats.pixels_covered += 1;
-            let visible = depth.owner[y as usize * w as usize + x as usize] == (draw, triangle);
+            let visible = pass.depth.owner[y as usize * w as usize + x as usize] == (pass.draw, t);
             if !visible {
                 stats.depth_rejected += 1;
             }
@@ -1627,24 +1610,22 @@ fn emit_quad(
     stats.quads += 1;
     stats.fragments += visible;
     stats.helper_lanes += 4 - visible;
-    let kept = out.kept;
+    let (kept, affine) = (pass.kept, pass.options.affine);
     let n = kept.len();
     // The kept attributes, then depth if kept (its bit is the highest).
     let mut values = [0.0f32; PACK + 1];
     for (&(sample, visible), &(x, y)) in lanes.iter().zip(&pixels) {
-        let d = match sample {
-            Some(s) => {
-                setup.varyings(&setup.subs[s.sub], s.b, options.affine, packed, &mut values);
-                s.depth
-            }
+        let (sub, b, depth) = match sample {
+            Some(s) => (&setup.subs[s.sub], s.b, Some(s.depth)),
             None => {
                 let sub = &setup.subs[setup.reference];
-                let b = sub.barycentrics(x, y, sub.edge_values(x, y));
-                to_f32(setup.varyings(sub, b, options.affine, packed, &mut values))
+                (sub, sub.barycentrics(x, y, sub.edge_values(x, y)), None)
             }
         };
+        setup.varyings(sub, b, affine, packed, &mut values);
         if kept.contains(Kept::DEPTH) {
-            values[n - 1] = d;
+            // A helper lane's depth is extrapolated, unclamped.
+            values[n - 1] = depth.unwrap_or_else(|| to_f32(setup.depth_at(sub, b)));
         }
         // Pixels are in [0, MAX_DIMENSION]: quads start inside the image.
         out.push(Pos { x: x as u16, y: y as u16, helper: !visible }, &values[..n]);
@@ -1655,11 +1636,23 @@ fn emit_quad(
 mod tests {
     use super::*;
 
-    /// `run_sizes` sizes each (triangle, band) run exactly: four fragments
-    /// for every quad and triangle it counts, so no draw falls back to one
-    /// band, on scenes with overlapping draws (several triangles of a draw
-    /// meeting in one quad), at sizes with odd rows and columns, in one band
-    /// and in many.
+    /// The draw as emitted on one band with no sizes given (the rerun's
+    /// path), so without `run_sizes`: the oracle of the sized path.
+    fn emitted(pass: &DrawPass) -> Fragments {
+        rasterize_sized(pass, &mut RasterStats::default(), None, |_| Vec::new())
+    }
+
+    /// Each (triangle, run) the emission makes, as `run_sizes` counts it for
+    /// the whole image.
+    fn emitted_runs(f: &Fragments) -> Vec<(u32, usize)> {
+        f.runs.iter().map(|r| (r.triangle, r.end - r.start)).collect()
+    }
+
+    /// `run_sizes` counts what the emission makes, triangle by triangle, and
+    /// sizes each (triangle, band) run exactly, so no banded draw falls back
+    /// to one band and its fragments are the emission's: on scenes with
+    /// overlapping draws (several triangles of a draw meeting in one quad),
+    /// at sizes with odd rows and columns, in one band and in many.
     #[test]
     fn each_run_is_allocated_at_its_size() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -1672,19 +1665,20 @@ mod tests {
                 let camera = Camera { view_proj: s.camera.view_proj(), width, height };
                 let options = RasterOptions { affine: false, cull_back_faces: false };
                 let depth = depth_prepass_on(&meshes, &camera, &options, None);
-                for pool in [None, pool.as_ref()] {
-                    for (d, m) in meshes.iter().enumerate() {
-                        let f = rasterize_on(m, d as u32, &camera, &depth, &options, &mut RasterStats::default(), pool);
-                        assert_eq!(f.bands.len(), bands(height, pool).len(), "{scene} {width}x{height}: fell back");
-                        for (band, runs) in f.by_band() {
-                            let emitted: Vec<(u32, usize)> = runs.map(|(_, run)| (run.triangle, run.len())).collect();
-                            assert_eq!(
-                                emitted,
-                                run_sizes(&depth, band, d as u32),
-                                "{scene} {width}x{height} draw {d} {band:?}"
-                            );
-                            bands_checked += usize::from(!emitted.is_empty());
-                        }
+                let whole = Band { y0: 0, y1: i64::from(height) - 1 };
+                for (d, m) in meshes.iter().enumerate() {
+                    let draw = d as u32;
+                    let pass =
+                        DrawPass { mesh: m, draw, camera: &camera, depth: &depth, options: &options, kept: Kept::ALL };
+                    let want = emitted(&pass);
+                    let what = format!("{scene} {width}x{height} draw {d}");
+                    assert_eq!(emitted_runs(&want), run_sizes(&depth, whole, draw), "{what}");
+                    for pool in [None, pool.as_ref()] {
+                        let f = rasterize_on(m, draw, &camera, &depth, &options, &mut RasterStats::default(), pool);
+                        assert_eq!(f.bands.len(), bands(height, pool).len(), "{what}: fell back");
+                        assert!(f == want, "{what}: the sized bands' fragments");
+                        bands_checked +=
+                            f.by_band().map(|(_, mut runs)| usize::from(runs.next().is_some())).sum::<usize>();
                     }
                 }
             }
@@ -1798,9 +1792,10 @@ mod tests {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
         /// On random meshes of overlapping triangles (two draws, triangles
         /// clipped by the near plane, slivers, some off screen), the run
-        /// sizes from the depth buffer are exact (no draw falls back to one
-        /// band) and the fragments and counts are the serial run's, on a
-        /// pool of 3 with any kept subset.
+        /// sizes from the depth buffer are what the emission makes, the
+        /// sized path does not fall back to one band, and its fragments are
+        /// the emission's, serially and on a pool of 3 (with the same
+        /// counts), with any kept subset.
         #[test]
         fn run_sizes_are_exact_on_random_meshes(
             corners in proptest::collection::vec(proptest::array::uniform3(-3.0f32..3.0), 6..30),
@@ -1832,18 +1827,19 @@ mod tests {
             let depth = depth_prepass_on(&refs, &camera, &options, None);
             let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().ok();
             let kept = Kept(kept_bits);
+            let whole = Band { y0: 0, y1: i64::from(height) - 1 };
             for (d, m) in meshes.iter().enumerate() {
+                let draw = d as u32;
+                let pass = DrawPass { mesh: m, draw, camera: &camera, depth: &depth, options: &options, kept };
+                let want = emitted(&pass);
+                proptest::prop_assert_eq!(emitted_runs(&want), run_sizes(&depth, whole, draw));
                 let mut serial_stats = RasterStats::default();
-                let serial = rasterize_kept(m, d as u32, &camera, &depth, &options, kept, &mut serial_stats, None);
+                let serial = rasterize_kept(m, draw, &camera, &depth, &options, kept, &mut serial_stats, None);
                 let mut stats = RasterStats::default();
-                let banded = rasterize_kept(m, d as u32, &camera, &depth, &options, kept, &mut stats, pool.as_ref());
+                let banded = rasterize_kept(m, draw, &camera, &depth, &options, kept, &mut stats, pool.as_ref());
                 proptest::prop_assert_eq!(banded.bands.len(), bands(height, pool.as_ref()).len());
-                proptest::prop_assert!(banded == serial);
+                proptest::prop_assert!(banded == want && serial == want);
                 proptest::prop_assert_eq!(stats, serial_stats);
-                for (band, runs) in banded.by_band() {
-                    let emitted: Vec<(u32, usize)> = runs.map(|(_, run)| (run.triangle, run.len())).collect();
-                    proptest::prop_assert_eq!(emitted, run_sizes(&depth, band, d as u32));
-                }
             }
         }
     }
@@ -1880,12 +1876,17 @@ mod tests {
                             runs
                         };
                         let mut got_stats = RasterStats::default();
-                        let got =
-                            rasterize_sized(m, d as u32, &camera, &depth, &options, kept, &mut got_stats, pool, size);
+                        let pass = DrawPass {
+                            mesh: m,
+                            draw: d as u32,
+                            camera: &camera,
+                            depth: &depth,
+                            options: &options,
+                            kept,
+                        };
+                        let got = rasterize_sized(&pass, &mut got_stats, pool, size);
                         assert!(got == want, "draw {d}, sizing {k}, {kept:?}");
-                        assert_eq!(got.len(), want.len());
                         assert_eq!(got_stats, want_stats);
-                        assert_eq!(got.iter().collect::<Vec<_>>(), got.into_vec(), "draw {d}, sizing {k}");
                     }
                     assert!(!want.is_empty() || d > 0);
                 }

@@ -6,12 +6,11 @@
 use crate::raster::{self, Camera, DepthBuffer, FragmentSlice, Fragments, Kept, RasterOptions, RasterStats};
 use crate::scene::{Light, LightKind, Scene, TextureSource};
 use glam::{Mat4, Vec3};
-use shadercore_batch::image::to_u8_x8;
+use shadercore_batch::image::rgba8_pair;
 use shadercore_core::cycle::{run_cycle, CycleConfig, CycleStats, Observer};
 use shadercore_core::{Batch, Kernel, RunConfig, Stats};
 use shadercore_isa::{BindingKind, Program};
 use shadercore_texture::Texture;
-use wide::f32x8;
 
 /// How to render.
 #[derive(Clone, Debug)]
@@ -185,14 +184,14 @@ pub fn prepare_on(
     options: &RenderOptions,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<Prepared, String> {
-    prepare_with(scene, options, pool, false, false)
+    prepare_with(scene, options, pool, Values::Copied)
 }
 
 /// [`prepare`] with every fragment keeping every interpolated value
 /// ([`Kept::ALL`]), bound or not: what an independent reference of the
 /// lighting (`shadercore_reference::scenes`) reads. The batches are the same.
 pub fn prepare_keeping_all(scene: &Scene, options: &RenderOptions) -> Result<Prepared, String> {
-    prepare_with(scene, options, None, false, true)
+    prepare_with(scene, options, None, Values::KeptAll)
 }
 
 /// [`prepare_on`] for shading and compositing only: the batches take the
@@ -205,15 +204,25 @@ pub fn prepare_to_shade_on(
     options: &RenderOptions,
     pool: Option<&rayon::ThreadPool>,
 ) -> Result<Prepared, String> {
-    prepare_with(scene, options, pool, true, false)
+    prepare_with(scene, options, pool, Values::Taken)
+}
+
+/// What becomes of the fragments' interpolated values when a draw is bound.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Values {
+    /// The bound ones are kept, and copied into the batch.
+    Copied,
+    /// The bound ones become the batch's inputs; the fragments keep none.
+    Taken,
+    /// Every one is kept, bound or not; the bound ones are copied.
+    KeptAll,
 }
 
 fn prepare_with(
     scene: &Scene,
     options: &RenderOptions,
     pool: Option<&rayon::ThreadPool>,
-    take: bool,
-    keep_all: bool,
+    values: Values,
 ) -> Result<Prepared, String> {
     let mut modelled = Vec::new();
     // Only materials some mesh uses are compiled.
@@ -268,13 +277,17 @@ fn prepare_with(
         .iter()
         .enumerate()
         .map(|(i, d)| {
-            let kept = if keep_all { Kept::ALL } else { programs[d.material].as_ref().map_or(Kept::NONE, kept_for) };
+            let kept = match values {
+                Values::KeptAll => Kept::ALL,
+                _ => programs[d.material].as_ref().map_or(Kept::NONE, kept_for),
+            };
             raster::rasterize_kept(&d.mesh, i as u32, &camera, &depth, &options_raster, kept, &mut raster_stats, pool)
         })
         .collect();
     drop(depth);
     for ((i, d), mut fragments) in scene.meshes.iter().enumerate().zip(rasterized) {
         let program = programs[d.material].as_ref().ok_or("internal error: a draw's program was not compiled")?;
+        let take = values == Values::Taken;
         let bound = bind(scene, d.material, program, &shadow_maps, &mut fragments, take, &mut lights_used, pool);
         if take {
             fragments.drop_values();
@@ -657,7 +670,7 @@ fn compose_band(
 
 /// [`compose_on`] straight to RGBA8 bytes (row-major, 4 a pixel), each
 /// channel as [`shadercore_batch::image::rgba8_into`] converts the float
-/// image ([`to_u8_x8`], two pixels at a time), without the float image: a
+/// image ([`rgba8_pair`], two pixels at a time), without the float image: a
 /// pixel is 4 bytes here where the float image held 16, and the fresh pages
 /// cost more than the conversion.
 pub fn compose_rgba8_on(
@@ -670,10 +683,7 @@ pub fn compose_rgba8_on(
     let mut rgba = vec![[0u8; 4]; w * h];
     let bands = raster::bands(prepared.height, pool);
     let parts: Vec<_> = bands.iter().copied().zip(raster::split_rows(&mut rgba, w, &bands)).collect();
-    let to_bytes = |pair: [[f32; 4]; 2]| -> [[u8; 4]; 2] {
-        let lanes: [f32; 8] = bytemuck::cast(pair);
-        bytemuck::cast(to_u8_x8(f32x8::new(lanes)).to_array().map(|b| b as u8))
-    };
+    let to_bytes = |pair: [[f32; 4]; 2]| -> [[u8; 4]; 2] { bytemuck::cast(rgba8_pair(pair)) };
     let background = to_bytes([scene.background; 2])[0];
     let band = |(rows, out): (raster::Band, &mut [[u8; 4]])| {
         out.fill(background);

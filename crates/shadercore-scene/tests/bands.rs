@@ -136,6 +136,15 @@ fn check_views(f: &Fragments, want: &[Fragment], what: &str) {
     assert!(placed.iter().zip(want).all(|(p, w)| p.as_ref() == Some(w)), "{what}: the bands' runs");
 }
 
+/// Functional mode at 8 lanes, perspective-correct, no culling.
+fn functional() -> shadercore_scene::render::RenderOptions {
+    shadercore_scene::render::RenderOptions {
+        run: shadercore_core::RunConfig::new(8).unwrap(),
+        cycle: None,
+        raster: RasterOptions { affine: false, cull_back_faces: false },
+    }
+}
+
 /// The render composed straight to RGBA8 is the float image converted by
 /// `rgba8_into`, byte for byte, with and without a pool, on scenes with
 /// several materials, textures and shadow maps, and with backgrounds that
@@ -143,7 +152,7 @@ fn check_views(f: &Fragments, want: &[Fragment], what: &str) {
 #[test]
 fn rgba8_compose_is_the_float_image_converted() {
     use shadercore_core::cycle::NoObserver;
-    use shadercore_scene::render::{compose_on, compose_rgba8_on, prepare_on, shade_on, RenderOptions};
+    use shadercore_scene::render::{compose_on, compose_rgba8_on, prepare_on, shade_on};
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let pools = [None, Some(pool(3))];
     for scene in ["tests/data/scenes/two_programs.scene.json", "programs/scenes/shadow.scene.json"] {
@@ -151,11 +160,7 @@ fn rgba8_compose_is_the_float_image_converted() {
         for background in [s.background, [-0.5, 0.5 / 255.0, 2.0, f32::NAN], [254.5 / 255.0, 1.0, 0.0, -0.0]] {
             s.background = background;
             for p in &pools {
-                let options = RenderOptions {
-                    run: shadercore_core::RunConfig::new(8).unwrap(),
-                    cycle: None,
-                    raster: RasterOptions { affine: false, cull_back_faces: false },
-                };
+                let options = functional();
                 let prepared = prepare_on(&s, &options, p.as_ref()).unwrap();
                 let shaded = shade_on(&s, &prepared, &options, &mut NoObserver, p.as_ref()).unwrap();
                 let (image, _) = compose_on(&s, &prepared, &shaded.outputs, p.as_ref());
@@ -185,13 +190,9 @@ fn rgba8_compose_is_the_float_image_converted() {
 /// the same fragment positions, bit for bit, with and without a pool.
 #[test]
 fn taken_copied_and_kept_columns_bind_the_same_batches() {
-    use shadercore_scene::render::{prepare_keeping_all, prepare_on, prepare_to_shade_on, Prepared, RenderOptions};
+    use shadercore_scene::render::{prepare_keeping_all, prepare_on, prepare_to_shade_on, Prepared};
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let options = RenderOptions {
-        run: shadercore_core::RunConfig::new(8).unwrap(),
-        cycle: None,
-        raster: RasterOptions { affine: false, cull_back_faces: false },
-    };
+    let options = functional();
     let bits = |c: &Option<Vec<f32>>| c.as_ref().map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>());
     let batches = |p: &Prepared| -> Vec<_> {
         p.draws
@@ -231,7 +232,7 @@ fn taken_copied_and_kept_columns_bind_the_same_batches() {
 /// the batch takes the columns, copies them or the fragments keep everything.
 #[test]
 fn depth_screen_and_tangent_varyings_bind_the_fragments_values() {
-    use shadercore_scene::render::{prepare_keeping_all, prepare_on, prepare_to_shade_on, RenderOptions};
+    use shadercore_scene::render::{prepare_keeping_all, prepare_on, prepare_to_shade_on};
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let dir = std::env::temp_dir().join(format!("shadercore-varyings-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -252,11 +253,7 @@ fn depth_screen_and_tangent_varyings_bind_the_fragments_values() {
     let path = dir.join("varyings.scene.json");
     std::fs::write(&path, scene.to_string()).unwrap();
     let s = load_scene(&path).unwrap();
-    let options = RenderOptions {
-        run: shadercore_core::RunConfig::new(8).unwrap(),
-        cycle: None,
-        raster: RasterOptions { affine: false, cull_back_faces: false },
-    };
+    let options = functional();
     let all = prepare_keeping_all(&s, &options).unwrap();
     let draw = &all.draws[1];
     let want: Vec<[f32; 8]> = draw

@@ -495,19 +495,13 @@ impl Compared8<'_> {
     /// [`bilinear`]'s operations in its order; alpha weighs four ones.
     #[inline(always)]
     fn bilinear(&self, lanes: u8, value: impl Fn(wide::f32x8) -> wide::f32x8) -> Option<(wide::f32x8, wide::f32x8)> {
-        use wide::i32x8;
-        // `taps8`'s addressing, in registers: through its `Taps8` (index
+        // `taps8`'s addressing, kept in registers: through its `Taps8` (index
         // arrays and weights returned in an Option) a shadow render ran 1%
         // more instructions.
-        let (w, h, p) = level_positions8(self.img, self.u, self.v, lanes)?;
-        let (x0, y0) = (p.fx.trunc_int(), p.fy.trunc_int());
-        let one = i32x8::splat(1);
-        let (xi0, xi1) = (wrap8(x0, w, self.sampler.wrap_u), wrap8(x0 + one, w, self.sampler.wrap_u));
-        let (yi0, yi1) = (wrap8(y0, h, self.sampler.wrap_v), wrap8(y0 + one, h, self.sampler.wrap_v));
-        let (row0, row1) = (yi0 * i32x8::splat(w), yi1 * i32x8::splat(w));
-        let tap = |at: i32x8| value(self.depths(at.to_array()));
-        let (p1, p3, p2, p4) = (tap(row0 + xi0), tap(row0 + xi1), tap(row1 + xi0), tap(row1 + xi1));
-        let (weights, pass) = (Weights8::of(&p), wide::f32x8::splat(1.0));
+        let ([a1, a3, a2, a4], weights) = bilinear_at8(self.img, self.sampler, self.u, self.v, lanes)?;
+        let tap = |at: wide::i32x8| value(self.depths(at.to_array()));
+        let (p1, p3, p2, p4) = (tap(a1), tap(a3), tap(a2), tap(a4));
+        let pass = wide::f32x8::splat(1.0);
         Some((weights.lerp(p1, p3, p2, p4), weights.lerp(pass, pass, pass, pass)))
     }
 
@@ -1020,6 +1014,21 @@ fn inside8(fx: wide::f32x8, fy: wide::f32x8) -> u8 {
 /// the addresses as vectors. `None` when a lane is outside the ±2^30 window.
 #[inline(always)]
 fn taps8<'a>(img: &'a Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask: u8) -> Option<Taps8<'a>> {
+    let (at, w) = bilinear_at8(img, sampler, u, v, mask)?;
+    Some(Taps8 { texels: img.texels(), at: at.map(|a| a.to_array()), w })
+}
+
+/// The texel indices of [`bilinear`]'s four taps (p1, p3, p2, p4) for eight
+/// lanes on level `img`, each wrapped into it, and their weights; `None`
+/// when a lane of `mask` is outside the ±2^30 window.
+#[inline(always)]
+fn bilinear_at8(
+    img: &Image,
+    sampler: &Sampler,
+    u: &[f32; 8],
+    v: &[f32; 8],
+    mask: u8,
+) -> Option<([wide::i32x8; 4], Weights8)> {
     use wide::i32x8;
     let (w, h, p) = level_positions8(img, u, v, mask)?;
     let (x0, y0) = (p.fx.trunc_int(), p.fy.trunc_int());
@@ -1028,11 +1037,7 @@ fn taps8<'a>(img: &'a Image, sampler: &Sampler, u: &[f32; 8], v: &[f32; 8], mask
     let (yi0, yi1) = (wrap8(y0, h, sampler.wrap_v), wrap8(y0 + one, h, sampler.wrap_v));
     let wv = i32x8::splat(w);
     let (row0, row1) = (yi0 * wv, yi1 * wv);
-    Some(Taps8 {
-        texels: img.texels(),
-        at: [(row0 + xi0).to_array(), (row0 + xi1).to_array(), (row1 + xi0).to_array(), (row1 + xi1).to_array()],
-        w: Weights8::of(&p),
-    })
+    Some(([row0 + xi0, row0 + xi1, row1 + xi0, row1 + xi1], Weights8::of(&p)))
 }
 
 /// The lanes' bilinear positions on level `img` (its width and height
