@@ -70,12 +70,13 @@ pub const VARYINGS: [(&str, usize); 10] = [
 /// of varying `name`, or `None` for the screen position (every fragment's
 /// [`raster::Pos`]) and names that are not varyings.
 fn component(name: &str, k: usize) -> Option<usize> {
+    use raster::attr;
     match name {
-        "world_pos" | "worldPos" | "position" => Some(k),
-        "normal" => Some(3 + k),
-        "uv" | "texcoord" => Some(6 + k),
-        "tangent" => Some(8 + k),
-        "depth" => Some(11),
+        "world_pos" | "worldPos" | "position" => Some(attr::WORLD_POS + k),
+        "normal" => Some(attr::NORMAL + k),
+        "uv" | "texcoord" => Some(attr::UV + k),
+        "tangent" => Some(attr::TANGENT + k),
+        "depth" => Some(attr::DEPTH),
         _ => None,
     }
 }
