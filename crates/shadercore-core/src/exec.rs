@@ -256,6 +256,8 @@ macro_rules! specialized {
             (Precision::F32, _) => $ctx.$method::<P_F32, 0>($($arg),*),
             (Precision::F16, _) => $ctx.$method::<P_F16, 0>($($arg),*),
             (Precision::Fast, 1) => $ctx.$method::<P_FAST, 1>($($arg),*),
+            (Precision::Fast, 2) => $ctx.$method::<P_FAST, 2>($($arg),*),
+            (Precision::Fast, 4) => $ctx.$method::<P_FAST, 4>($($arg),*),
             (Precision::Fast, 8) => $ctx.$method::<P_FAST, 8>($($arg),*),
             (Precision::Fast, _) => $ctx.$method::<P_FAST, 0>($($arg),*),
         }
@@ -1445,6 +1447,8 @@ impl Context {
             2 if P == P_F32 => self.execute_run::<P_F32, 2>(ops),
             4 if P == P_F32 => self.execute_run::<P_F32, 4>(ops),
             1 if P == P_FAST => self.execute_run::<P_FAST, 1>(ops),
+            2 if P == P_FAST => self.execute_run::<P_FAST, 2>(ops),
+            4 if P == P_FAST => self.execute_run::<P_FAST, 4>(ops),
             _ => self.execute_run::<P, 0>(ops),
         }
         (self.chunks, self.full) = (n, false);
