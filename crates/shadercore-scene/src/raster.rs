@@ -1557,13 +1557,13 @@ impl Fragments {
         })
     }
 
-    /// The positions of the fragments of the bands that meet rows `rows`,
-    /// with their index in the draw's order (a band's helper lanes may lie
-    /// below its rows).
-    pub fn in_rows(&self, rows: Band) -> impl Iterator<Item = (usize, Pos)> + '_ {
+    /// The runs of the bands that meet rows `rows` (a band's helper lanes
+    /// may lie below its rows): the index of each run's first fragment in
+    /// the draw's order, and the run's positions.
+    pub fn runs_in_rows(&self, rows: Band) -> impl Iterator<Item = (usize, &[Pos])> + '_ {
         self.by_band()
             .filter(move |(band, _)| band.y1 >= rows.y0 && band.y0 <= rows.y1)
-            .flat_map(|(_, runs)| runs.flat_map(|(first, run)| (first..).zip(run.pos.iter().copied())))
+            .flat_map(|(_, runs)| runs.map(|(first, run)| (first, run.pos)))
     }
 }
 

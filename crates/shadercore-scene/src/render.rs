@@ -645,25 +645,36 @@ fn compose_band(
     for (d, o) in prepared.draws.iter().zip(outputs) {
         let Some(outputs) = o else { continue };
         let chans: [Option<&[f32]>; 4] = std::array::from_fn(|c| outputs.register(c as u8));
-        let visible = d.fragments.in_rows(rows).filter(|(i, f)| {
-            let y = usize::from(f.y);
-            y >= y0 && y <= y1 && !f.helper && !outputs.killed[*i]
-        });
         let at = |f: raster::Pos| (usize::from(f.y) - y0) * w + usize::from(f.x);
-        if let [Some(r), Some(g), Some(b), Some(a)] = chans {
-            // Every channel written: four plain reads a pixel.
-            for (i, f) in visible {
-                put(at(f), [r[i], g[i], b[i], a[i]]);
-            }
-        } else {
-            // A missing channel reads as 0, alpha as 1.
-            for (i, f) in visible {
-                let px = std::array::from_fn(|c| match chans[c] {
-                    Some(v) => v[i],
-                    None if c == 3 => 1.0,
-                    None => 0.0,
-                });
-                put(at(f), px);
+        // A run at a time, over slices: the fragment iterator's chain, one
+        // call a fragment, made two-thread compositing slower than one thread.
+        let visible = |f: &raster::Pos, killed: bool| {
+            let y = usize::from(f.y);
+            y >= y0 && y <= y1 && !f.helper && !killed
+        };
+        for (first, pos) in d.fragments.runs_in_rows(rows) {
+            let run = first..first + pos.len();
+            let killed = &outputs.killed[run.clone()];
+            if let [Some(r), Some(g), Some(b), Some(a)] = chans {
+                // Every channel written: four plain reads a pixel.
+                let (r, g, b, a) = (&r[run.clone()], &g[run.clone()], &b[run.clone()], &a[run]);
+                for (k, (f, &dead)) in pos.iter().zip(killed).enumerate() {
+                    if visible(f, dead) {
+                        put(at(*f), [r[k], g[k], b[k], a[k]]);
+                    }
+                }
+            } else {
+                // A missing channel reads as 0, alpha as 1.
+                for (k, (f, &dead)) in pos.iter().zip(killed).enumerate() {
+                    if visible(f, dead) {
+                        let px = std::array::from_fn(|c| match chans[c] {
+                            Some(v) => v[first + k],
+                            None if c == 3 => 1.0,
+                            None => 0.0,
+                        });
+                        put(at(*f), px);
+                    }
+                }
             }
         }
     }

@@ -184,6 +184,68 @@ fn rgba8_compose_is_the_float_image_converted() {
     }
 }
 
+/// Compositing puts each draw's visible fragments (not helpers, not killed)
+/// over the background, later draws over earlier ones, and nothing else:
+/// against that definition written over every fragment in the draw's order
+/// (`Fragments::iter`), not by bands. On a scene whose first program kills
+/// most of its fragments and writes only red and green (blue composes as 0,
+/// alpha as 1), and on the shadow and two-program scenes; with and without a
+/// pool; the float image, its coverage and the RGBA8 bytes.
+#[test]
+fn composing_puts_each_visible_fragment_over_the_background() {
+    use shadercore_core::cycle::NoObserver;
+    use shadercore_scene::render::{compose_on, compose_rgba8_on, prepare_on, shade_on};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let pools = [None, Some(pool(2)), Some(pool(3))];
+    for scene in [
+        "tests/data/scenes/kill_two_channels.scene.json",
+        "tests/data/scenes/two_programs.scene.json",
+        "programs/scenes/shadow.scene.json",
+    ] {
+        let s = load_scene(&root.join(scene)).unwrap();
+        for p in &pools {
+            let options = functional();
+            let prepared = prepare_on(&s, &options, p.as_ref()).unwrap();
+            let shaded = shade_on(&s, &prepared, &options, &mut NoObserver, p.as_ref()).unwrap();
+            let w = prepared.width as usize;
+            let mut want = vec![s.background; w * prepared.height as usize];
+            let mut covered = vec![false; want.len()];
+            let (mut killed, mut defaulted) = (0, 0);
+            for (d, o) in prepared.draws.iter().zip(&shaded.outputs) {
+                let Some(o) = o else { continue };
+                let two_channels = o.register(2).is_none() && o.register(3).is_none();
+                for (i, f) in d.fragments.iter().enumerate() {
+                    if f.helper {
+                        continue;
+                    }
+                    if o.killed[i] {
+                        killed += 1;
+                        continue;
+                    }
+                    let at = f.y as usize * w + f.x as usize;
+                    want[at] = [0u8, 1, 2, 3].map(|c| o.register(c).map_or(if c == 3 { 1.0 } else { 0.0 }, |v| v[i]));
+                    covered[at] = true;
+                    defaulted += usize::from(two_channels);
+                }
+            }
+            if scene.contains("kill") {
+                assert!(killed > 100 && defaulted > 100, "{scene}: kills {killed}, two channels on {defaulted} pixels");
+            }
+            let bits = |img: &[[f32; 4]]| img.iter().flatten().map(|x| x.to_bits()).collect::<Vec<u32>>();
+            let (image, got_covered) = compose_on(&s, &prepared, &shaded.outputs, p.as_ref());
+            let pool = p.as_ref().map_or(1, |p| p.current_num_threads());
+            assert!(bits(&image) == bits(&want), "{scene}, {pool} thread(s): the float image");
+            assert!(got_covered == covered, "{scene}, {pool} thread(s): the coverage");
+            let mut bytes = vec![0u8; want.len() * 4];
+            shadercore_batch::image::rgba8_into(&want, &mut bytes);
+            assert!(
+                compose_rgba8_on(&s, &prepared, &shaded.outputs, p.as_ref()) == bytes,
+                "{scene}, {pool} thread(s): RGBA8"
+            );
+        }
+    }
+}
+
 /// The three ways to prepare a scene bind the same batches: taking the
 /// fragments' value columns as the inputs (`prepare_to_shade_on`), copying
 /// them (`prepare_on`) and keeping every value (`prepare_keeping_all`), with
