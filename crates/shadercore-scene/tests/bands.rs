@@ -188,9 +188,9 @@ fn rgba8_compose_is_the_float_image_converted() {
 /// over the background, later draws over earlier ones, and nothing else:
 /// against that definition written over every fragment in the draw's order
 /// (`Fragments::iter`), not by bands. On a scene whose first program kills
-/// most of its fragments and writes only red and green (blue composes as 0,
-/// alpha as 1), and on the shadow and two-program scenes; with and without a
-/// pool; the float image, its coverage and the RGBA8 bytes.
+/// the upper half of a sphere and writes only red and green (blue composes
+/// as 0, alpha as 1), and on the shadow and two-program scenes; with and
+/// without a pool; the float image, its coverage and the RGBA8 bytes.
 #[test]
 fn composing_puts_each_visible_fragment_over_the_background() {
     use shadercore_core::cycle::NoObserver;
