@@ -840,14 +840,69 @@ fn to_f32(x: f64) -> f32 {
     }
 }
 
-/// Transform the mesh's vertices and walk its triangles, calling
-/// `f(triangle, setup)` for each one to rasterize whose rows meet `band`.
+/// A mesh's vertices in clip space (`None` where a value is not finite) and
+/// the screen row of each one in front of the eye (NaN otherwise): computed
+/// once a draw and pass, and shared by its bands, which each walked the
+/// mesh's triangles with a projection of their own.
+struct Projected {
+    clip: Vec<Option<ClipVert>>,
+    /// Each triangle's lowest and highest screen row, NaN where a vertex is
+    /// behind the eye, missing or not finite (never skipped).
+    rows: Vec<(f64, f64)>,
+}
+
+impl Projected {
+    fn new(mesh: &Mesh, camera: &Camera) -> Projected {
+        let clip: Vec<Option<ClipVert>> = mesh
+            .vertices
+            .iter()
+            .map(|v| {
+                let c = camera.view_proj * v.position.extend(1.0);
+                let finite = c.is_finite() && v.normal.is_finite() && v.uv.is_finite() && v.tangent.is_finite();
+                finite.then(|| {
+                    let (p, n, t) = (v.position, v.normal, v.tangent);
+                    let a = [p.x, p.y, p.z, n.x, n.y, n.z, v.uv.x, v.uv.y, t.x, t.y, t.z].map(f64::from);
+                    ClipVert { c: c.as_dvec4(), a }
+                })
+            })
+            .collect();
+        // Screen y of the vertices in front of the eye (as `Setup::prepare`
+        // projects them), for the skip; a projected triangle with every w > 0
+        // contains its clipped polygon, so its rows are within theirs.
+        let hf = f64::from(camera.height);
+        let screen_y: Vec<f64> = clip
+            .iter()
+            .map(|v| match v {
+                Some(v) if v.c.w > 0.0 => (1.0 - v.c.y / v.c.w) * 0.5 * hf,
+                _ => f64::NAN,
+            })
+            .collect();
+        let rows = mesh
+            .indices
+            .chunks_exact(3)
+            .map(|idx| {
+                let ys = [0, 1, 2].map(|k| screen_y.get(idx[k] as usize).copied().unwrap_or(f64::NAN));
+                if ys.iter().any(|y| y.is_nan()) {
+                    (f64::NAN, f64::NAN)
+                } else {
+                    (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]))
+                }
+            })
+            .collect();
+        Projected { clip, rows }
+    }
+}
+
+/// Walk the mesh's triangles (`projected`: its vertices, [`Projected::new`]
+/// of the mesh and camera), calling `f(triangle, setup)` for each one to
+/// rasterize whose rows meet `band`.
 /// With `stats`, every triangle is set up and its fate counted there;
 /// without, a triangle whose projected vertices lie all in front of the eye
 /// and well above or below the band is skipped before its setup (a band is
 /// then a slice of the work, not a walk through every setup).
 fn for_each_triangle(
     mesh: &Mesh,
+    projected: &Projected,
     camera: &Camera,
     options: &RasterOptions,
     stats: Option<&mut RasterStats>,
@@ -857,30 +912,7 @@ fn for_each_triangle(
     if camera.width == 0 || camera.height == 0 {
         return;
     }
-    let clip: Vec<Option<ClipVert>> = mesh
-        .vertices
-        .iter()
-        .map(|v| {
-            let c = camera.view_proj * v.position.extend(1.0);
-            let finite = c.is_finite() && v.normal.is_finite() && v.uv.is_finite() && v.tangent.is_finite();
-            finite.then(|| {
-                let (p, n, t) = (v.position, v.normal, v.tangent);
-                let a = [p.x, p.y, p.z, n.x, n.y, n.z, v.uv.x, v.uv.y, t.x, t.y, t.z].map(f64::from);
-                ClipVert { c: c.as_dvec4(), a }
-            })
-        })
-        .collect();
-    // Screen y of the vertices in front of the eye (as `Setup::prepare`
-    // projects them), for the skip; a projected triangle with every w > 0
-    // contains its clipped polygon, so its rows are within theirs.
-    let hf = f64::from(camera.height);
-    let screen_y: Vec<f64> = clip
-        .iter()
-        .map(|v| match v {
-            Some(v) if v.c.w > 0.0 => (1.0 - v.c.y / v.c.w) * 0.5 * hf,
-            _ => f64::NAN,
-        })
-        .collect();
+    let Projected { clip, rows } = projected;
     // Two rows of margin: snapping moves a vertex by far less than a row.
     let (lo, hi) = (band.y0 as f64 - 2.0, band.y1 as f64 + 3.0);
     // Without counts to keep, they go to a scratch copy and triangles may be skipped.
@@ -889,15 +921,11 @@ fn for_each_triangle(
     let stats = stats.unwrap_or(&mut scratch);
     let mut setup = Setup::new();
     let count = (mesh.indices.len() / 3).min(u32::MAX as usize - 1);
-    for t in 0..count {
+    for (t, &(ymin, ymax)) in rows.iter().enumerate().take(count) {
         let idx = &mesh.indices[3 * t..3 * t + 3];
-        if may_skip {
-            let ys = [0, 1, 2].map(|k| screen_y.get(idx[k] as usize).copied().unwrap_or(f64::NAN));
-            let (ymin, ymax) = (ys[0].min(ys[1]).min(ys[2]), ys[0].max(ys[1]).max(ys[2]));
-            // NaN (behind the eye, missing or non-finite) never skips.
-            if ys.iter().all(|y| !y.is_nan()) && (ymax < lo || ymin > hi) {
-                continue;
-            }
+        // NaN (behind the eye, missing or non-finite) never skips: both compares are false.
+        if may_skip && (ymax < lo || ymin > hi) {
+            continue;
         }
         stats.triangles += 1;
         let vert = |i: u32| clip.get(i as usize).copied().flatten();
@@ -1004,11 +1032,12 @@ fn for_each_sample_by_band<P: Send>(
     f: impl Fn(&mut P, u32, u32, usize, Sample) + Sync + Send,
 ) {
     let width = camera.width as usize;
+    let projected: Vec<Projected> = draws.iter().map(|mesh| Projected::new(mesh, camera)).collect();
     let work: Vec<(Band, P)> = bands.iter().copied().zip(parts).collect();
     map_bands(pool, work, |(band, mut part)| {
-        for (d, mesh) in draws.iter().enumerate() {
+        for (d, (mesh, projected)) in draws.iter().zip(&projected).enumerate() {
             let draw = d.min(u32::MAX as usize - 1) as u32;
-            for_each_triangle(mesh, camera, options, None, band, |t, setup| {
+            for_each_triangle(mesh, projected, camera, options, None, band, |t, setup| {
                 setup.for_each_sample_in(band, width, |i, s| f(&mut part, draw, t, i, s));
             });
         }
@@ -1237,6 +1266,7 @@ fn emit_bands<'a>(
 ) -> Vec<(BandOut<'a>, [RasterStats; 2])> {
     let tile = i64::from(TILE_SIZE);
     let first = bands[0];
+    let projected = Projected::new(pass.mesh, pass.camera);
     let items: Vec<(Band, BandOut)> = bands.iter().copied().zip(outs).collect();
     map_bands(pool, items, |(band, mut out)| {
         // Per-triangle counts once, by the first band; quad counts by every band.
@@ -1246,7 +1276,7 @@ fn emit_bands<'a>(
         let counted = (band == first).then_some(&mut tri_stats);
         // Each row's sub-triangle spans, for the triangle at hand (one buffer a band).
         let mut row_spans: Vec<[(i64, i64); MAX_POLY - 2]> = Vec::new();
-        for_each_triangle(pass.mesh, pass.camera, pass.options, counted, band, |t, setup| {
+        for_each_triangle(pass.mesh, &projected, pass.camera, pass.options, counted, band, |t, setup| {
             let packed = Packed::new(setup, pass.kept);
             out.start_triangle(t);
             let (qx0, qy0) = (setup.x0 & !1, setup.y0 & !1);
@@ -1770,7 +1800,8 @@ mod tests {
             let camera = Camera { view_proj, width: size, height: size + 3 };
             let options = RasterOptions { affine: false, cull_back_faces: false };
             let band = Band { y0: 0, y1: i64::from(size + 3) - 1 };
-            for_each_triangle(&mesh, &camera, &options, None, band, |_, setup| {
+            let projected = Projected::new(&mesh, &camera);
+            for_each_triangle(&mesh, &projected, &camera, &options, None, band, |_, setup| {
                 for y in setup.y0 - 2..=setup.y1 + 2 {
                     let spans = setup.spans(y);
                     for x in setup.x0 - 2..=setup.x1 + 2 {
