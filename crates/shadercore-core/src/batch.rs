@@ -288,15 +288,25 @@ impl Layout {
     }
 
     /// The span of the common group whose every lane is a fragment: a full
-    /// group of a list, or a group of an image inside one quad row, away
-    /// from the odd edges (lanes a multiple of 8, so every chunk is whole).
+    /// group of a list, a full group of a quad list without a helper lane
+    /// (`helpers`, the batch's `quad_helpers`), or a group of an image inside
+    /// one quad row, away from the odd edges (lanes a multiple of 8, so every
+    /// chunk is whole).
     /// None for any other group, which [`Layout::sources_into`] lays out
     /// lane by lane (a group that wraps a quad row among them: its chunks are
     /// still runs and row pairs, found by [`ChunkSource::of`]).
-    pub(crate) fn whole_group_span(&self, group: usize) -> Option<Span> {
+    pub(crate) fn whole_group_span(&self, group: usize, helpers: Option<&[bool]>) -> Option<Span> {
         let lanes = self.lanes;
-        if !lanes.is_multiple_of(CHUNK) || self.quad_list {
+        if !lanes.is_multiple_of(CHUNK) {
             return None;
+        }
+        if self.quad_list {
+            // A quad list's group is its lanes/4 quads in order, fragments
+            // group·lanes.. (`source_with`): a run, where no lane is a helper.
+            let first = group * lanes;
+            let fragments_only =
+                helpers.is_none_or(|h| h.get(first..first + lanes).is_some_and(|lanes| !lanes.contains(&true)));
+            return (first + lanes <= self.fragments && fragments_only).then_some(Span::Run(first));
         }
         let Some((w, h)) = self.quads else {
             let first = group * lanes;
@@ -407,34 +417,43 @@ mod tests {
 
     /// `whole_group_span` gives per chunk what `source_with` and
     /// [`ChunkSource::of`] find lane by lane, in each chunk's lane order
-    /// ([`ChunkSource::fragments`]), for every group it takes: the full
-    /// groups of a list and the groups of an image inside one quad row.
+    /// ([`ChunkSource::fragments`]), for every group it takes, and takes
+    /// every group it may: the full groups of a list, of a quad list where
+    /// no lane is a helper (quad lists of 512 and 520 fragments, helpers
+    /// scattered and in runs), and the groups of an image inside one quad row.
     #[test]
     fn whole_group_span_matches_source_with_and_chunk_of() {
-        let (mut taken, mut left, mut wrapped) = (0, 0, 0);
+        let (mut taken, mut left, mut wrapped, mut quad_list_spans) = (0, 0, 0, 0);
         // Lists one short of a whole group at 8, 16, 40 and 64 lanes, and one over.
         let images = [(2, 6), (4, 4), (7, 5), (8, 8), (9, 3), (16, 9), (33, 17), (64, 3), (40, 6)];
-        let batches = images.map(|(w, h)| (Some((w, h)), (w * h) as usize)).into_iter();
-        for (image, fragments) in batches.chain([(None, 511), (None, 519), (None, 513)]) {
+        let batches = images.map(|(w, h)| (Some((w, h)), (w * h) as usize, None)).into_iter();
+        let lists = [(None, 511, None), (None, 519, None), (None, 513, None)];
+        let helpers =
+            |n: usize, every: usize| Some((0..n).map(|i| i % every == 0 || (200..230).contains(&i)).collect());
+        let quad_lists =
+            [(None, 512, helpers(512, 97)), (None, 520, helpers(520, 61)), (None, 512, Some(vec![false; 512]))];
+        for (image, fragments, quad_helpers) in batches.chain(lists).chain(quad_lists) {
             for lanes in [8, 12, 16, 24, 40, 64] {
-                let batch = Batch { image_size: image, ..Batch::new(fragments) };
+                let batch = Batch { image_size: image, quad_helpers: quad_helpers.clone(), ..Batch::new(fragments) };
+                let helpers = batch.quad_helpers.as_deref();
                 let layout = Layout::new(&batch, lanes);
                 for group in 0..layout.groups + 1 {
-                    let what = format!("{image:?}, {lanes} lanes, group {group}");
-                    let want: Vec<LaneSource> = (0..lanes).map(|l| layout.source_with(group, l, None)).collect();
+                    let what = format!("{image:?}, {fragments} fragments, {lanes} lanes, group {group}");
+                    let want: Vec<LaneSource> = (0..lanes).map(|l| layout.source_with(group, l, helpers)).collect();
                     let whole = lanes % CHUNK == 0 && want.iter().all(|s| matches!(s, LaneSource::Fragment(_)));
                     // A group of an image that wraps a quad row is whole but not a span.
                     let one_row = image.is_none_or(|(w, _)| {
                         let qw = (w as usize).div_ceil(2);
                         group * lanes / 4 / qw == ((group + 1) * lanes / 4 - 1) / qw
                     });
-                    let Some(span) = layout.whole_group_span(group) else {
+                    let Some(span) = layout.whole_group_span(group, helpers) else {
                         assert!(!(whole && one_row), "{what}: a whole group in one row left");
                         wrapped += (whole && !one_row) as usize;
                         left += 1;
                         continue;
                     };
                     taken += 1;
+                    quad_list_spans += usize::from(helpers.is_some());
                     assert!(whole && one_row, "{what}: {span:?} taken");
                     for c in 0..lanes / CHUNK {
                         let lanes = &want[c * CHUNK..(c + 1) * CHUNK];
@@ -446,6 +465,9 @@ mod tests {
                 }
             }
         }
-        assert!(taken > 100 && left > 100 && wrapped > 10, "{taken} taken, {left} left, {wrapped} wrapped");
+        assert!(
+            taken > 100 && left > 100 && wrapped > 10 && quad_list_spans > 30,
+            "{taken} taken ({quad_list_spans} of quad lists), {left} left, {wrapped} wrapped"
+        );
     }
 }

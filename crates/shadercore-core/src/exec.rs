@@ -430,7 +430,7 @@ impl Context {
         self.issued_in_group = 0;
         self.quads = layout.has_quads();
         self.helper_mask = 0;
-        self.span = layout.whole_group_span(group);
+        self.span = layout.whole_group_span(group, batch.quad_helpers.as_deref());
         if let Some(span) = self.span {
             self.group_mask = self.all_lanes();
             self.sources.clear();
