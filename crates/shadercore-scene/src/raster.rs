@@ -494,11 +494,24 @@ pub(crate) fn narrow_to_edge(a: i128, rest: i128, scale: i128, lo: &mut i128, hi
     // d·x ≥ r with d = a·scale, r = −(a·scale/2 + rest).
     let (d, r) = (a * scale, -(a * (scale / 2) + rest));
     match d.signum() {
-        1 => *lo = (*lo).max(-(-r).div_euclid(d)),
-        -1 => *hi = (*hi).min((-r).div_euclid(-d)),
+        1 => *lo = (*lo).max(-div_euclid_positive(-r, d)),
+        -1 => *hi = (*hi).min(div_euclid_positive(-r, -d)),
         _ => return r <= 0,
     }
     true
+}
+
+/// `n.div_euclid(d)` for d > 0, by the machine's 64-bit division where both
+/// fit in an i64 (the same quotient: Euclidean division is the same in any
+/// width) instead of the library's 128-bit one, which every row's span of
+/// every edge took: 2% of a render's host instructions.
+#[inline]
+pub(crate) fn div_euclid_positive(n: i128, d: i128) -> i128 {
+    debug_assert!(d > 0);
+    match (i64::try_from(n), i64::try_from(d)) {
+        (Ok(n), Ok(d)) => i128::from(n.div_euclid(d)),
+        _ => n.div_euclid(d),
+    }
 }
 
 enum Fate {
@@ -1665,6 +1678,7 @@ fn emit_quad(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::strategy::Strategy;
 
     /// The draw as emitted on one band with no sizes given (the rerun's
     /// path), so without `run_sizes`: the oracle of the sized path.
@@ -1816,6 +1830,29 @@ mod tests {
                     }
                 }
             });
+        }
+    }
+
+    proptest::proptest! {
+        /// The 64-bit path of `div_euclid_positive` gives the 128-bit
+        /// quotient: numerators and divisors at, around and beyond the i64
+        /// bounds, of both signs (divisors positive, as the caller's are).
+        #[test]
+        fn div_euclid_positive_is_the_128_bit_quotient(
+            n in proptest::prop_oneof![
+                proptest::prelude::any::<i64>().prop_map(i128::from),
+                proptest::prelude::any::<i128>(),
+                (-3i128..=3).prop_map(|k| i128::from(i64::MIN) + k),
+                (-3i128..=3).prop_map(|k| i128::from(i64::MAX) + k),
+            ],
+            d in proptest::prop_oneof![
+                (1i128..=1 << 20),
+                (1i64..=i64::MAX).prop_map(i128::from),
+                (1i128..=i128::MAX),
+                (-2i128..=2).prop_map(|k| i128::from(i64::MAX) + k).prop_filter("positive", |d| *d > 0),
+            ],
+        ) {
+            proptest::prop_assert_eq!(div_euclid_positive(n, d), n.div_euclid(d));
         }
     }
 
