@@ -305,7 +305,7 @@ impl Layout {
             // group·lanes.. (`source_with`): a run, where no lane is a helper.
             let first = group * lanes;
             let fragments_only =
-                helpers.is_none_or(|h| h.get(first..first + lanes).is_some_and(|lanes| !lanes.contains(&true)));
+                helpers.is_none_or(|h| h.get(first..first + lanes).is_some_and(|group| !group.contains(&true)));
             return (first + lanes <= self.fragments && fragments_only).then_some(Span::Run(first));
         }
         let Some((w, h)) = self.quads else {

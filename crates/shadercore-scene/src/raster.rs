@@ -1504,10 +1504,22 @@ impl<'a> FragmentSlice<'a> {
         column.get(self.start..self.start + self.len())
     }
 
-    /// Fragment `i` with every value (0 for those not kept).
-    pub fn get(&self, i: usize) -> Fragment {
+    /// Every fragment with every value (0 for those not kept), each value's
+    /// column found once.
+    pub fn iter(&self) -> impl Iterator<Item = Fragment> + 'a {
+        let (this, components) = (*self, self.components());
+        (0..self.len()).map(move |i| this.fragment(&components, i))
+    }
+
+    /// Each component's values ([`FragmentSlice::component`]).
+    fn components(&self) -> [Option<&'a [f32]>; NATTR + 1] {
+        std::array::from_fn(|c| self.component(c))
+    }
+
+    /// Fragment `i`, its values from `components`.
+    fn fragment(&self, components: &[Option<&[f32]>; NATTR + 1], i: usize) -> Fragment {
         let p = self.pos[i];
-        let value = |c: usize| self.component(c).map_or(0.0, |column| column[i]);
+        let value = |c: usize| components[c].map_or(0.0, |column| column[i]);
         let v3 = |c: usize| Vec3::new(value(c), value(c + 1), value(c + 2));
         Fragment {
             x: u32::from(p.x),
@@ -1521,11 +1533,6 @@ impl<'a> FragmentSlice<'a> {
             draw: self.fragments.draw,
             triangle: self.triangle,
         }
-    }
-
-    pub fn iter(&self) -> impl Iterator<Item = Fragment> + 'a {
-        let this = *self;
-        (0..self.len()).map(move |i| this.get(i))
     }
 }
 

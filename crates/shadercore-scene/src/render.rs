@@ -52,32 +52,48 @@ pub struct Rendered {
     pub cycle: Option<CycleStats>,
 }
 
-/// The varyings a program can bind with `.in`, and how many registers each takes.
-pub const VARYINGS: [(&str, usize); 10] = [
-    ("world_pos", 3),
-    ("worldPos", 3),
-    ("position", 3),
-    ("normal", 3),
-    ("uv", 2),
-    ("texcoord", 2),
-    ("tangent", 3),
-    ("screen", 2),
-    ("screen_pos", 2),
-    ("depth", 1),
-];
+/// Where a varying's values come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// The rasterizer's interpolated values from this component on
+    /// ([`Kept`]'s numbering, [`raster::attr`]).
+    Interpolated(usize),
+    /// The pixel centre, from every fragment's [`raster::Pos`].
+    Screen,
+}
+
+/// The varyings a program can bind with `.in`: the name, how many
+/// registers it takes, and where its values come from.
+pub const VARYINGS: [(&str, usize, Source); 10] = {
+    use raster::attr;
+    use Source::{Interpolated, Screen};
+    [
+        ("world_pos", 3, Interpolated(attr::WORLD_POS)),
+        ("worldPos", 3, Interpolated(attr::WORLD_POS)),
+        ("position", 3, Interpolated(attr::WORLD_POS)),
+        ("normal", 3, Interpolated(attr::NORMAL)),
+        ("uv", 2, Interpolated(attr::UV)),
+        ("texcoord", 2, Interpolated(attr::UV)),
+        ("tangent", 3, Interpolated(attr::TANGENT)),
+        ("screen", 2, Screen),
+        ("screen_pos", 2, Screen),
+        ("depth", 1, Interpolated(attr::DEPTH)),
+    ]
+};
+
+/// The varying `name` of [`VARYINGS`]: how many registers it takes and
+/// where its values come from.
+fn varying(name: &str) -> Option<(usize, Source)> {
+    VARYINGS.iter().find(|v| v.0 == name).map(|&(_, count, source)| (count, source))
+}
 
 /// The rasterizer's component ([`Kept`]'s numbering) behind component `k`
-/// of varying `name`, or `None` for the screen position (every fragment's
-/// [`raster::Pos`]) and names that are not varyings.
+/// of varying `name`, or `None` for the screen position and names that are
+/// not varyings.
 fn component(name: &str, k: usize) -> Option<usize> {
-    use raster::attr;
-    match name {
-        "world_pos" | "worldPos" | "position" => Some(attr::WORLD_POS + k),
-        "normal" => Some(attr::NORMAL + k),
-        "uv" | "texcoord" => Some(attr::UV + k),
-        "tangent" => Some(attr::TANGENT + k),
-        "depth" => Some(attr::DEPTH),
-        _ => None,
+    match varying(name)? {
+        (_, Source::Interpolated(first)) => Some(first + k),
+        (_, Source::Screen) => None,
     }
 }
 
@@ -98,17 +114,17 @@ fn fill_varying(out: &mut [f32], fragments: FragmentSlice, name: &str, k: usize)
             *x = v;
         }
     }
-    match (name, component(name, k)) {
-        (_, Some(c)) => {
+    match varying(name) {
+        Some((_, Source::Interpolated(first))) => {
             // `kept_for` kept every component a binding names.
-            if let Some(values) = fragments.component(c) {
+            if let Some(values) = fragments.component(first + k) {
                 out.copy_from_slice(values);
             }
         }
-        ("screen" | "screen_pos", None) if k == 0 => fill(out, fragments.pos.iter().map(|p| f32::from(p.x) + 0.5)),
-        ("screen" | "screen_pos", None) => fill(out, fragments.pos.iter().map(|p| f32::from(p.y) + 0.5)),
+        Some((_, Source::Screen)) if k == 0 => fill(out, fragments.pos.iter().map(|p| f32::from(p.x) + 0.5)),
+        Some((_, Source::Screen)) => fill(out, fragments.pos.iter().map(|p| f32::from(p.y) + 0.5)),
         // `bind` takes only the names of `VARYINGS`.
-        _ => {}
+        None => {}
     }
 }
 
@@ -350,8 +366,8 @@ fn bind(
     // (register, varying, component) of each input column, filled below (on `pool`'s threads).
     let mut columns: Vec<(usize, &str, usize)> = Vec::new();
     for b in program.bindings.iter().filter(|b| b.kind == BindingKind::In) {
-        let Some(&(_, count)) = VARYINGS.iter().find(|(n, _)| *n == b.name) else {
-            let names: Vec<&str> = VARYINGS.iter().map(|(n, _)| *n).collect();
+        let Some((count, _)) = varying(&b.name) else {
+            let names: Vec<&str> = VARYINGS.iter().map(|v| v.0).collect();
             return Err(format!(
                 "{pname} binds {} to '{}', which is not a varying the rasterizer provides (it provides {})",
                 b,

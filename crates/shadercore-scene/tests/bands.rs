@@ -145,14 +145,25 @@ fn functional() -> shadercore_scene::render::RenderOptions {
     }
 }
 
+/// `scene` prepared and shaded in functional mode ([`functional`]) on `pool`.
+fn prepare_and_shade(
+    scene: &shadercore_scene::scene::Scene,
+    pool: Option<&rayon::ThreadPool>,
+) -> (shadercore_scene::render::Prepared, shadercore_scene::render::Shading) {
+    use shadercore_scene::render::{prepare_on, shade_on};
+    let options = functional();
+    let prepared = prepare_on(scene, &options, pool).unwrap();
+    let shaded = shade_on(scene, &prepared, &options, &mut shadercore_core::cycle::NoObserver, pool).unwrap();
+    (prepared, shaded)
+}
+
 /// The render composed straight to RGBA8 is the float image converted by
 /// `rgba8_into`, byte for byte, with and without a pool, on scenes with
 /// several materials, textures and shadow maps, and with backgrounds that
 /// clamp, round on a tie and are NaN.
 #[test]
 fn rgba8_compose_is_the_float_image_converted() {
-    use shadercore_core::cycle::NoObserver;
-    use shadercore_scene::render::{compose_on, compose_rgba8_on, prepare_on, shade_on};
+    use shadercore_scene::render::{compose_on, compose_rgba8_on};
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let pools = [None, Some(pool(3))];
     for scene in ["tests/data/scenes/two_programs.scene.json", "programs/scenes/shadow.scene.json"] {
@@ -160,9 +171,7 @@ fn rgba8_compose_is_the_float_image_converted() {
         for background in [s.background, [-0.5, 0.5 / 255.0, 2.0, f32::NAN], [254.5 / 255.0, 1.0, 0.0, -0.0]] {
             s.background = background;
             for p in &pools {
-                let options = functional();
-                let prepared = prepare_on(&s, &options, p.as_ref()).unwrap();
-                let shaded = shade_on(&s, &prepared, &options, &mut NoObserver, p.as_ref()).unwrap();
+                let (prepared, shaded) = prepare_and_shade(&s, p.as_ref());
                 let (image, _) = compose_on(&s, &prepared, &shaded.outputs, p.as_ref());
                 let mut want = vec![0u8; image.len() * 4];
                 shadercore_batch::image::rgba8_into(&image, &mut want);
@@ -193,8 +202,7 @@ fn rgba8_compose_is_the_float_image_converted() {
 /// without a pool; the float image, its coverage and the RGBA8 bytes.
 #[test]
 fn composing_puts_each_visible_fragment_over_the_background() {
-    use shadercore_core::cycle::NoObserver;
-    use shadercore_scene::render::{compose_on, compose_rgba8_on, prepare_on, shade_on};
+    use shadercore_scene::render::{compose_on, compose_rgba8_on};
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let pools = [None, Some(pool(2)), Some(pool(3))];
     for scene in [
@@ -204,9 +212,7 @@ fn composing_puts_each_visible_fragment_over_the_background() {
     ] {
         let s = load_scene(&root.join(scene)).unwrap();
         for p in &pools {
-            let options = functional();
-            let prepared = prepare_on(&s, &options, p.as_ref()).unwrap();
-            let shaded = shade_on(&s, &prepared, &options, &mut NoObserver, p.as_ref()).unwrap();
+            let (prepared, shaded) = prepare_and_shade(&s, p.as_ref());
             let w = prepared.width as usize;
             let mut want = vec![s.background; w * prepared.height as usize];
             let mut covered = vec![false; want.len()];
